@@ -1,0 +1,215 @@
+"""Controllers of the dual loop (paper section 4, Figs. 4-6, Eqs. 14-17), as compiled kernels.
+
+Every controller is one ``@numba.njit(cache=True)`` step function over floats and a float64
+state array, so the simulator's compiled loop, the simulated board and the live console (through
+the dataclass wrappers below) compute identically. Kernels (stable interface)::
+
+    pd_speed_step(state, error, kp, kd, tau_d_s, dt_s, u_limit) -> u          # Eq. 15
+        inner speed loop of one motor; error = speed ref - measured speed (deg/s), u in volts.
+        state float64[PD_STATE_SIZE]: previous error, filtered derivative, primed flag.
+        Derivative: backward-Euler first-order filter with time constant tau_d_s
+        (tau_d_s = 0: plain difference); no derivative on the first step. u clipped to
+        [-u_limit, u_limit].
+    pi_step(state, error, kp, ki, dt_s, u_limit) -> u                         # PI
+    fpi_step(state, error, fis, kp0, ki0, k_e, k_ec, ku1, ku2, dt_s, u_limit) -> u  # Eqs. 16-17
+        state float64[PI_STATE_SIZE] (same layout for PI and FPI): integral of Ki e dt,
+        previous error, primed flag. ec = (e - e_prev) / dt_s (0 on the first step).
+        dKp, dKi = F[clip(k_e e), clip(k_ec ec)] (fis: a packed fuzzy system, see
+        pedestal_core.fuzzy_kernels); Kp = kp0 + ku1 dKp, Ki = ki0 + ku2 dKi;
+        u = Kp e + integral(Ki e dt). Anti-windup by clamping: the integral does not grow
+        while u is saturated in the same direction, and is itself kept within +-u_limit.
+        With dKp = dKi = 0 fpi_step is pi_step exactly (same arithmetic).
+    outer_step(mode, state, error, fis, params, dt_s) -> rate correction
+        one axis of the outer attitude loop; mode OUTER_NONE | OUTER_PI | OUTER_FPI;
+        params float64[OUTER_PARAM_SIZE] = (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit);
+        PI uses kp0, ki0 only. OUTER_NONE returns 0 and leaves the state alone (nPCtrl).
+    dual_loop_step(mode, state_pitch, state_azimuth, fis_pitch, fis_azimuth, params_pitch,
+                   params_azimuth, pitch_ref_deg, azimuth_ref_deg, pitch_rate_ref_deg_s,
+                   azimuth_rate_ref_deg_s, pitch_deg, azimuth_deg, dtheta_dphi, dt_s)
+        -> (speed1_ref_deg_s, speed2_ref_deg_s)                               # Fig. 6, Eq. 14
+        outer loop on both axes: rate = trajectory rate + correction, mapped through Eq. 14,
+        theta1' = dtheta/dphi pitch' + azimuth', theta2' = -dtheta/dphi pitch' + azimuth'.
+        dtheta_dphi is the caller's (pedestal_core.kinematics.dtheta_dpitch at the measured
+        pitch, or a compiled equivalent).
+
+Units: the outer loop works on attitude in degrees and outputs deg/s (Table III's gains are
+in those units); the inner loop takes slider speeds in deg/s of rail angle and outputs volts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from pedestal_core.fuzzy_kernels import fis_eval
+
+PD_STATE_SIZE = 3
+PI_STATE_SIZE = 3
+OUTER_PARAM_SIZE = 7
+OUTER_NONE = 0
+OUTER_PI = 1
+OUTER_FPI = 2
+OUTER_MODES: dict[str, int] = {"none": OUTER_NONE, "pi": OUTER_PI, "fpi": OUTER_FPI}
+
+
+@numba.njit(cache=True)
+def _limit(u: float, u_limit: float) -> float:
+    if u > u_limit:
+        return u_limit
+    if u < -u_limit:
+        return -u_limit
+    return u
+
+
+@numba.njit(cache=True)
+def pd_speed_step(
+    state: np.ndarray, error: float, kp: float, kd: float, tau_d_s: float, dt_s: float,
+    u_limit: float,
+) -> float:
+    """Eq. 15, ``u = Kp e + Kd de/dt`` with a filtered derivative; state float64[3]."""
+    if state[2] == 0.0:
+        deriv = 0.0
+        state[2] = 1.0
+    else:
+        deriv = (tau_d_s * state[1] + (error - state[0])) / (tau_d_s + dt_s)
+    state[0] = error
+    state[1] = deriv
+    return _limit(kp * error + kd * deriv, u_limit)
+
+
+@numba.njit(cache=True)
+def _pi_core(
+    state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
+) -> float:
+    """``u = kp e + integral``, integral += ki e dt unless that deepens a saturation."""
+    state[1] = error
+    state[2] = 1.0
+    p = kp * error
+    integral = state[0] + ki * error * dt_s
+    integral = _limit(integral, u_limit)
+    u = p + integral
+    if (u > u_limit and integral > state[0]) or (u < -u_limit and integral < state[0]):
+        integral = state[0]
+        u = p + integral
+    state[0] = integral
+    return _limit(u, u_limit)
+
+
+@numba.njit(cache=True)
+def pi_step(
+    state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
+) -> float:
+    """Discrete PI with clamping anti-windup; state float64[3] (integral, e_prev, primed)."""
+    return _pi_core(state, error, kp, ki, dt_s, u_limit)
+
+
+@numba.njit(cache=True)
+def fpi_step(
+    state: np.ndarray, error: float, fis: np.ndarray, kp0: float, ki0: float, k_e: float,
+    k_ec: float, ku1: float, ku2: float, dt_s: float, u_limit: float,
+) -> float:
+    """Fuzzy PI, Eqs. 16-17: gains kp0 + ku1 dKp, ki0 + ku2 dKi from F[k_e e, k_ec ec]."""
+    ec = (error - state[1]) / dt_s if state[2] != 0.0 else 0.0
+    dkp, dki = fis_eval(fis, k_e * error, k_ec * ec)
+    return _pi_core(state, error, kp0 + ku1 * dkp, ki0 + ku2 * dki, dt_s, u_limit)
+
+
+@numba.njit(cache=True)
+def outer_step(
+    mode: int, state: np.ndarray, error: float, fis: np.ndarray, params: np.ndarray, dt_s: float
+) -> float:
+    """One axis of the outer attitude loop: rate correction in deg/s (0 for OUTER_NONE)."""
+    if mode == OUTER_PI:
+        return pi_step(state, error, params[0], params[1], dt_s, params[6])
+    if mode == OUTER_FPI:
+        return fpi_step(
+            state, error, fis, params[0], params[1], params[2], params[3], params[4],
+            params[5], dt_s, params[6],
+        )
+    return 0.0
+
+
+@numba.njit(cache=True)
+def dual_loop_step(
+    mode: int, state_pitch: np.ndarray, state_azimuth: np.ndarray, fis_pitch: np.ndarray,
+    fis_azimuth: np.ndarray, params_pitch: np.ndarray, params_azimuth: np.ndarray,
+    pitch_ref_deg: float, azimuth_ref_deg: float, pitch_rate_ref_deg_s: float,
+    azimuth_rate_ref_deg_s: float, pitch_deg: float, azimuth_deg: float, dtheta_dphi: float,
+    dt_s: float,
+) -> tuple[float, float]:
+    """Fig. 6's outer loop and Eq. 14: slider speed references (deg/s) for the inner loops."""
+    pitch_rate = pitch_rate_ref_deg_s + outer_step(
+        mode, state_pitch, pitch_ref_deg - pitch_deg, fis_pitch, params_pitch, dt_s
+    )
+    azimuth_rate = azimuth_rate_ref_deg_s + outer_step(
+        mode, state_azimuth, azimuth_ref_deg - azimuth_deg, fis_azimuth, params_azimuth, dt_s
+    )
+    return (
+        dtheta_dphi * pitch_rate + azimuth_rate,
+        -dtheta_dphi * pitch_rate + azimuth_rate,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Python-level wrappers (the live control loop); each calls the kernel above.
+
+
+@dataclass
+class PDSpeedController:
+    """Inner speed loop of one motor (Eq. 15); ``step(error_deg_s, dt_s) -> volts``."""
+
+    kp: float
+    kd: float
+    tau_d_s: float = 0.0
+    u_limit: float = 12.0
+    state: np.ndarray = field(default_factory=lambda: np.zeros(PD_STATE_SIZE))
+
+    def step(self, error: float, dt_s: float) -> float:
+        return pd_speed_step(
+            self.state, error, self.kp, self.kd, self.tau_d_s, dt_s, self.u_limit
+        )
+
+    def reset(self) -> None:
+        self.state[:] = 0.0
+
+
+@dataclass
+class PIController:
+    """Discrete PI with clamping anti-windup; ``step(error, dt_s) -> u``."""
+
+    kp: float
+    ki: float
+    u_limit: float
+    state: np.ndarray = field(default_factory=lambda: np.zeros(PI_STATE_SIZE))
+
+    def step(self, error: float, dt_s: float) -> float:
+        return pi_step(self.state, error, self.kp, self.ki, dt_s, self.u_limit)
+
+    def reset(self) -> None:
+        self.state[:] = 0.0
+
+
+@dataclass
+class FPIController:
+    """Fuzzy PI of Eqs. 16-17 over a packed fuzzy system ``fis``; ``step(error, dt_s) -> u``."""
+
+    fis: np.ndarray
+    kp0: float
+    ki0: float
+    k_e: float
+    k_ec: float
+    ku1: float
+    ku2: float
+    u_limit: float
+    state: np.ndarray = field(default_factory=lambda: np.zeros(PI_STATE_SIZE))
+
+    def step(self, error: float, dt_s: float) -> float:
+        return fpi_step(
+            self.state, error, self.fis, self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1,
+            self.ku2, dt_s, self.u_limit,
+        )
+
+    def reset(self) -> None:
+        self.state[:] = 0.0

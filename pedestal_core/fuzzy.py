@@ -1,0 +1,229 @@
+"""The fuzzy system of the FPI controller (paper section 4.2, Fig. 7, Table II).
+
+Two inputs (e, ec), two outputs (dKp, dKi), one universe (default [-3, 3]) for all four,
+k sets each (default 7: NB NM NS Z PS PM PB). Inputs are Gaussian sets (centre, sigma),
+outputs triangles (a, b, c); Mamdani min/min/max with centroid defuzzification. The compiled
+inference lives in :mod:`pedestal_core.fuzzy_kernels`; this module holds the data, the
+paper's defaults, evaluation from Python, and JSON / MATLAB ``.fis`` I/O. The codings of
+Eqs. 18-21 (feature) and full coding live in :mod:`pedestal_core.fuzzy_coding`.
+
+Default sets (Fig. 7 shows their shape, not their numbers; these are MATLAB's defaults for
+7 evenly spaced sets on [-3, 3]): Gaussian centres -3..3 step 1 with
+sigma = 0.5 / sqrt(2 ln 2) = 0.4247, so neighbours cross at membership 0.5; triangles
+(c - 1, c, c + 1) at the same centres (NB and PB are half-triangles inside the universe).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pedestal_core import fuzzy_kernels as fk
+
+SET_NAMES_7: tuple[str, ...] = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
+INPUT_NAMES: tuple[str, str] = ("e", "ec")
+OUTPUT_NAMES: tuple[str, str] = ("dkp", "dki")
+METHODS: dict[str, int] = {
+    "exact": fk.METHOD_EXACT, "sampled": fk.METHOD_SAMPLED, "lut": fk.METHOD_LUT,
+}
+DEFAULT_SAMPLES = 101
+"""Output samples of the ``sampled`` centroid (MATLAB evalfis's historical default)."""
+DEFAULT_LUT_SIZE = 121
+"""Grid points per input axis of the lookup table (step 0.05 on [-3, 3])."""
+
+# Table II exactly as printed: rows ec = NB..PB, columns e = NB..PB.
+TABLE_II_DKP: tuple[tuple[str, ...], ...] = (
+    ("PB", "PB", "PM", "PM", "PS", "Z", "Z"),
+    ("PB", "PB", "PM", "PS", "PS", "Z", "NS"),
+    ("PM", "PM", "PM", "PS", "Z", "NS", "NS"),
+    ("PM", "PM", "PS", "Z", "NS", "NM", "NM"),
+    ("PS", "PS", "Z", "NS", "NS", "NM", "NM"),
+    ("PS", "Z", "NS", "NM", "NM", "NM", "NB"),
+    ("Z", "Z", "NM", "NM", "NM", "NB", "NB"),
+)
+TABLE_II_DKI: tuple[tuple[str, ...], ...] = (
+    ("NB", "NB", "NM", "NM", "NS", "Z", "Z"),
+    ("NB", "NB", "NM", "NS", "NS", "Z", "Z"),
+    ("NB", "NM", "NM", "NS", "Z", "PS", "PS"),
+    ("NM", "NM", "NS", "Z", "PS", "PM", "PM"),
+    ("NS", "NS", "Z", "PS", "PS", "PM", "PB"),
+    ("Z", "Z", "PS", "PS", "PM", "PB", "PB"),
+    ("Z", "Z", "PS", "PM", "PM", "PB", "PB"),
+)
+
+
+class FuzzyError(ValueError):
+    """An invalid fuzzy system or input; the message names the field, the value and the limit."""
+
+
+def set_names(k: int) -> tuple[str, ...]:
+    """Linguistic names of k sets: the paper's seven for k = 7, else N3..N1 Z P1..P3 style."""
+    if k == 7:
+        return SET_NAMES_7
+    h = (k - 1) // 2
+    return tuple([f"N{h - i}" for i in range(h)] + ["Z"] + [f"P{i + 1}" for i in range(h)])
+
+
+def _f64(x: Any, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.array(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise FuzzyError(f"{name}: not an array of numbers") from exc
+    if arr.shape != shape:
+        raise FuzzyError(f"{name}: shape {arr.shape} must be {shape}")
+    if not np.isfinite(arr).all():
+        raise FuzzyError(f"{name}: {arr[~np.isfinite(arr)].flat[0]} is not a finite number")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class FuzzySystem:
+    """A 2-input, 2-output Mamdani system.
+
+    ``input_sets[v, s] = (centre, sigma)`` for v in (e, ec); ``output_sets[o, s] = (a, b, c)``
+    for o in (dKp, dKi); ``rules[o, i_ec, i_e]`` = output set index or -1 (no rule).
+    """
+
+    input_sets: NDArray[np.float64]
+    output_sets: NDArray[np.float64]
+    rules: NDArray[np.int64]
+    universe: tuple[float, float] = (-3.0, 3.0)
+    _packed: dict[tuple[int, int], NDArray[np.float64]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        lo, hi = (float(u) for u in self.universe)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise FuzzyError(f"universe: {self.universe} must be two finite numbers, low < high")
+        object.__setattr__(self, "universe", (lo, hi))
+        ins = np.asarray(self.input_sets, dtype=np.float64)
+        if ins.ndim != 3 or ins.shape[0] != 2 or ins.shape[2] != 2:
+            raise FuzzyError(f"input_sets: shape {ins.shape} must be (2, k, 2)")
+        k = ins.shape[1]
+        if k < 2:
+            raise FuzzyError(f"input_sets: k = {k} sets must be at least 2")
+        ins = _f64(ins, (2, k, 2), "input_sets")
+        outs = _f64(self.output_sets, (2, k, 3), "output_sets")
+        try:
+            rules = np.array(self.rules, dtype=np.int64)
+        except (TypeError, ValueError) as exc:
+            raise FuzzyError("rules: not an array of set indices") from exc
+        if rules.shape != (2, k, k):
+            raise FuzzyError(f"rules: shape {rules.shape} must be (2, {k}, {k})")
+        for v in range(2):
+            for s in range(k):
+                sigma = ins[v, s, 1]
+                if not sigma > 0:
+                    raise FuzzyError(
+                        f"input_sets[{INPUT_NAMES[v]}][{s}].sigma = {sigma} must be > 0"
+                    )
+        for o in range(2):
+            for s in range(k):
+                a, b, c = outs[o, s]
+                if not (a <= b <= c and a < c):
+                    raise FuzzyError(
+                        f"output_sets[{OUTPUT_NAMES[o]}][{s}] = ({a}, {b}, {c}) must satisfy "
+                        "a <= b <= c with a < c"
+                    )
+        bad = (rules < -1) | (rules >= k)
+        if bad.any():
+            o, i, j = (int(x) for x in np.argwhere(bad)[0])
+            raise FuzzyError(
+                f"rules[{OUTPUT_NAMES[o]}][ec={i}][e={j}] = {rules[o, i, j]} "
+                f"must be in [-1, {k - 1}]"
+            )
+        for arr in (ins, outs, rules):
+            arr.setflags(write=False)
+        object.__setattr__(self, "input_sets", ins)
+        object.__setattr__(self, "output_sets", outs)
+        object.__setattr__(self, "rules", rules)
+
+    @property
+    def k(self) -> int:
+        return int(self.input_sets.shape[1])
+
+    def pack(self, method: str = "exact", n: int | None = None) -> NDArray[np.float64]:
+        """The packed float64 array the compiled kernels take (layout: fuzzy_kernels).
+
+        ``method``: "exact" (analytic centroid), "sampled" (n output samples, default 101) or
+        "lut" (n x n table with bilinear interpolation, default 121). Cached per (method, n).
+        """
+        if method not in METHODS:
+            raise FuzzyError(f"method: {method!r} must be one of {sorted(METHODS)}")
+        m = METHODS[method]
+        if n is None:
+            n = DEFAULT_LUT_SIZE if m == fk.METHOD_LUT else DEFAULT_SAMPLES
+        if m != fk.METHOD_EXACT and not (isinstance(n, int) and 2 <= n <= 4001):
+            raise FuzzyError(f"n: {n!r} must be an integer in [2, 4001]")
+        if m == fk.METHOD_EXACT:
+            n = 0
+        key = (m, n)
+        if key not in self._packed:
+            k = self.k
+            head = [float(k), self.universe[0], self.universe[1], float(m), float(n)]
+            body = np.concatenate(
+                [
+                    np.asarray(head),
+                    self.input_sets.ravel(),
+                    self.output_sets.ravel(),
+                    self.rules.astype(np.float64).ravel(),
+                ]
+            )
+            if m == fk.METHOD_LUT:
+                table = np.empty((2, n, n))
+                fk.fill_lut(body, n, table)
+                body = np.concatenate([body, table.ravel()])
+            body.setflags(write=False)
+            self._packed[key] = body
+        return self._packed[key]
+
+    def evaluate(
+        self, e: float, ec: float, method: str = "exact", n: int | None = None
+    ) -> tuple[float, float]:
+        """Crisp (dKp, dKi) for quantised inputs; outside the universe clipped, NaN refused."""
+        for name, x in (("e", e), ("ec", ec)):
+            if not isinstance(x, (int, float, np.floating, np.integer)) or math.isnan(x):
+                raise FuzzyError(f"{name} = {x!r} is not a number")
+        return fk.fis_eval(self.pack(method, n), float(e), float(ec))
+
+
+def _names_to_indices(table: tuple[tuple[str, ...], ...]) -> list[list[int]]:
+    return [[SET_NAMES_7.index(name) for name in row] for row in table]
+
+
+TABLE_II_RULES: NDArray[np.int64] = np.array(
+    [_names_to_indices(TABLE_II_DKP), _names_to_indices(TABLE_II_DKI)], dtype=np.int64
+)
+"""Table II as indices: ``TABLE_II_RULES[o, i_ec, i_e]``, o = 0 dKp, 1 dKi."""
+
+
+def even_input_sets(
+    k: int = 7, universe: tuple[float, float] = (-3.0, 3.0)
+) -> NDArray[np.float64]:
+    """k Gaussian sets evenly spaced on the universe, neighbours crossing at 0.5 (both inputs)."""
+    lo, hi = universe
+    centres = np.linspace(lo, hi, k)
+    sigma = (hi - lo) / (k - 1) / 2.0 / math.sqrt(2.0 * math.log(2.0))
+    one = np.stack([centres, np.full(k, sigma)], axis=1)
+    return np.stack([one, one])
+
+
+def even_output_sets(
+    k: int = 7, universe: tuple[float, float] = (-3.0, 3.0)
+) -> NDArray[np.float64]:
+    """k triangles (c - step, c, c + step) evenly spaced on the universe (both outputs)."""
+    lo, hi = universe
+    centres = np.linspace(lo, hi, k)
+    step = (hi - lo) / (k - 1)
+    one = np.stack([centres - step, centres, centres + step], axis=1)
+    return np.stack([one, one])
+
+
+def table_ii_system() -> FuzzySystem:
+    """The paper's untuned system: evenly spaced default sets and Table II's rules."""
+    return FuzzySystem(even_input_sets(), even_output_sets(), TABLE_II_RULES.copy())
