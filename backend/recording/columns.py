@@ -1,0 +1,51 @@
+"""What one recorded sample holds: the column names, their units and their SQLite types.
+
+A sample is a plain tuple in :data:`SAMPLE_COLUMNS` order, so the control loop's tick listener
+builds it with no allocation beyond the tuple and the writer hands it straight to
+``executemany``. Names carry their unit (``_deg``, ``_deg_s``, ``_v``, ``_a``, ``_s``), as at
+every API boundary; the CSV header is these names and :data:`UNITS` spells the units out.
+``*_ref_*`` is the desired value (the trajectory's or the goto's target, paper Eq. 22/25) and
+``*_error_deg`` is desired minus actual; they are empty (NULL) while there is no target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    name: str
+    sql_type: str  # "REAL" | "TEXT"
+    unit: str  # "" for unitless text
+    description: str
+
+
+SAMPLE_COLUMNS: tuple[Column, ...] = (
+    Column("t_s", "REAL", "s", "control-loop clock (the state's t_s)"),
+    Column("pitch_ref_deg", "REAL", "deg", "desired pitch"),
+    Column("azimuth_ref_deg", "REAL", "deg", "desired azimuth"),
+    Column("pitch_deg", "REAL", "deg", "actual pitch (forward kinematics, Eq. 10)"),
+    Column("azimuth_deg", "REAL", "deg", "actual azimuth (forward kinematics, Eq. 10)"),
+    Column("pitch_error_deg", "REAL", "deg", "desired minus actual pitch"),
+    Column("azimuth_error_deg", "REAL", "deg", "desired minus actual azimuth"),
+    Column("theta1_deg", "REAL", "deg", "slider D rail angle"),
+    Column("theta2_deg", "REAL", "deg", "slider A rail angle"),
+    Column("speed1_deg_s", "REAL", "deg/s", "slider D measured speed"),
+    Column("speed2_deg_s", "REAL", "deg/s", "slider A measured speed"),
+    Column("speed1_ref_deg_s", "REAL", "deg/s", "slider D speed reference"),
+    Column("speed2_ref_deg_s", "REAL", "deg/s", "slider A speed reference"),
+    Column("voltage1_v", "REAL", "V", "motor 1 armature voltage"),
+    Column("voltage2_v", "REAL", "V", "motor 2 armature voltage"),
+    Column("current1_a", "REAL", "A", "motor 1 current"),
+    Column("current2_a", "REAL", "A", "motor 2 current"),
+    Column("mode", "TEXT", "", "idle|jog|goto|trajectory|hold|estop|fault"),
+    Column("faults", "TEXT", "", "active faults, separated by '; '"),
+)
+
+COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in SAMPLE_COLUMNS)
+UNITS: dict[str, str] = {c.name: c.unit for c in SAMPLE_COLUMNS}
+INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMN_NAMES)}
+
+Sample = tuple[float | str | None, ...]
+"""One row in :data:`COLUMN_NAMES` order."""

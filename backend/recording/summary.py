@@ -1,0 +1,126 @@
+"""A session's summary, accumulated batch by batch so an hour-long run never sits in memory.
+
+Per axis (pitch, azimuth): ITAE, ``J = integral of t |e(t)| dt`` (paper Eq. 23, trapezoid rule
+over the recorded samples) with ``t`` counted from the session's first sample, and the error band
+``[min, max]`` of the signed tracking error (desired minus actual), as ``pedestal simulate``
+reports it, plus the RMS error. Only samples that have a target (a non-NULL error) count; a
+stretch without a target breaks the ITAE integral rather than bridging it. Also: duration,
+sample count, the modes seen and every distinct fault with the loop time it first appeared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from backend.recording.columns import INDEX, Sample
+
+AXES: tuple[str, ...] = ("pitch", "azimuth")
+_T = INDEX["t_s"]
+_ERR = {"pitch": INDEX["pitch_error_deg"], "azimuth": INDEX["azimuth_error_deg"]}
+_MODE = INDEX["mode"]
+_FAULTS = INDEX["faults"]
+
+
+class _AxisAccumulator:
+    """Running ITAE and error statistics of one axis."""
+
+    def __init__(self) -> None:
+        self.itae = 0.0
+        self.count = 0
+        self.sum_sq = 0.0
+        self.min_error = math.inf
+        self.max_error = -math.inf
+        self._last: tuple[float, float] | None = None  # (t from start, error) carried over
+
+    def add(self, t_s: np.ndarray, error_deg: np.ndarray) -> None:
+        """Add a batch (times from the session start, errors; NaN where there is no target)."""
+        has = ~np.isnan(error_deg)
+        if self._last is not None and has.size and has[0]:
+            t_s = np.concatenate(([self._last[0]], t_s))
+            error_deg = np.concatenate(([self._last[1]], error_deg))
+            has = np.concatenate(([True], has))
+            fresh = slice(1, None)
+        else:
+            fresh = slice(0, None)
+        # ITAE over each run of consecutive samples that have a target; a gap breaks the run.
+        if has.size:
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], has.view(np.int8), [0]))))
+            for start, stop in zip(edges[::2], edges[1::2], strict=True):
+                if stop - start >= 2:
+                    tt = t_s[start:stop]
+                    self.itae += float(np.trapezoid(tt * np.abs(error_deg[start:stop]), tt))
+        new_err = error_deg[fresh][has[fresh]]
+        if new_err.size:
+            self.count += int(new_err.size)
+            self.sum_sq += float(np.dot(new_err, new_err))
+            self.min_error = min(self.min_error, float(new_err.min()))
+            self.max_error = max(self.max_error, float(new_err.max()))
+        self._last = (float(t_s[-1]), float(error_deg[-1])) if has.size and has[-1] else None
+
+    def result(self) -> dict[str, Any]:
+        if self.count == 0:
+            return {
+                "itae": None,
+                "samples_with_target": 0,
+                "error_band_deg": None,
+                "rms_error_deg": None,
+            }
+        return {
+            "itae": self.itae,
+            "samples_with_target": self.count,
+            "error_band_deg": [self.min_error, self.max_error],
+            "rms_error_deg": math.sqrt(self.sum_sq / self.count),
+        }
+
+
+class SummaryAccumulator:
+    """Feed it the session's samples in order, batch by batch; ``result()`` is the summary."""
+
+    def __init__(self) -> None:
+        self._axes = {axis: _AxisAccumulator() for axis in AXES}
+        self._t0: float | None = None
+        self._t_last: float | None = None
+        self.samples = 0
+        self._modes: dict[str, None] = {}
+        self._faults: dict[str, float] = {}
+
+    def add(self, rows: Sequence[Sample]) -> None:
+        if not rows:
+            return
+        t = np.fromiter((r[_T] for r in rows), dtype=float, count=len(rows))
+        if self._t0 is None:
+            self._t0 = float(t[0])
+        self._t_last = float(t[-1])
+        self.samples += len(rows)
+        rel = t - self._t0
+        for axis, col in _ERR.items():
+            e = np.fromiter(
+                (math.nan if r[col] is None else r[col] for r in rows), dtype=float, count=len(rows)
+            )
+            self._axes[axis].add(rel, e)
+        for r in rows:
+            mode = r[_MODE]
+            if mode not in self._modes:
+                self._modes[str(mode)] = None
+            if r[_FAULTS]:
+                for fault in str(r[_FAULTS]).split("; "):
+                    self._faults.setdefault(fault, float(r[_T]))
+
+    def add_all(self, batches: Iterable[Sequence[Sample]]) -> SummaryAccumulator:
+        for batch in batches:
+            self.add(batch)
+        return self
+
+    def result(self) -> dict[str, Any]:
+        duration = 0.0 if self._t0 is None else float(self._t_last - self._t0)
+        return {
+            "duration_s": duration,
+            "samples": self.samples,
+            "axes": {axis: acc.result() for axis, acc in self._axes.items()},
+            "modes": list(self._modes),
+            "faults": [{"fault": f, "first_t_s": t} for f, t in self._faults.items()],
+        }
