@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES: tuple[str, ...] = ("kinematics",)
+COMMAND_MODULES: tuple[str, ...] = ("kinematics", "serve")
 
 
 class CliError(Exception):

@@ -1,0 +1,35 @@
+"""FastAPI dependencies: the services the routes use, as ``Annotated`` aliases.
+
+Routes take e.g. ``commands: CommandsDep``; the objects come from ``app.state`` where the
+app factory and the lifespan's components put them (``backend/app.py``). A component that
+exposes something to routes adds one getter and one alias here. ``HTTPConnection`` (not
+``Request``) so the same dependencies work in WebSocket routes.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends
+from starlette.requests import HTTPConnection
+
+from backend.console import Console
+from backend.services.commands import CommandService
+from backend.settings import Settings
+
+
+def get_console(conn: HTTPConnection) -> Console:
+    return conn.app.state.console
+
+
+def get_commands(conn: HTTPConnection) -> CommandService:
+    return conn.app.state.console.commands
+
+
+def get_settings(conn: HTTPConnection) -> Settings:
+    return conn.app.state.settings
+
+
+ConsoleDep = Annotated[Console, Depends(get_console)]
+CommandsDep = Annotated[CommandService, Depends(get_commands)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]

@@ -1,0 +1,15 @@
+"""The /api/v1 router: every resource's router, included once. Adding a resource is one line."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from backend.api.routes import config, controller, health, motion, state, ws
+
+api_router = APIRouter()
+api_router.include_router(state.router)
+api_router.include_router(motion.router)
+api_router.include_router(controller.router)
+api_router.include_router(config.router)
+api_router.include_router(health.router)
+api_router.include_router(ws.router)

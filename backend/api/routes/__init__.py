@@ -1,0 +1,1 @@
+"""One router per resource; each is included in :mod:`backend.api.main`."""

@@ -1,0 +1,56 @@
+"""GET /config: geometry, limits, rates and versions the console runs with."""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+from fastapi import APIRouter
+from pydantic import BaseModel
+
+from backend.api.deps import ConsoleDep
+
+router = APIRouter(tags=["config"])
+
+
+class ConfigPublic(BaseModel):
+    geometry: dict[str, float]
+    limits: dict[str, float]
+    alpha_deg: float
+    rates: dict[str, float]
+    board: str
+    versions: dict[str, str]
+
+
+def _version(package: str) -> str:
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "unknown"
+
+
+@router.get("/config")
+async def read_config(console: ConsoleDep) -> ConfigPublic:
+    g: dict[str, Any] = console.geometry.as_dict()
+    limits = console.commands.limits
+    s = console.settings
+    return ConfigPublic(
+        geometry=g["geometry"],
+        limits={
+            **g["limits"],
+            "max_rate_deg_s": limits.max_rate_deg_s,
+            "max_slider_speed_deg_s": limits.max_slider_speed_deg_s,
+            "accel_deg_s2": limits.accel_deg_s2,
+        },
+        alpha_deg=g["alpha_deg"],
+        rates={
+            "loop_rate_hz": s.rate_hz,
+            "goto_rate_deg_s": s.goto_rate_deg_s,
+            "jog_deadman_s": s.jog_deadman_s,
+            "ws_default_rate_hz": min(50.0, s.rate_hz),
+        },
+        board=s.board,
+        versions={
+            name: _version(name) for name in ("pedestal", "fastapi", "numba", "numpy", "uvicorn")
+        },
+    )

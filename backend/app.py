@@ -1,0 +1,120 @@
+"""The FastAPI app factory: settings in, app out (``create_app(settings)``).
+
+The app's lifespan starts the :data:`COMPONENTS` in order and stops them in reverse. A
+component is a name and a factory ``factory(console) -> async context manager``; the object
+it yields is stored as ``app.state.<name>`` (and read by routes through
+``backend/api/deps.py``). Adding a part of the service (the session recorder, the viser view,
+the rotctld server) is one entry in :data:`COMPONENTS` and one dependency in deps.py.
+
+:class:`~backend.console.Console` holds only what every component needs to attach itself:
+the settings, the geometry, the control loop (for ``add_tick_listener``) and the command
+service (the one path to the motors).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from backend.api.errors import install_error_handlers
+from backend.api.main import api_router
+from backend.api.security import TokenGuard
+from backend.boards import make_board
+from backend.console import Component, Console
+from backend.control_loop import ControlLoop
+from backend.services.commands import CommandService
+from backend.services.controller import ControllerService
+from backend.services.limits import motion_limits
+from backend.settings import Settings, check_exposure
+from pedestal_core.geometry import TABLE_IV, Geometry, load_geometry
+
+log = logging.getLogger(__name__)
+
+API_PREFIX = "/api/v1"
+__version__ = "0.1.0"
+
+
+@asynccontextmanager
+async def _run_control_loop(console: Console) -> AsyncIterator[ControlLoop]:
+    await console.control_loop.start()
+    try:
+        yield console.control_loop
+    finally:
+        await console.control_loop.close()
+
+
+COMPONENTS: list[Component] = [
+    Component("control_loop", _run_control_loop),
+]
+"""Started in this order, stopped in reverse; add one line per part of the service."""
+
+
+def load_console_geometry(settings: Settings) -> Geometry:
+    return load_geometry(settings.geometry_file) if settings.geometry_file else TABLE_IV
+
+
+def build_console(settings: Settings) -> Console:
+    """Everything the service runs, wired but not started (the lifespan starts it)."""
+    geometry = load_console_geometry(settings)
+    controller = ControllerService(geometry=geometry, rate_hz=settings.rate_hz)
+    limits = motion_limits(settings, geometry)
+    loop = ControlLoop(
+        make_board(settings, geometry),
+        geometry,
+        rate_hz=settings.rate_hz,
+        controller=controller.build(),
+        accel_deg_s2=settings.accel_deg_s2,
+        jog_deadman_s=settings.jog_deadman_s,
+        max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
+    )
+    loop.approach_rate_deg_s = settings.goto_rate_deg_s
+    commands = CommandService(
+        loop,
+        controller=controller,
+        goto_rate_deg_s=settings.goto_rate_deg_s,
+        limits=limits,
+    )
+    return Console(settings=settings, geometry=geometry, control_loop=loop, commands=commands)
+
+
+def create_app(settings: Settings, *, components: list[Component] | None = None) -> FastAPI:
+    """Build the app. Refuses (``SettingsError``) to serve beyond loopback without a token."""
+    check_exposure(settings)
+    console = build_console(settings)
+    parts = COMPONENTS if components is None else components
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        async with contextlib.AsyncExitStack() as stack:
+            for part in parts:
+                exposed = await stack.enter_async_context(part.factory(console))
+                setattr(app.state, part.name, exposed)
+                log.info("started %s", part.name)
+            yield
+            log.info("stopping %s", ", ".join(p.name for p in reversed(parts)))
+
+    app = FastAPI(
+        title="pedestal console",
+        version=__version__,
+        description="Console for the 2-DOF parallel antenna pedestal (He, Duan et al.).",
+        lifespan=lifespan,
+    )
+    app.state.console = console
+    app.state.settings = settings
+    install_error_handlers(app)
+    app.include_router(api_router, prefix=API_PREFIX)
+    _mount_frontend(app, settings.static_dir)
+    if settings.token:
+        app.add_middleware(TokenGuard, token=settings.token)
+    return app
+
+
+def _mount_frontend(app: FastAPI, static_dir: Path) -> None:
+    """Serve the dashboard at / (index.html when present); mounted after the API routes."""
+    app.mount("/", StaticFiles(directory=static_dir, html=True, check_dir=False), name="frontend")

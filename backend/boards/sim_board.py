@@ -1,0 +1,87 @@
+"""The simulated motor board: the Step 3 plant under its PD speed loops, in real time.
+
+Wraps :class:`pedestal_core.drive.SpeedLoopDrive` (two DC gear motors, friction, backlash,
+attitude-dependent load, encoder quantisation, inner PD speed loops of Eq. 15). Each
+:meth:`~backend.boards.base.Board.exchange` first advances the drive by the real time elapsed
+since the previous exchange under the previous command (what a real board did meanwhile),
+returns the feedback sampled now, and applies the new command from now on. So an estop sent in
+one tick shows zero volts in the next tick's feedback, exactly as on hardware.
+
+The drive starts at rest at ``sim_start_pitch_deg`` / ``sim_start_azimuth_deg`` (settings).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback
+from pedestal_core.kinematics import inverse
+
+if TYPE_CHECKING:
+    from backend.settings import Settings
+    from pedestal_core.geometry import Geometry
+
+MAX_CATCH_UP_S = 1.0
+"""Longest interval simulated in one exchange; a longer stall (the process was suspended) is
+simulated as this long and counted in ``link.details["stalls"]``."""
+
+
+class SimulatedBoard(Board):
+    """In-process board backend running the plant model in real time (like python-can's
+    virtual bus: the same loop and the same tests run without hardware)."""
+
+    name = "sim"
+
+    def __init__(self, settings: Settings, geometry: Geometry, *, seed: int = 0) -> None:
+        super().__init__()
+        self._geometry = geometry
+        self._seed = seed
+        self._start_pitch_deg = settings.sim_start_pitch_deg
+        self._start_azimuth_deg = settings.sim_start_azimuth_deg
+        self._command = DISABLED
+        self._last_s = 0.0
+        self._drive = None
+        self.link.details["stalls"] = 0
+
+    async def _open(self) -> None:
+        from pedestal_core.drive import SpeedLoopDrive
+
+        theta1, theta2 = inverse(
+            math.radians(self._start_pitch_deg),
+            math.radians(self._start_azimuth_deg),
+            self._geometry,
+        )
+        self._drive = SpeedLoopDrive(geometry=self._geometry, seed=self._seed)
+        self._drive.reset(theta1_deg=math.degrees(theta1), theta2_deg=math.degrees(theta2))
+        self._command = DISABLED
+        self._last_s = time.perf_counter()
+
+    async def _exchange(self, command: BoardCommand) -> BoardFeedback:
+        now = time.perf_counter()
+        elapsed = now - self._last_s
+        self._last_s = now
+        if elapsed > MAX_CATCH_UP_S:
+            self.link.details["stalls"] = int(self.link.details["stalls"]) + 1
+            elapsed = MAX_CATCH_UP_S
+        previous = self._command
+        fb = self._drive.advance(
+            previous.speed1_ref_deg_s,
+            previous.speed2_ref_deg_s,
+            elapsed,
+            enabled=previous.enabled and not previous.estop,
+        )
+        self._command = command
+        return BoardFeedback(
+            t_s=fb.t_s,
+            theta1_deg=fb.theta1_deg,
+            theta2_deg=fb.theta2_deg,
+            speed1_deg_s=fb.speed1_deg_s,
+            speed2_deg_s=fb.speed2_deg_s,
+            voltage1_v=fb.voltage1_v,
+            voltage2_v=fb.voltage2_v,
+            current1_a=fb.current1_a,
+            current2_a=fb.current2_a,
+            status=frozenset({"estop"}) if previous.estop else frozenset(),
+        )

@@ -1,0 +1,62 @@
+"""``pedestal serve``: the console service (REST + WebSocket API, control loop, dashboard).
+
+Flags win over ``PEDESTAL_*`` environment variables, which win over ``--config FILE``, which
+wins over the defaults (backend/settings.py). Prints the address it serves once it listens.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+from backend.cli import CliError
+from backend.settings import SettingsError, check_exposure, load_settings
+
+FLAGS: dict[str, str] = {
+    "host": "--host",
+    "port": "--port",
+    "board": "--board",
+    "rate_hz": "--rate-hz",
+    "data_dir": "--data-dir",
+    "token": "--token",
+    "config": "--config",
+}
+"""Settings that have a flag here (others engineers add theirs: one entry and one argument)."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="start the console service (default http://127.0.0.1:8000)")
+    p.add_argument("--host", metavar="ADDR", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, metavar="N", help="HTTP port (default 8000; 0: any)")
+    p.add_argument("--board", choices=("sim", "serial"), help="motor board (default sim)")
+    p.add_argument("--rate-hz", type=float, metavar="HZ", help="control loop rate (200)")
+    p.add_argument("--data-dir", metavar="DIR", help="data directory (default ./data)")
+    p.add_argument("--token", metavar="TOKEN", help="bearer token the API requires")
+    p.add_argument("--config", metavar="FILE", help="settings TOML file")
+    p.set_defaults(func=_serve)
+
+
+def flag_values(args: argparse.Namespace) -> dict[str, object]:
+    """The settings the user gave on the command line (unset flags are None)."""
+    return {name: getattr(args, name, None) for name in FLAGS}
+
+
+def _serve(args: argparse.Namespace) -> int:
+    try:
+        settings = load_settings(flag_values(args))
+        check_exposure(settings)
+    except SettingsError as exc:
+        raise CliError(str(exc)) from exc
+    logging.basicConfig(
+        level=settings.log_level.upper(), format="%(levelname)s %(name)s: %(message)s"
+    )
+    from backend.server import serve
+
+    def announce(url: str) -> None:
+        print(
+            f"pedestal console on {url}  (board {settings.board}, {settings.rate_hz:g} Hz; "
+            f"API {url}/api/v1, docs {url}/docs)",
+            flush=True,
+        )
+
+    return serve(settings, on_started=announce)

@@ -1,0 +1,32 @@
+"""What the service's components share: :class:`Console` (the wired parts) and
+:class:`Component` (a part the app's lifespan starts and stops; see ``backend/app.py``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from contextlib import AbstractAsyncContextManager
+from dataclasses import dataclass
+from typing import Any
+
+from backend.control_loop import ControlLoop
+from backend.services.commands import CommandService
+from backend.settings import Settings
+from pedestal_core.geometry import Geometry
+
+
+@dataclass(frozen=True)
+class Console:
+    """What a component gets to attach itself to the running console."""
+
+    settings: Settings
+    geometry: Geometry
+    control_loop: ControlLoop
+    commands: CommandService
+
+
+@dataclass(frozen=True)
+class Component:
+    """A part of the service started by the lifespan; ``factory`` yields what routes use."""
+
+    name: str
+    factory: Callable[[Console], AbstractAsyncContextManager[Any]]

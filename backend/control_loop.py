@@ -1,0 +1,553 @@
+"""The console's control loop: an asyncio task at a fixed rate with absolute deadlines.
+
+Per tick (paper Fig. 6, the dual loop, with the board closing the inner speed loops):
+
+1. ``board.exchange`` sends the previous tick's speed references and reads the sliders,
+2. forward kinematics (Eq. 10, ``check_limits=False`` so an overshoot is reported, not raised),
+3. the reference moves one period (goto/jog/stop ramps from :mod:`pedestal_core.setpoint`,
+   or a trajectory's ``sample``),
+4. the outer attitude controller (none | PI | FPI, Eqs. 16-17) per axis on the error, added to
+   the reference rate,
+5. the inverse Jacobian (Eq. 14) maps the attitude rates to slider speed references.
+
+Deadlines are ``t0 + k * period`` (no drift); a tick that ends after the next deadline counts
+as an overrun and the missed deadlines are skipped. Nothing slow happens inside a tick: no
+disk, no JSON, no network; tick listeners (:meth:`ControlLoop.add_tick_listener`) must only
+hand the sample on (e.g. ``queue.put_nowait``).
+
+Everything here runs on the service's event loop thread; commands arrive through
+:class:`backend.services.commands.CommandService` only, between ticks, so no locks are needed.
+
+Modes and what each command does to a motion in progress:
+
+========== ================================================================================
+idle       motors off (enabled=False), no reference. Start-up, and after ``reset``.
+jog        reference rates ramp (at ``accel_deg_s2``) to the jog rates; braking before the
+           envelope; the dead-man (``jog_deadman_s``) turns an unrefreshed jog into a stop.
+goto       reference heads for the goal at ``max_rate_deg_s`` / ``accel_deg_s2``; preempts
+           jog, goto, hold and a trajectory without a step in reference position or rate.
+trajectory approach (a goto to the first pose) then the trajectory's own clock; at its end
+           the loop holds its last pose.
+hold       reference rates ramp to zero (a ``stop`` decelerates within limits) and the
+           reference then stays put; the outer controller holds it.
+estop      motors cut on the next tick (estop=True to the board), latched until ``reset``.
+fault      a lost link, unreachable slider pair or a pose beyond the envelope margin: motors
+           off, latched until ``reset``; ``faults`` says why.
+========== ================================================================================
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, BoardLinkError
+from pedestal_core.control import DualLoopController
+from pedestal_core.geometry import Geometry
+from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward
+from pedestal_core.setpoint import AxisSetpoint, toward_position, toward_rate
+
+log = logging.getLogger(__name__)
+
+ENVELOPE_MARGIN_DEG = 3.0
+"""How far the measured pose may leave the envelope (overshoot, a shove) before the loop
+faults. 3 deg is a few times the error bands the paper reports (about +-0.5 deg)."""
+
+APPROACH_TOLERANCE_DEG = 0.1
+"""A trajectory's clock starts once the measured pose is this close to its first pose..."""
+APPROACH_SETTLE_LIMIT_S = 2.0
+"""...or this long after the approach ramp arrived, whichever comes first."""
+
+
+class Trajectory(Protocol):
+    """What the loop needs of a :mod:`pedestal_core.trajectory` trajectory."""
+
+    @property
+    def duration_s(self) -> float: ...
+
+    def sample(self, t_s: float) -> tuple[float, float, float, float]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class TickSample:
+    """One tick, as tick listeners and the state snapshot see it. NaN where there is no
+    reference (idle, estop, fault). Errors are reference minus measured."""
+
+    tick: int
+    t_s: float
+    period_s: float
+    mode: str
+    pitch_deg: float
+    azimuth_deg: float
+    theta1_deg: float
+    theta2_deg: float
+    ref_pitch_deg: float
+    ref_azimuth_deg: float
+    ref_pitch_rate_deg_s: float
+    ref_azimuth_rate_deg_s: float
+    error_pitch_deg: float
+    error_azimuth_deg: float
+    speed1_deg_s: float
+    speed2_deg_s: float
+    speed1_ref_deg_s: float
+    speed2_ref_deg_s: float
+    voltage1_v: float
+    voltage2_v: float
+    current1_a: float
+    current2_a: float
+    faults: tuple[str, ...]
+    trajectory_id: str | None
+    trajectory_elapsed_s: float
+
+
+TickListener = Callable[[TickSample], None]
+
+
+class PeriodStats:
+    """Tick period statistics in O(1) per tick: a 10 us histogram up to 100 ms plus the max."""
+
+    BIN_S = 10e-6
+    BINS = 10_000
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.counts = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.n = 0
+        self.max_s = 0.0
+        centres = (np.arange(self.BINS + 1) + 0.5) * self.BIN_S
+        self._by_error = np.argsort(np.abs(centres - period_s), kind="stable")
+        self._errors = np.abs(centres - period_s)[self._by_error]
+
+    def add(self, period_s: float) -> None:
+        self.counts[min(int(period_s / self.BIN_S), self.BINS)] += 1
+        self.n += 1
+        if period_s > self.max_s:
+            self.max_s = period_s
+
+    def reset(self) -> None:
+        self.counts[:] = 0
+        self.n = 0
+        self.max_s = 0.0
+
+    def quantile_s(self, q: float) -> float:
+        if self.n == 0:
+            return 0.0
+        index = int(np.searchsorted(np.cumsum(self.counts), q * self.n))
+        return (index + 0.5) * self.BIN_S
+
+    def error_quantile_s(self, q: float) -> float:
+        """Quantile of |period - nominal| (bin resolution, 10 us)."""
+        if self.n == 0:
+            return 0.0
+        index = int(np.searchsorted(np.cumsum(self.counts[self._by_error]), q * self.n))
+        return float(self._errors[min(index, len(self._errors) - 1)]) + 0.5 * self.BIN_S
+
+
+def warm_up(controller: DualLoopController) -> None:
+    """Run one step of a copy of ``controller`` so that loading its compiled kernels (numba)
+    happens now, not inside the first tick that uses it."""
+    DualLoopController(controller.config).step(
+        pitch_ref_deg=45.0,
+        azimuth_ref_deg=0.0,
+        pitch_rate_ref_deg_s=0.0,
+        azimuth_rate_ref_deg_s=0.0,
+        pitch_deg=45.0,
+        azimuth_deg=0.0,
+        dtheta_dphi=0.5,
+        dt_s=0.005,
+    )
+
+
+class ControlLoop:
+    """Runs the dual loop on a board at ``rate_hz``; see the module docstring for the modes."""
+
+    def __init__(
+        self,
+        board: Board,
+        geometry: Geometry,
+        *,
+        rate_hz: float,
+        controller: DualLoopController,
+        accel_deg_s2: float,
+        jog_deadman_s: float,
+        max_slider_speed_deg_s: float,
+    ) -> None:
+        self.board = board
+        self.geometry = geometry
+        self.rate_hz = rate_hz
+        self.period_s = 1.0 / rate_hz
+        self.accel_deg_s2 = accel_deg_s2
+        self.jog_deadman_s = jog_deadman_s
+        self.max_slider_speed_deg_s = max_slider_speed_deg_s
+        self.stats = PeriodStats(self.period_s)
+        self.ticks = 0
+        self.overruns = 0
+        self.mode = "idle"
+        self.faults: list[str] = []
+        self.latest: TickSample | None = None
+        self._controller = controller
+        self._listeners: list[TickListener] = []
+        self._task: asyncio.Task[None] | None = None
+        self._t0 = 0.0
+        self._last_start = 0.0
+        self._command: BoardCommand = DISABLED
+        # reference state
+        self._pitch = AxisSetpoint(0.0)
+        self._azimuth = AxisSetpoint(0.0)
+        self._has_reference = False
+        self._goal: tuple[float, float] | None = None
+        self._goal_rate_deg_s = 0.0
+        self._jog_rates = (0.0, 0.0)
+        self._jog_refreshed_s = 0.0
+        self._trajectory: Trajectory | None = None
+        self._trajectory_id: str | None = None
+        self._trajectory_phase = "running"
+        self._trajectory_t0 = 0.0
+        self._approach_arrived_s: float | None = None
+        self._measured: tuple[float, float] = (math.nan, math.nan)
+
+    # ---- lifecycle -------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Compile-warm the controller, open the board, read the pose, start the task."""
+        warm_up(self._controller)
+        await self.board.open()
+        fb = await self.board.exchange(DISABLED)
+        self._t0 = time.perf_counter()
+        self._last_start = self._t0
+        self._update_measured(fb)
+        self._task = asyncio.create_task(self._run(), name="control-loop")
+
+    async def close(self) -> None:
+        """Stop the task, send the board one last motors-off command and close it."""
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+            self._task = None
+        try:
+            await self.board.exchange(DISABLED)
+        except BoardLinkError as exc:
+            log.warning("could not send motors-off on shutdown: %s", exc)
+        await self.board.close()
+
+    @property
+    def running(self) -> bool:
+        return self._task is not None and not self._task.done()
+
+    def add_tick_listener(self, listener: TickListener) -> Callable[[], None]:
+        """Call ``listener(sample)`` at the end of every tick; it must not block (hand the
+        sample to a queue). Returns a function that removes the listener. A listener that
+        raises is removed and logged; it never stops the loop."""
+        self._listeners.append(listener)
+
+        def remove() -> None:
+            if listener in self._listeners:
+                self._listeners.remove(listener)
+
+        return remove
+
+    # ---- commands (called by CommandService only, on the loop's thread) --------------
+
+    def now_s(self) -> float:
+        return time.perf_counter() - self._t0
+
+    def _take_reference_from_measured(self) -> None:
+        if not self._has_reference:
+            pitch, azimuth = self._measured
+            self._pitch = AxisSetpoint(pitch)
+            self._azimuth = AxisSetpoint(azimuth)
+            self._has_reference = True
+            self._controller.reset()
+
+    @property
+    def controller_mode(self) -> str:
+        return self._controller.config.mode
+
+    def _clear_trajectory(self) -> None:
+        self._trajectory = None
+        self._trajectory_id = None
+        self._approach_arrived_s = None
+
+    def goto(self, pitch_deg: float, azimuth_deg: float, rate_deg_s: float) -> None:
+        self._take_reference_from_measured()
+        self._clear_trajectory()
+        self._goal = (pitch_deg, azimuth_deg)
+        self._goal_rate_deg_s = rate_deg_s
+        self.mode = "goto"
+
+    def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float) -> None:
+        self._take_reference_from_measured()
+        self._goal = None
+        self._jog_rates = (pitch_rate_deg_s, azimuth_rate_deg_s)
+        self._jog_refreshed_s = self.now_s()
+        self.mode = "jog"
+
+    def stop(self) -> None:
+        """Decelerate within limits and hold (only from a motion: jog, goto, trajectory)."""
+        if self.mode in ("jog", "goto", "trajectory"):
+            self._goal = None
+            self._clear_trajectory()
+            self.mode = "hold"
+
+    def estop(self) -> None:
+        self.mode = "estop"
+        self._has_reference = False
+        self._goal = None
+        self._clear_trajectory()
+        self._command = BoardCommand(False, 0.0, 0.0, estop=True)
+
+    def reset(self) -> None:
+        """Clear a latched estop or fault: motors off, idle."""
+        if self.mode in ("estop", "fault"):
+            self.faults = []
+            self.mode = "idle"
+            self._has_reference = False
+            self._command = DISABLED
+
+    def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
+        self._take_reference_from_measured()
+        self._goal = None
+        self._trajectory = trajectory
+        self._trajectory_id = trajectory_id
+        self._trajectory_phase = "approach"
+        self._approach_arrived_s = None
+        self.mode = "trajectory"
+
+    def set_controller(self, controller: DualLoopController) -> None:
+        """Swap the outer loop (takes effect on the next tick, integrators at zero)."""
+        controller.reset()
+        self._controller = controller
+
+    def trajectory_progress(self) -> tuple[str, str, float, float] | None:
+        """(id, phase, elapsed_s, duration_s) of the running trajectory, or None."""
+        if self._trajectory is None or self._trajectory_id is None:
+            return None
+        elapsed = 0.0
+        if self._trajectory_phase == "running":
+            elapsed = min(self.now_s() - self._trajectory_t0, self._trajectory.duration_s)
+        return self._trajectory_id, self._trajectory_phase, elapsed, self._trajectory.duration_s
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        return self._goal
+
+    # ---- the periodic task -----------------------------------------------------------
+
+    async def _run(self) -> None:
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.period_s
+        while True:
+            delay = deadline - loop.time()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            start = time.perf_counter()
+            period = start - self._last_start
+            self._last_start = start
+            self.stats.add(period)
+            await self._tick(start - self._t0, period)
+            deadline += self.period_s
+            now = loop.time()
+            if now > deadline:
+                missed = math.floor((now - deadline) / self.period_s) + 1
+                self.overruns += missed
+                deadline += missed * self.period_s
+
+    async def _tick(self, t_s: float, period_s: float) -> None:
+        self.ticks += 1
+        try:
+            fb = await self.board.exchange(self._command)
+        except BoardLinkError as exc:
+            self._fault(f"board link lost: {exc}")
+            self._command = DISABLED
+            self._publish(t_s, period_s, None)
+            return
+        self._update_measured(fb)
+        self._command = self._control(t_s, fb)
+        self._publish(t_s, period_s, fb)
+
+    def _update_measured(self, fb: BoardFeedback) -> None:
+        try:
+            pitch, azimuth = forward(
+                math.radians(fb.theta1_deg),
+                math.radians(fb.theta2_deg),
+                self.geometry,
+                check_limits=False,
+            )
+        except KinematicsError as exc:
+            self._measured = (math.nan, math.nan)
+            self._fault(f"kinematics: {exc}")
+            return
+        self._measured = (math.degrees(pitch), math.degrees(azimuth))
+        env = self.geometry.envelope
+        p, a = self._measured
+        m = ENVELOPE_MARGIN_DEG
+        if not env.pitch_min_deg - m <= p <= env.pitch_max_deg + m:
+            self._fault(
+                f"pitch_deg = {p:.2f} is outside the envelope [{env.pitch_min_deg:g}, "
+                f"{env.pitch_max_deg:g}] deg by more than {m:g} deg"
+            )
+        elif not env.azimuth_min_deg - m <= a <= env.azimuth_max_deg + m:
+            self._fault(
+                f"azimuth_deg = {a:.2f} is outside the envelope [{env.azimuth_min_deg:g}, "
+                f"{env.azimuth_max_deg:g}] deg by more than {m:g} deg"
+            )
+
+    def _fault(self, reason: str) -> None:
+        if self.mode == "estop":
+            if reason not in self.faults:
+                self.faults.append(reason)
+            return
+        if self.mode != "fault":
+            log.error("control loop fault: %s", reason)
+        self.mode = "fault"
+        self._has_reference = False
+        self._goal = None
+        self._clear_trajectory()
+        if reason not in self.faults:
+            self.faults.append(reason)
+
+    def _advance_reference(self, t_s: float, dt: float) -> None:
+        env = self.geometry.envelope
+        a_max = self.accel_deg_s2
+        if self.mode == "goto" and self._goal is not None:
+            v = self._goal_rate_deg_s
+            done_p = toward_position(self._pitch, self._goal[0], v, a_max, dt)
+            done_a = toward_position(self._azimuth, self._goal[1], v, a_max, dt)
+            if done_p and done_a:
+                self.mode = "hold"
+        elif self.mode == "jog":
+            if t_s - self._jog_refreshed_s > self.jog_deadman_s:
+                self.mode = "hold"  # dead-man: an unrefreshed jog stops by itself
+            else:
+                pr, ar = self._jog_rates
+                toward_rate(
+                    self._pitch, pr, a_max, dt, env.pitch_min_deg, env.pitch_max_deg
+                )
+                toward_rate(
+                    self._azimuth, ar, a_max, dt, env.azimuth_min_deg, env.azimuth_max_deg
+                )
+        elif self.mode == "trajectory" and self._trajectory is not None:
+            self._advance_trajectory(t_s, dt)
+        if self.mode == "hold":
+            toward_rate(self._pitch, 0.0, a_max, dt, env.pitch_min_deg, env.pitch_max_deg)
+            toward_rate(
+                self._azimuth, 0.0, a_max, dt, env.azimuth_min_deg, env.azimuth_max_deg
+            )
+
+    def _advance_trajectory(self, t_s: float, dt: float) -> None:
+        traj = self._trajectory
+        assert traj is not None
+        if self._trajectory_phase == "approach":
+            p0, a0, _, _ = traj.sample(0.0)
+            v = self._approach_rate_deg_s()
+            done_p = toward_position(self._pitch, p0, v, self.accel_deg_s2, dt)
+            done_a = toward_position(self._azimuth, a0, v, self.accel_deg_s2, dt)
+            if not (done_p and done_a):
+                return
+            if self._approach_arrived_s is None:
+                self._approach_arrived_s = t_s
+            mp, ma = self._measured
+            close = max(abs(mp - p0), abs(ma - a0)) <= APPROACH_TOLERANCE_DEG
+            if close or t_s - self._approach_arrived_s >= APPROACH_SETTLE_LIMIT_S:
+                self._trajectory_phase = "running"
+                self._trajectory_t0 = t_s
+            return
+        elapsed = t_s - self._trajectory_t0
+        if elapsed >= traj.duration_s:
+            p, a, _, _ = traj.sample(traj.duration_s)
+            self._pitch.pos, self._pitch.vel = p, 0.0
+            self._azimuth.pos, self._azimuth.vel = a, 0.0
+            self._trajectory_phase = "done"
+            self.mode = "hold"
+            return
+        p, a, pr, ar = traj.sample(elapsed)
+        self._pitch.pos, self._pitch.vel = p, pr
+        self._azimuth.pos, self._azimuth.vel = a, ar
+
+    def _approach_rate_deg_s(self) -> float:
+        return self.approach_rate_deg_s
+
+    approach_rate_deg_s = 10.0
+    """Attitude rate of a trajectory's approach move (set from settings.goto_rate_deg_s)."""
+
+    def _control(self, t_s: float, fb: BoardFeedback) -> BoardCommand:
+        if self.mode == "estop":
+            return BoardCommand(False, 0.0, 0.0, estop=True)
+        if self.mode in ("idle", "fault") or not self._has_reference:
+            return DISABLED
+        dt = self.period_s
+        self._advance_reference(t_s, dt)
+        if self.mode not in ("jog", "goto", "trajectory", "hold"):
+            return DISABLED
+        pitch, azimuth = self._measured
+        try:
+            k = float(dtheta_dpitch(math.radians(pitch), self.geometry, check_limits=False))
+        except KinematicsError as exc:
+            self._fault(f"kinematics: {exc}")
+            return DISABLED
+        # Fig. 6 outer loop + Eq. 14 (inverse Jacobian) -> slider speed references
+        s1, s2 = self._controller.step(
+            pitch_ref_deg=self._pitch.pos,
+            azimuth_ref_deg=self._azimuth.pos,
+            pitch_rate_ref_deg_s=self._pitch.vel,
+            azimuth_rate_ref_deg_s=self._azimuth.vel,
+            pitch_deg=pitch,
+            azimuth_deg=azimuth,
+            dtheta_dphi=k,
+            dt_s=dt,
+        )
+        limit = self.max_slider_speed_deg_s
+        return BoardCommand(True, min(max(s1, -limit), limit), min(max(s2, -limit), limit))
+
+    def _publish(self, t_s: float, period_s: float, fb: BoardFeedback | None) -> None:
+        pitch, azimuth = self._measured
+        has_ref = self._has_reference and self.mode not in ("idle", "estop", "fault")
+        nan = math.nan
+        rp = self._pitch.pos if has_ref else nan
+        ra = self._azimuth.pos if has_ref else nan
+        progress = self.trajectory_progress()
+        cmd = self._command
+        sample = TickSample(
+            tick=self.ticks,
+            t_s=t_s,
+            period_s=period_s,
+            mode=self.mode,
+            pitch_deg=pitch,
+            azimuth_deg=azimuth,
+            theta1_deg=fb.theta1_deg if fb else nan,
+            theta2_deg=fb.theta2_deg if fb else nan,
+            ref_pitch_deg=rp,
+            ref_azimuth_deg=ra,
+            ref_pitch_rate_deg_s=self._pitch.vel if has_ref else nan,
+            ref_azimuth_rate_deg_s=self._azimuth.vel if has_ref else nan,
+            error_pitch_deg=rp - pitch,
+            error_azimuth_deg=ra - azimuth,
+            speed1_deg_s=fb.speed1_deg_s if fb else nan,
+            speed2_deg_s=fb.speed2_deg_s if fb else nan,
+            speed1_ref_deg_s=cmd.speed1_ref_deg_s,
+            speed2_ref_deg_s=cmd.speed2_ref_deg_s,
+            voltage1_v=fb.voltage1_v if fb else nan,
+            voltage2_v=fb.voltage2_v if fb else nan,
+            current1_a=fb.current1_a if fb else nan,
+            current2_a=fb.current2_a if fb else nan,
+            faults=tuple(self.faults),
+            trajectory_id=progress[0] if progress else None,
+            trajectory_elapsed_s=progress[2] if progress else nan,
+        )
+        self.latest = sample
+        for listener in tuple(self._listeners):
+            try:
+                listener(sample)
+            except Exception:  # a broken listener must never stop the loop
+                log.exception("tick listener %r raised; removed", listener)
+                self._listeners.remove(listener)

@@ -1,0 +1,83 @@
+"""Runs the app under uvicorn on an event loop whose timers are precise to microseconds.
+
+asyncio's default selector on Linux (epoll) rounds every timeout up to a whole millisecond,
+so a 5 ms control period would wake up to 1 ms late at random; ``select()`` takes a timeout
+in microseconds, so :func:`new_event_loop` uses :class:`selectors.SelectSelector` (the service
+watches a few dozen sockets at most, far below select's 1024-descriptor limit). See
+benchmarks/bench_service.py for the measured period error.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import selectors
+import sys
+from collections.abc import Callable
+
+import uvicorn
+
+from backend.app import create_app
+from backend.settings import Settings
+
+log = logging.getLogger(__name__)
+
+
+def new_event_loop() -> asyncio.AbstractEventLoop:
+    """An asyncio loop with microsecond timer resolution (see the module docstring)."""
+    return asyncio.SelectorEventLoop(selectors.SelectSelector())
+
+
+class ConsoleServer(uvicorn.Server):
+    """uvicorn's server that reports its bound address once it listens."""
+
+    def __init__(
+        self, config: uvicorn.Config, on_started: Callable[[str], None] | None = None
+    ) -> None:
+        super().__init__(config)
+        self._on_started = on_started
+        self.base_url = ""
+
+    async def startup(self, sockets: list | None = None) -> None:  # type: ignore[override]
+        await super().startup(sockets)
+        if self.servers and self.servers[0].sockets:
+            host, port = self.servers[0].sockets[0].getsockname()[:2]
+            self.base_url = f"http://{host}:{port}"
+            if self._on_started is not None:
+                self._on_started(self.base_url)
+
+
+def make_server(
+    settings: Settings,
+    *,
+    on_started: Callable[[str], None] | None = None,
+    log_level: str | None = None,
+) -> ConsoleServer:
+    """The app for ``settings`` under uvicorn (not started). Raises ``SettingsError`` if the
+    host is not loopback and no token is set."""
+    app = create_app(settings)
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=log_level or settings.log_level,
+        access_log=False,
+        ws_ping_interval=20.0,
+        lifespan="on",
+    )
+    return ConsoleServer(config, on_started)
+
+
+def serve(settings: Settings, *, on_started: Callable[[str], None] | None = None) -> int:
+    """Serve until interrupted (Ctrl-C / SIGTERM stop the loop and switch the motors off)."""
+    server = make_server(settings, on_started=on_started)
+    loop = new_event_loop()
+    asyncio.set_event_loop(loop)
+    try:
+        loop.run_until_complete(server.serve())
+    finally:
+        loop.close()
+    if not server.started:
+        sys.stderr.write("pedestal serve: the service did not start (see the log above)\n")
+        return 1
+    return 0

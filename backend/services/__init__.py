@@ -1,0 +1,1 @@
+"""Services between the front doors (REST, WebSocket, rotctld, viser) and the control loop."""

@@ -1,0 +1,200 @@
+"""CommandService: the one path to the motors (docs/architecture.md, "Command service").
+
+REST routes, the WebSocket, rotctld and the viser panel call these methods and nothing else
+touches the control loop. Each method checks its values (``CommandInvalid`` -> 422 naming the
+field, the value and the limit) and the mode (``CommandRejected`` -> 409 saying why), then
+hands the command to the loop, which applies it on its next tick.
+
+Threading: the coroutines must run on the service's event loop (the control loop's thread);
+from another thread (viser's callbacks) use ``asyncio.run_coroutine_threadsafe(svc.goto(...),
+loop)``. :meth:`CommandService.state` only reads an immutable snapshot and is safe anywhere.
+
+What each command does to a motion in progress:
+
+=================== ========================================================================
+goto                preempts jog, goto, hold and a trajectory; refused in estop and fault
+jog                 preempts goto and hold, refreshes a jog; refused during a trajectory
+                    (stop it first), in estop and fault; stops by itself after the dead-man
+stop                decelerates jog, goto or a trajectory within the limits, then holds;
+                    does nothing in idle, hold, estop or fault (an estop stays latched)
+estop               always accepted: motors cut on the next tick, latched until reset
+reset               clears estop or fault (motors off, idle); does nothing otherwise
+start_trajectory    preempts jog, goto and hold (approaches the first pose first); refused
+                    during another trajectory, in estop and fault
+set_controller      refused while moving (jog, goto, trajectory); takes effect next tick
+=================== ========================================================================
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from typing import Any
+
+from backend.control_loop import ControlLoop
+from backend.services.controller import ControllerConfig, ControllerService
+from backend.services.limits import MotionLimits
+from backend.services.snapshot import SnapshotCache
+from backend.services.state import StatePublic
+
+log = logging.getLogger(__name__)
+
+
+class CommandRejected(Exception):
+    """The current mode forbids the command (HTTP 409); ``detail`` says why and what to do."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail)
+        self.detail = detail
+
+
+class CommandInvalid(ValueError):
+    """A value outside its limit (HTTP 422); names the field, the value and the limit."""
+
+    def __init__(self, field: str, value: Any, limit: str) -> None:
+        self.field = field
+        self.value = value
+        self.limit = limit
+        super().__init__(f"{field} = {value!r} {limit}")
+
+    @property
+    def msg(self) -> str:
+        return f"{self.field} = {self.value!r} {self.limit}"
+
+
+def _finite(field: str, value: float) -> float:
+    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+        raise CommandInvalid(field, value, "must be a finite number")
+    return float(value)
+
+
+def _within(field: str, value: float, low: float, high: float, unit: str) -> float:
+    value = _finite(field, value)
+    if not low <= value <= high:
+        raise CommandInvalid(field, value, f"is outside the limit [{low:g}, {high:g}] {unit}")
+    return value
+
+
+class CommandService:
+    """Checks and forwards every command to the :class:`ControlLoop`; see the module table."""
+
+    def __init__(
+        self,
+        loop: ControlLoop,
+        *,
+        controller: ControllerService,
+        goto_rate_deg_s: float,
+        limits: MotionLimits,
+        on_command: Callable[[str, str, dict[str, Any]], None] | None = None,
+    ) -> None:
+        self._loop = loop
+        self._controller = controller
+        self.snapshots = SnapshotCache(loop)
+        self._snapshots = self.snapshots
+        self.limits = limits
+        self.goto_rate_deg_s = goto_rate_deg_s
+        self.max_rate_deg_s = limits.max_rate_deg_s
+        self._on_command = on_command
+
+    @property
+    def control_loop(self) -> ControlLoop:
+        return self._loop
+
+    def _log(self, command: str, source: str, **values: Any) -> None:
+        log.info("%s from %s %s", command, source, values or "")
+        if self._on_command is not None:
+            self._on_command(command, source, values)
+
+    def _refuse_in(self, command: str, *modes: str) -> None:
+        mode = self._loop.mode
+        if mode not in modes:
+            return
+        if mode == "estop":
+            raise CommandRejected(f"{command} refused: estop is latched; POST /api/v1/reset")
+        if mode == "fault":
+            faults = "; ".join(self._loop.faults) or "unknown"
+            raise CommandRejected(
+                f"{command} refused: the loop is in fault ({faults}); POST /api/v1/reset"
+            )
+        raise CommandRejected(f"{command} refused: mode is {mode}; POST /api/v1/stop first")
+
+    async def goto(
+        self,
+        pitch_deg: float,
+        azimuth_deg: float,
+        max_rate_deg_s: float | None = None,
+        *,
+        source: str,
+    ) -> None:
+        """Move to (pitch, azimuth); preempts any motion (see the module table)."""
+        env = self._loop.geometry.envelope
+        pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
+        azimuth = _within(
+            "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"
+        )
+        rate = self.goto_rate_deg_s
+        if max_rate_deg_s is not None:
+            rate = _finite("max_rate_deg_s", max_rate_deg_s)
+            if not 0.0 < rate <= self.max_rate_deg_s:
+                raise CommandInvalid(
+                    "max_rate_deg_s", rate, f"must be in (0, {self.max_rate_deg_s:g}] deg/s"
+                )
+        self._refuse_in("goto", "estop", "fault")
+        self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)
+        self._loop.goto(pitch, azimuth, rate)
+        self._snapshots.invalidate()
+
+    async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float, *, source: str) -> None:
+        """Move at these attitude rates until refreshed no more (dead-man, 0.5 s default)."""
+        limit = self.max_rate_deg_s
+        pr = _within("pitch_rate_deg_s", pitch_rate_deg_s, -limit, limit, "deg/s")
+        ar = _within("azimuth_rate_deg_s", azimuth_rate_deg_s, -limit, limit, "deg/s")
+        self._refuse_in("jog", "estop", "fault", "trajectory")
+        if self._loop.mode != "jog":
+            self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
+        self._loop.jog(pr, ar)
+        self._snapshots.invalidate()
+
+    async def stop(self, *, source: str) -> None:
+        """Decelerate within limits, then hold."""
+        self._log("stop", source)
+        self._loop.stop()
+        self._snapshots.invalidate()
+
+    async def estop(self, *, source: str) -> None:
+        """Motors cut on the next tick; latched until :meth:`reset`."""
+        self._log("estop", source)
+        self._loop.estop()
+        self._snapshots.invalidate()
+
+    async def reset(self, *, source: str) -> None:
+        """Clear a latched estop or fault; motors stay off (idle)."""
+        self._log("reset", source)
+        self._loop.reset()
+        self._snapshots.invalidate()
+
+    def get_controller(self) -> ControllerConfig:
+        """The outer loop's configuration in force."""
+        return self._controller.config
+
+    async def set_controller(
+        self, config: ControllerConfig, *, source: str, preset: str | None = None
+    ) -> None:
+        """Replace the outer loop; refused while moving (a gain change mid-motion bumps)."""
+        self._refuse_in("set_controller", "jog", "goto", "trajectory")
+        try:
+            controller = self._controller.replace(config, preset)
+        except ValueError as exc:
+            raise CommandInvalid("controller", config.mode, f"is refused: {exc}") from exc
+        self._log("set_controller", source, mode=config.mode, preset=preset)
+        self._loop.set_controller(controller)
+        self._snapshots.invalidate()
+
+    def state(self) -> StatePublic:
+        """The latest snapshot (built at most once per tick), no waiting."""
+        return self._snapshots.state()
+
+    def state_json(self) -> bytes:
+        """The latest snapshot as JSON bytes (encoded at most once per tick, for the WebSocket)."""
+        return self._snapshots.state_json()

@@ -1,0 +1,89 @@
+"""The outer attitude controller's configuration at the API boundary (GET/PUT /controller).
+
+Wraps :class:`pedestal_core.control.OuterLoopConfig` (mode none | pi | fpi, per-axis gains of
+Eqs. 16-17, the fuzzy systems): the body is checked by pydantic (each gain finite, limits
+positive; 422 names the field), the fuzzy systems by :mod:`pedestal_core.fuzzy`. Accepted
+bodies: the configuration itself (``{"mode": "fpi", "pitch": {...}, "azimuth": {...}}``), a
+preset (``{"preset": "table-iii"}``), or a Step 4 tuning file as written by ``pedestal tune``
+(its ``controller`` entry is used). The service starts on paper Table III (FPI).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.control_loop import warm_up
+from pedestal_core.control import PRESETS, TABLE_III, DualLoopController, OuterLoopConfig
+from pedestal_core.geometry import Geometry
+
+DEFAULT_PRESET = "table-iii"
+
+
+class AxisGainsModel(BaseModel):
+    """Outer-loop gains of one axis (Eqs. 16-17); attitude in deg, output in deg/s."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    kp0: float = Field(description="PI initial proportional gain, 1/s")
+    ki0: float = Field(description="PI initial integral gain, 1/s^2")
+    k_e: float = Field(1.0, description="quantisation factor of e, 1/deg")
+    k_ec: float = Field(1.0, description="quantisation factor of ec, s/deg")
+    ku1: float = Field(1.0, description="scaling factor of dKp")
+    ku2: float = Field(1.0, description="scaling factor of dKi")
+    rate_limit_deg_s: float = Field(
+        gt=0, default=20.0, description="output and integrator limit of the correction"
+    )
+
+
+class ControllerConfig(BaseModel):
+    """The outer loop as the API shows and takes it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mode: Literal["none", "pi", "fpi"]
+    inference: Literal["exact", "lut"] = "exact"
+    pitch: AxisGainsModel
+    azimuth: AxisGainsModel
+    fis_pitch: dict[str, Any] | None = Field(
+        None, description="fuzzy system (pedestal fuzzy describe --json); null: Table II"
+    )
+    fis_azimuth: dict[str, Any] | None = None
+
+    @classmethod
+    def from_core(cls, config: OuterLoopConfig) -> ControllerConfig:
+        return cls.model_validate(config.to_dict())
+
+    def to_core(self) -> OuterLoopConfig:
+        """Build the core configuration; ``ValueError`` names what the core refused."""
+        return OuterLoopConfig.from_dict(self.model_dump())
+
+
+class ControllerService:
+    """Holds the outer loop's configuration and builds controllers for the control loop."""
+
+    def __init__(self, *, geometry: Geometry, rate_hz: float) -> None:
+        self.geometry = geometry
+        self.rate_hz = rate_hz
+        self._core = TABLE_III
+        self.config = ControllerConfig.from_core(TABLE_III)
+        self.preset: str | None = DEFAULT_PRESET
+
+    def build(self) -> DualLoopController:
+        return DualLoopController(self._core)
+
+    def replace(self, config: ControllerConfig, preset: str | None = None) -> DualLoopController:
+        """Adopt ``config`` (checked by the core first) and return its controller."""
+        core = config.to_core()
+        controller = DualLoopController(core)
+        warm_up(controller)
+        self._core = core
+        self.config = ControllerConfig.from_core(core)
+        self.preset = preset
+        return controller
+
+
+def preset_config(name: str) -> ControllerConfig:
+    """A named preset of :data:`pedestal_core.control.PRESETS`; KeyError if unknown."""
+    return ControllerConfig.from_core(PRESETS[name])

@@ -1,0 +1,130 @@
+"""Builds the state snapshot (:class:`~backend.services.state.StatePublic`) from the control
+loop's latest tick, outside the tick, and caches it (and its JSON) until the next tick, so 20
+WebSocket clients and a REST poller cost one build and one encode per tick at most.
+
+The recorder (Step 6) reports the session being recorded through :attr:`SnapshotCache.recording`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from backend.control_loop import ControlLoop, TickSample
+from backend.services.state import (
+    AttitudePublic,
+    ControllerSummary,
+    LinkPublic,
+    LoopStats,
+    MotorsPublic,
+    RecordingPublic,
+    StatePublic,
+    TrajectoryProgress,
+)
+
+
+def _finite_or_zero(x: float) -> float:
+    return x if math.isfinite(x) else 0.0
+
+
+class SnapshotCache:
+    """The latest :class:`StatePublic`, rebuilt lazily when the loop has ticked since."""
+
+    def __init__(self, loop: ControlLoop) -> None:
+        self._loop = loop
+        self._key: tuple[int, int] | None = None
+        self._state: StatePublic | None = None
+        self._json: bytes = b""
+        self._json_key: tuple[int, int] | None = None
+        self.recording: Callable[[], int | None] | None = None
+        self.trajectory_names: Callable[[str], str] = lambda trajectory_id: trajectory_id
+        self._generation = 0
+
+    def invalidate(self) -> None:
+        """Force a rebuild on the next read (after a command changed the mode between ticks)."""
+        self._generation += 1
+
+    def state(self) -> StatePublic:
+        key = (self._loop.ticks, self._generation)
+        if self._state is None or key != self._key:
+            self._state = self._build(self._loop.latest)
+            self._key = key
+        return self._state
+
+    def state_json(self) -> bytes:
+        """``{"type": "state", ...}`` as bytes, encoded once per tick."""
+        state = self.state()
+        if self._json_key != self._key:
+            body = state.model_dump_json().encode()
+            self._json = b'{"type":"state",' + body[1:]
+            self._json_key = self._key
+        return self._json
+
+    def _build(self, s: TickSample | None) -> StatePublic:
+        loop = self._loop
+        stats = loop.stats
+        link = loop.board.link
+        nan = math.nan
+        pitch, azimuth = (s.pitch_deg, s.azimuth_deg) if s else (nan, nan)
+        has_ref = s is not None and math.isfinite(s.ref_pitch_deg)
+        progress = loop.trajectory_progress()
+        trajectory = None
+        if progress is not None:
+            tid, phase, elapsed, duration = progress
+            trajectory = TrajectoryProgress(
+                id=tid,
+                name=self.trajectory_names(tid),
+                phase=phase,
+                elapsed_s=elapsed,
+                duration_s=duration,
+                progress=min(1.0, elapsed / duration) if duration > 0 else 1.0,
+            )
+        session = self.recording() if self.recording is not None else None
+        return StatePublic(
+            t_s=s.t_s if s else 0.0,
+            mode=loop.mode,
+            pitch_deg=pitch,
+            azimuth_deg=azimuth,
+            theta1_deg=s.theta1_deg if s else nan,
+            theta2_deg=s.theta2_deg if s else nan,
+            target=AttitudePublic(pitch_deg=s.ref_pitch_deg, azimuth_deg=s.ref_azimuth_deg)
+            if has_ref
+            else None,
+            goal=AttitudePublic(pitch_deg=loop.goal[0], azimuth_deg=loop.goal[1])
+            if loop.goal is not None
+            else None,
+            error=AttitudePublic(pitch_deg=s.error_pitch_deg, azimuth_deg=s.error_azimuth_deg)
+            if has_ref
+            else None,
+            motors=MotorsPublic(
+                speed1_deg_s=_finite_or_zero(s.speed1_deg_s) if s else 0.0,
+                speed2_deg_s=_finite_or_zero(s.speed2_deg_s) if s else 0.0,
+                speed1_ref_deg_s=s.speed1_ref_deg_s if s else 0.0,
+                speed2_ref_deg_s=s.speed2_ref_deg_s if s else 0.0,
+                voltage1_v=_finite_or_zero(s.voltage1_v) if s else 0.0,
+                voltage2_v=_finite_or_zero(s.voltage2_v) if s else 0.0,
+                current1_a=_finite_or_zero(s.current1_a) if s else 0.0,
+                current2_a=_finite_or_zero(s.current2_a) if s else 0.0,
+            ),
+            faults=list(loop.faults),
+            controller=ControllerSummary(mode=loop.controller_mode),
+            loop=LoopStats(
+                rate_hz=loop.rate_hz,
+                ticks=loop.ticks,
+                overruns=loop.overruns,
+                period_p50_ms=stats.quantile_s(0.5) * 1e3,
+                period_p99_ms=stats.quantile_s(0.99) * 1e3,
+                period_max_ms=stats.max_s * 1e3,
+                period_error_p99_ms=stats.error_quantile_s(0.99) * 1e3,
+            ),
+            link=LinkPublic(
+                board=link.board,
+                connected=link.connected,
+                frames=link.frames,
+                errors=link.errors,
+                rtt_ms=link.rtt_ms,
+                last_error=link.last_error,
+            ),
+            trajectory=trajectory,
+            recording=RecordingPublic(session_id=session) if session is not None else None,
+        )

@@ -1,0 +1,196 @@
+"""The console's settings, in layers: defaults < TOML file < ``PEDESTAL_*`` environment < flags.
+
+One pydantic field per setting; adding a setting is one field in :class:`Settings` (the name is
+the TOML key, ``PEDESTAL_<NAME>`` is the environment variable, ``--name-with-dashes`` the flag
+if a command registers one). :func:`load_settings` remembers where each value came from
+(``Settings.sources``) so that ``pedestal config show`` can print value and source.
+
+A config file holds the settings as top-level keys (``port = 8001``); an unknown key is refused
+by name, so a typo never falls back to a default silently. Environment values are strings that
+pydantic converts (``PEDESTAL_PORT=8001``); an empty string means "unset" for optional fields.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
+
+ENV_PREFIX = "PEDESTAL_"
+
+Source = Literal["default", "file", "env", "flag"]
+
+
+class SettingsError(ValueError):
+    """A setting that cannot be used; the message names the setting, its value and source."""
+
+
+class Settings(BaseModel):
+    """Every setting of the console service, with its default and the reason for it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    host: str = Field("127.0.0.1", description="address to bind; loopback unless a token is set")
+    port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
+    board: Literal["sim", "serial"] = Field("sim", description="motor board backend")
+    rate_hz: float = Field(
+        200.0,
+        gt=0,
+        le=1000,
+        description="control loop rate; 200 Hz is the paper's controller rate (Step 3)",
+    )
+    data_dir: Path = Field(
+        Path("data"), description="where recorded sessions and other state are kept"
+    )
+    token: str | None = Field(
+        None, min_length=8, description="bearer token every API request must carry"
+    )
+    config: Path | None = Field(None, description="the TOML file these settings were read from")
+    geometry_file: Path | None = Field(
+        None, description="geometry TOML replacing paper Table IV (see README, Kinematics)"
+    )
+    static_dir: Path = Field(
+        Path(__file__).resolve().parent.parent / "frontend_static",
+        description="the dashboard's files, served at /",
+    )
+    goto_rate_deg_s: float = Field(
+        10.0, gt=0, description="default attitude rate of a goto when max_rate_deg_s is omitted"
+    )
+    accel_deg_s2: float = Field(
+        40.0,
+        gt=0,
+        description="attitude acceleration limit of goto, jog and stop ramps (per axis)",
+    )
+    max_slider_speed_deg_s: float | None = Field(
+        None,
+        gt=0,
+        description="clamp on slider speed references; default: the plant's rated rail speed",
+    )
+    max_rate_deg_s: float | None = Field(
+        None,
+        gt=0,
+        description="largest goto/jog attitude rate; default: what the sliders allow at the "
+        "steepest dtheta/dpitch with both axes at that rate",
+    )
+    jog_deadman_s: float = Field(
+        0.5, gt=0, le=5, description="a jog stops unless refreshed within this time"
+    )
+    sim_start_pitch_deg: float = Field(
+        45.0, description="simulated board: pitch the pedestal rests at when the service starts"
+    )
+    sim_start_azimuth_deg: float = Field(
+        0.0, description="simulated board: azimuth the pedestal rests at when the service starts"
+    )
+    log_level: Literal["debug", "info", "warning", "error"] = Field("info")
+
+    _sources: dict[str, Source] = PrivateAttr(default_factory=dict)
+
+    @property
+    def sources(self) -> dict[str, Source]:
+        """Where each setting's value came from: default, file, env or flag."""
+        return {name: self._sources.get(name, "default") for name in type(self).model_fields}
+
+    def describe(self) -> list[tuple[str, Any, Source]]:
+        """(name, value, source) for every setting, in declaration order."""
+        src = self.sources
+        return [(name, getattr(self, name), src[name]) for name in type(self).model_fields]
+
+
+def env_name(field: str) -> str:
+    """The environment variable of a setting: ``rate_hz`` -> ``PEDESTAL_RATE_HZ``."""
+    return ENV_PREFIX + field.upper()
+
+
+def read_config_file(path: Path) -> dict[str, Any]:
+    """Read a settings TOML file; unknown keys are refused by name."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SettingsError(f"config {path}: cannot read: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"config {path}: does not parse as TOML: {exc}") from exc
+    known = set(Settings.model_fields) - {"config"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise SettingsError(
+            f"config {path}: unknown setting(s) {unknown}; known: {', '.join(sorted(known))}"
+        )
+    return data
+
+
+def _from_env(env: Mapping[str, str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for name in Settings.model_fields:
+        value = env.get(env_name(name))
+        if value is None:
+            continue
+        if value == "" and Settings.model_fields[name].default is None:
+            continue  # an empty optional setting means "unset"
+        out[name] = value
+    return out
+
+
+def load_settings(
+    flags: Mapping[str, Any] | None = None, env: Mapping[str, str] | None = None
+) -> Settings:
+    """Merge the layers (defaults < file < environment < flags) and validate once.
+
+    ``flags`` holds only what the user typed (``None`` values are ignored). The config file is
+    ``flags["config"]``, else ``PEDESTAL_CONFIG``. A bad value raises :class:`SettingsError`
+    naming the setting, the value, where it came from and the limit.
+    """
+    flags = {k: v for k, v in (flags or {}).items() if v is not None}
+    env_values = _from_env(os.environ if env is None else env)
+    layers: list[tuple[Source, dict[str, Any]]] = []
+    config_path = flags.get("config", env_values.get("config"))
+    if config_path:
+        layers.append(("file", read_config_file(Path(config_path))))
+    layers += [("env", env_values), ("flag", flags)]
+    merged: dict[str, Any] = {}
+    sources: dict[str, Source] = {}
+    for source, values in layers:
+        for name, value in values.items():
+            merged[name] = value
+            sources[name] = source
+    try:
+        settings = Settings(**merged)
+    except ValidationError as exc:
+        raise SettingsError(_explain(exc, merged, sources)) from None
+    settings._sources.update(sources)
+    return settings
+
+
+def _explain(exc: ValidationError, merged: Mapping[str, Any], sources: Mapping[str, str]) -> str:
+    parts = []
+    for err in exc.errors():
+        name = str(err["loc"][0]) if err["loc"] else "?"
+        where = {"env": f"environment {env_name(name)}", "flag": "command line"}.get(
+            sources.get(name, ""), sources.get(name, "default")
+        )
+        parts.append(f"{name} = {merged.get(name)!r} ({where}): {err['msg']}")
+    return "; ".join(parts)
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and 'localhost'."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_exposure(settings: Settings) -> None:
+    """Refuse to bind beyond loopback without a token (the API can move the antenna)."""
+    if not is_loopback(settings.host) and not settings.token:
+        raise SettingsError(
+            f"refusing to bind host = {settings.host!r} without a token: anyone who can reach "
+            "it could move the antenna. Set a token (at least 8 characters) with --token TOKEN, "
+            f"{env_name('token')}=TOKEN or token = \"...\" in the config file, or bind 127.0.0.1"
+        )
