@@ -38,11 +38,13 @@ in those units); the inner loop takes slider speeds in deg/s of rail angle and o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numba
 import numpy as np
 
+from pedestal_core.fuzzy import FuzzySystem, system_from_dict, system_to_dict, table_ii_system
 from pedestal_core.fuzzy_kernels import fis_eval
 
 PD_STATE_SIZE = 3
@@ -213,3 +215,179 @@ class FPIController:
 
     def reset(self) -> None:
         self.state[:] = 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# The outer loop's configuration (both axes) and the paper's Table III preset.
+
+DEFAULT_RATE_LIMIT_DEG_S = 10.0
+"""Limit of the outer loop's attitude-rate correction, per axis. Chosen: the sliders reach
+about 32.8 deg/s at the motor's rated 85 rpm (pedestal_core.plant) and Eq. 25's trajectory
+needs up to about 22 deg/s, which leaves about 10 deg/s of headroom for corrections."""
+
+
+@dataclass(frozen=True)
+class AxisGains:
+    """Outer-loop parameters of one axis (Eqs. 16-17), attitude in deg, output in deg/s.
+
+    ``kp0`` (1/s), ``ki0`` (1/s^2): the PI initial values; ``k_e`` (1/deg), ``k_ec`` (s/deg):
+    quantisation factors of e and ec; ``ku1``, ``ku2``: scaling factors of dKp and dKi;
+    ``rate_limit_deg_s``: output and integrator limit.
+    """
+
+    kp0: float
+    ki0: float
+    k_e: float = 1.0
+    k_ec: float = 1.0
+    ku1: float = 1.0
+    ku2: float = 1.0
+    rate_limit_deg_s: float = DEFAULT_RATE_LIMIT_DEG_S
+
+    def __post_init__(self) -> None:
+        for name in ("kp0", "ki0", "k_e", "k_ec", "ku1", "ku2", "rate_limit_deg_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value)):
+                raise ValueError(f"{name} = {value!r} must be a finite number")
+        if self.rate_limit_deg_s <= 0:
+            raise ValueError(f"rate_limit_deg_s = {self.rate_limit_deg_s} must be > 0")
+
+    def params(self) -> np.ndarray:
+        """The kernels' ``params`` array (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit)."""
+        return np.array(
+            [self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1, self.ku2, self.rate_limit_deg_s]
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class OuterLoopConfig:
+    """The outer attitude loop of Fig. 6 for both axes.
+
+    ``mode``: "none" (nPCtrl: speed loops only), "pi" or "fpi"; ``inference``: "exact"
+    (analytic centroid every step) or "lut" (bilinear lookup table, for long simulations).
+    """
+
+    mode: str
+    pitch: AxisGains
+    azimuth: AxisGains
+    fis_pitch: FuzzySystem = field(default_factory=table_ii_system)
+    fis_azimuth: FuzzySystem = field(default_factory=table_ii_system)
+    inference: str = "exact"
+
+    def __post_init__(self) -> None:
+        if self.mode not in OUTER_MODES:
+            raise ValueError(f"mode = {self.mode!r} must be one of {sorted(OUTER_MODES)}")
+        if self.inference not in ("exact", "lut"):
+            raise ValueError(f"inference = {self.inference!r} must be 'exact' or 'lut'")
+
+    @property
+    def mode_code(self) -> int:
+        return OUTER_MODES[self.mode]
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The packed fuzzy systems (pitch, azimuth) for the kernels."""
+        return self.fis_pitch.pack(self.inference), self.fis_azimuth.pack(self.inference)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode,
+            "inference": self.inference,
+            "pitch": asdict(self.pitch),
+            "azimuth": asdict(self.azimuth),
+            "fis_pitch": system_to_dict(self.fis_pitch),
+            "fis_azimuth": system_to_dict(self.fis_azimuth),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> OuterLoopConfig:
+        """Inverse of :meth:`to_dict`; missing fuzzy systems default to Table II."""
+        try:
+            kwargs: dict[str, Any] = {
+                "mode": data["mode"],
+                "pitch": AxisGains(**data["pitch"]),
+                "azimuth": AxisGains(**data["azimuth"]),
+                "inference": data.get("inference", "exact"),
+            }
+        except KeyError as exc:
+            raise ValueError(f"controller: missing field {exc.args[0]!r}") from exc
+        except TypeError as exc:
+            raise ValueError(f"controller: {exc}") from exc
+        for name in ("fis_pitch", "fis_azimuth"):
+            if data.get(name) is not None:
+                kwargs[name] = system_from_dict(data[name])
+        return cls(**kwargs)
+
+
+TABLE_III = OuterLoopConfig(
+    mode="fpi",
+    pitch=AxisGains(kp0=35.516, ki0=87.139, k_e=1.0579, k_ec=0.001, ku1=11.4900, ku2=11.4649),
+    azimuth=AxisGains(kp0=31.204, ki0=97.585, k_e=3.0, k_ec=1.1911, ku1=3.6270, ku2=6.6885),
+)
+"""Paper Table III (optimal FPI parameters). Reading of its names: ``k_*e_in`` and
+``k_*ec_in`` are the quantisation factors k_e and k_ec of Eq. 16 (they bring e and ec
+*into* the universe); ``k_*e_out`` and ``k_*ec_out`` are the scaling factors ku1 of dKp and
+ku2 of dKi (they take the fuzzy outputs *out*; the table names them after the input column
+they sit under). Table III gives no membership functions or rules (Figs. 13-14 show them
+only as plots), so both axes keep the Table II system with the default sets."""
+
+TABLE_III_PI = OuterLoopConfig(
+    mode="pi",
+    pitch=AxisGains(kp0=TABLE_III.pitch.kp0, ki0=TABLE_III.pitch.ki0),
+    azimuth=AxisGains(kp0=TABLE_III.azimuth.kp0, ki0=TABLE_III.azimuth.ki0),
+)
+"""Plain PI with Table III's initial values: the fair PI baseline next to :data:`TABLE_III`."""
+
+PRESETS: dict[str, OuterLoopConfig] = {
+    "table-iii": TABLE_III,
+    "table-iii-pi": TABLE_III_PI,
+    "none": replace(TABLE_III, mode="none"),
+}
+
+
+class DualLoopController:
+    """Python-level outer loop for the live control loop; calls :func:`dual_loop_step`.
+
+    ``step(...)`` takes the trajectory's attitude and rates, the measured attitude (deg) and
+    dtheta/dphi at the measured pitch, and returns the slider speed references (deg/s).
+    """
+
+    def __init__(self, config: OuterLoopConfig) -> None:
+        self.config = config
+        self._fis_pitch, self._fis_azimuth = config.packed()
+        self._params_pitch = config.pitch.params()
+        self._params_azimuth = config.azimuth.params()
+        self.state_pitch = np.zeros(PI_STATE_SIZE)
+        self.state_azimuth = np.zeros(PI_STATE_SIZE)
+
+    def reset(self) -> None:
+        self.state_pitch[:] = 0.0
+        self.state_azimuth[:] = 0.0
+
+    def step(
+        self,
+        *,
+        pitch_ref_deg: float,
+        azimuth_ref_deg: float,
+        pitch_rate_ref_deg_s: float,
+        azimuth_rate_ref_deg_s: float,
+        pitch_deg: float,
+        azimuth_deg: float,
+        dtheta_dphi: float,
+        dt_s: float,
+    ) -> tuple[float, float]:
+        return dual_loop_step(
+            self.config.mode_code,
+            self.state_pitch,
+            self.state_azimuth,
+            self._fis_pitch,
+            self._fis_azimuth,
+            self._params_pitch,
+            self._params_azimuth,
+            pitch_ref_deg,
+            azimuth_ref_deg,
+            pitch_rate_ref_deg_s,
+            azimuth_rate_ref_deg_s,
+            pitch_deg,
+            azimuth_deg,
+            dtheta_dphi,
+            dt_s,
+        )

@@ -32,8 +32,10 @@ METHODS: dict[str, int] = {
 }
 DEFAULT_SAMPLES = 101
 """Output samples of the ``sampled`` centroid (MATLAB evalfis's historical default)."""
-DEFAULT_LUT_SIZE = 121
-"""Grid points per input axis of the lookup table (step 0.05 on [-3, 3])."""
+DEFAULT_LUT_SIZE = 241
+"""Grid points per input axis of the lookup table (step 0.025 on [-3, 3]); its largest error
+against the exact inference is about 6e-3 on the Table II system (kinks of min/max), 1.1e-2
+with 121 points."""
 
 # Table II exactly as printed: rows ec = NB..PB, columns e = NB..PB.
 TABLE_II_DKP: tuple[tuple[str, ...], ...] = (
@@ -227,3 +229,231 @@ def even_output_sets(
 def table_ii_system() -> FuzzySystem:
     """The paper's untuned system: evenly spaced default sets and Table II's rules."""
     return FuzzySystem(even_input_sets(), even_output_sets(), TABLE_II_RULES.copy())
+
+
+# --------------------------------------------------------------------------------------------
+# JSON (a plain dict) and MATLAB .fis text
+
+
+def system_to_dict(fs: FuzzySystem) -> dict[str, Any]:
+    """The whole system as JSON-ready data: sets with their parameters and both rule tables."""
+    names = set_names(fs.k)
+
+    def rule_table(o: int) -> list[list[str | None]]:
+        return [[names[s] if s >= 0 else None for s in row] for row in fs.rules[o].tolist()]
+
+    return {
+        "type": "mamdani",
+        "and": "min",
+        "implication": "min",
+        "aggregation": "max",
+        "defuzzification": "centroid",
+        "universe": list(fs.universe),
+        "sets": list(names),
+        "inputs": {
+            INPUT_NAMES[v]: [
+                {"name": names[s], "type": "gaussmf", "centre": float(c), "sigma": float(sg)}
+                for s, (c, sg) in enumerate(fs.input_sets[v].tolist())
+            ]
+            for v in range(2)
+        },
+        "outputs": {
+            OUTPUT_NAMES[o]: [
+                {"name": names[s], "type": "trimf", "a": a, "b": b, "c": c}
+                for s, (a, b, c) in enumerate(fs.output_sets[o].tolist())
+            ]
+            for o in range(2)
+        },
+        "rules_layout": "rules[output][i_ec][i_e]: rows ec, columns e, as in Table II",
+        "rules": {OUTPUT_NAMES[o]: rule_table(o) for o in range(2)},
+    }
+
+
+def system_from_dict(data: dict[str, Any]) -> FuzzySystem:
+    """Inverse of :func:`system_to_dict`; every missing or wrong field is named in the error."""
+    try:
+        names = list(data["sets"])
+        k = len(names)
+        ins = [
+            [[d["centre"], d["sigma"]] for d in data["inputs"][INPUT_NAMES[v]]] for v in range(2)
+        ]
+        outs = [
+            [[d["a"], d["b"], d["c"]] for d in data["outputs"][OUTPUT_NAMES[o]]] for o in range(2)
+        ]
+        rules = []
+        for o in range(2):
+            table = data["rules"][OUTPUT_NAMES[o]]
+            rows = []
+            for i, row in enumerate(table):
+                cells = []
+                for j, cell in enumerate(row):
+                    if cell is None:
+                        cells.append(-1)
+                    elif cell in names:
+                        cells.append(names.index(cell))
+                    else:
+                        raise FuzzyError(
+                            f"rules.{OUTPUT_NAMES[o]}[{i}][{j}] = {cell!r} is not one of {names}"
+                        )
+                rows.append(cells)
+            rules.append(rows)
+        universe = tuple(data.get("universe", (-3.0, 3.0)))
+    except KeyError as exc:
+        raise FuzzyError(f"fuzzy system: missing field {exc.args[0]!r}") from exc
+    except TypeError as exc:
+        raise FuzzyError(f"fuzzy system: malformed ({exc})") from exc
+    if len(universe) != 2:
+        raise FuzzyError(f"universe: {list(universe)} must be [low, high]")
+    for kind, value in (("and", "min"), ("implication", "min"), ("aggregation", "max"),
+                        ("defuzzification", "centroid"), ("type", "mamdani")):
+        if data.get(kind, value) != value:
+            raise FuzzyError(f"{kind} = {data[kind]!r}: only {value!r} is supported")
+    if any(len(x) != k for x in ins + outs):
+        raise FuzzyError(f"inputs/outputs: every variable must have {k} sets (one per name)")
+    return FuzzySystem(np.array(ins), np.array(outs), np.array(rules), (universe[0], universe[1]))
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def system_to_fis(fs: FuzzySystem, name: str = "pedestal_fpi") -> str:
+    """MATLAB Fuzzy Logic Toolbox ``.fis`` text (readfis/writefis format, Version 2.0)."""
+    names = set_names(fs.k)
+    lo, hi = fs.universe
+    n_rules = int(np.sum((fs.rules[0] >= 0) | (fs.rules[1] >= 0)))
+    lines = [
+        "[System]",
+        f"Name='{name}'",
+        "Type='mamdani'",
+        "Version=2.0",
+        "NumInputs=2",
+        "NumOutputs=2",
+        f"NumRules={n_rules}",
+        "AndMethod='min'",
+        "OrMethod='max'",
+        "ImpMethod='min'",
+        "AggMethod='max'",
+        "DefuzzMethod='centroid'",
+        "",
+    ]
+    for v in range(2):
+        lines += [f"[Input{v + 1}]", f"Name='{INPUT_NAMES[v]}'", f"Range=[{_num(lo)} {_num(hi)}]",
+                  f"NumMFs={fs.k}"]
+        for s, (c, sg) in enumerate(fs.input_sets[v].tolist()):
+            lines.append(f"MF{s + 1}='{names[s]}':'gaussmf',[{_num(sg)} {_num(c)}]")
+        lines.append("")
+    for o in range(2):
+        lines += [f"[Output{o + 1}]", f"Name='{OUTPUT_NAMES[o]}'",
+                  f"Range=[{_num(lo)} {_num(hi)}]", f"NumMFs={fs.k}"]
+        for s, (a, b, c) in enumerate(fs.output_sets[o].tolist()):
+            lines.append(f"MF{s + 1}='{names[s]}':'trimf',[{_num(a)} {_num(b)} {_num(c)}]")
+        lines.append("")
+    lines.append("[Rules]")
+    for i_ec in range(fs.k):
+        for i_e in range(fs.k):
+            o1, o2 = int(fs.rules[0, i_ec, i_e]) + 1, int(fs.rules[1, i_ec, i_e]) + 1
+            if o1 or o2:
+                lines.append(f"{i_e + 1} {i_ec + 1}, {o1} {o2} (1) : 1")
+    return "\n".join(lines) + "\n"
+
+
+def _fis_sections(text: str) -> dict[str, dict[str, str] | list[str]]:
+    sections: dict[str, dict[str, str] | list[str]] = {}
+    current: str | None = None
+    for raw in text.splitlines():
+        line = raw.split("%", 1)[0].strip()
+        if not line:
+            continue
+        if line.startswith("[") and line.endswith("]"):
+            current = line[1:-1]
+            sections[current] = [] if current == "Rules" else {}
+            continue
+        if current is None:
+            raise FuzzyError(f".fis: line {raw!r} is outside any [Section]")
+        body = sections[current]
+        if isinstance(body, list):
+            body.append(line)
+        else:
+            key, sep, value = line.partition("=")
+            if not sep:
+                raise FuzzyError(f".fis [{current}]: line {raw!r} is not key=value")
+            body[key.strip()] = value.strip()
+    return sections
+
+
+def _fis_numbers(text: str, where: str) -> list[float]:
+    inner = text.strip().lstrip("[").rstrip("]")
+    try:
+        return [float(x) for x in inner.replace(",", " ").split()]
+    except ValueError as exc:
+        raise FuzzyError(f".fis {where}: {text!r} is not a list of numbers") from exc
+
+
+def system_from_fis(text: str) -> FuzzySystem:
+    """Parse MATLAB ``.fis`` text of a 2-input, 2-output min/max Mamdani centroid system."""
+    sec = _fis_sections(text)
+    system = sec.get("System")
+    if not isinstance(system, dict):
+        raise FuzzyError(".fis: no [System] section")
+    expected = {"Type": "mamdani", "NumInputs": "2", "NumOutputs": "2", "AndMethod": "min",
+                "ImpMethod": "min", "AggMethod": "max", "DefuzzMethod": "centroid"}
+    for key, value in expected.items():
+        got = system.get(key, "").strip("'")
+        if got != value:
+            raise FuzzyError(f".fis [System] {key} = {got!r}: only {value!r} is supported")
+    ranges = []
+    params: list[list[list[float]]] = []
+    names: list[str] = []
+    for section, mf_type, n_par in (("Input1", "gaussmf", 2), ("Input2", "gaussmf", 2),
+                                    ("Output1", "trimf", 3), ("Output2", "trimf", 3)):
+        body = sec.get(section)
+        if not isinstance(body, dict):
+            raise FuzzyError(f".fis: no [{section}] section")
+        ranges.append(tuple(_fis_numbers(body.get("Range", ""), f"[{section}] Range")))
+        n_mfs = int(body.get("NumMFs", "0"))
+        sets = []
+        for s in range(n_mfs):
+            spec = body.get(f"MF{s + 1}")
+            if spec is None:
+                raise FuzzyError(f".fis [{section}]: MF{s + 1} missing (NumMFs={n_mfs})")
+            label, _, rest = spec.partition(":")
+            kind, _, nums = rest.partition(",")
+            if kind.strip("'") != mf_type:
+                raise FuzzyError(
+                    f".fis [{section}] MF{s + 1} type {kind.strip(chr(39))!r}: must be {mf_type}"
+                )
+            values = _fis_numbers(nums, f"[{section}] MF{s + 1}")
+            if len(values) != n_par:
+                raise FuzzyError(f".fis [{section}] MF{s + 1}: {n_par} parameters expected")
+            sets.append([values[1], values[0]] if mf_type == "gaussmf" else values)
+            if section == "Input1":
+                names.append(label.strip("'"))
+        params.append(sets)
+    if any(r != ranges[0] for r in ranges) or len(ranges[0]) != 2:
+        raise FuzzyError(f".fis: all four ranges must be equal, got {ranges}")
+    k = len(params[0])
+    if any(len(p) != k for p in params):
+        raise FuzzyError(f".fis: every variable must have NumMFs = {k}")
+    rules = np.full((2, k, k), -1, dtype=np.int64)
+    for line in sec.get("Rules", []):
+        head, _, conn = line.partition(":")
+        ante_cons, _, weight = head.partition("(")
+        ante, _, cons = ante_cons.partition(",")
+        try:
+            i_e, i_ec = (int(x) for x in ante.split())
+            o1, o2 = (int(x) for x in cons.split())
+            w = float(weight.rstrip(") "))
+            c = int(conn)
+        except ValueError as exc:
+            raise FuzzyError(f".fis [Rules]: cannot parse {line!r}") from exc
+        if w != 1.0 or c != 1 or min(i_e, i_ec, o1, o2) < 0 or min(i_e, i_ec) == 0:
+            raise FuzzyError(
+                f".fis [Rules] {line!r}: only AND rules of weight 1 on both inputs, no NOT"
+            )
+        if max(i_e, i_ec, o1, o2) > k:
+            raise FuzzyError(f".fis [Rules] {line!r}: set index above NumMFs = {k}")
+        for o, val in ((0, o1), (1, o2)):
+            if val:
+                rules[o, i_ec - 1, i_e - 1] = val - 1
+    return FuzzySystem(np.array(params[:2]), np.array(params[2:]), rules, ranges[0])
