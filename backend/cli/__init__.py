@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES: tuple[str, ...] = ("kinematics", "serve")
+COMMAND_MODULES: tuple[str, ...] = ("kinematics", "board_emulator", "serve")
 
 
 class CliError(Exception):
