@@ -111,6 +111,7 @@ class MotorParams:
     viscous_nm_s_rad: float = 5.07e-7
     encoder_pulses_per_rev: float = 18.0
     encoder_quadrature: float = 4.0
+    encoder_on_output_shaft: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -313,6 +314,8 @@ def pack(
     tc, tbrk, visc, wbrk = _friction_constants(params)
     backlash = math.radians(params.drive_train.backlash_rail_deg) * d.backlash_scale
     counts_per_rad = m.encoder_pulses_per_rev * m.encoder_quadrature / (2.0 * math.pi)
+    if m.encoder_on_output_shaft:
+        counts_per_rad /= m.gear_ratio
     arr = np.zeros((2, N_PARAMS))
     for i in range(2):
         mismatch = 1.0 + d.spread * rng.uniform(-1.0, 1.0)
@@ -403,14 +406,14 @@ def friction_torque(
     """Stribeck + Coulomb + viscous friction at speed ``w`` and its slope dT/dw."""
     if tc == 0.0 and tbrk == 0.0 and visc == 0.0:
         return 0.0, 0.0
-    w_st = wbrk * math.sqrt(2.0)
-    w_c = wbrk / 10.0
-    x = w / w_st
+    inv_st = 1.0 / (wbrk * 1.4142135623730951)
+    inv_c = 10.0 / wbrk
+    x = w * inv_st
     ex = math.exp(-x * x)
-    th = math.tanh(w / w_c)
+    th = math.tanh(w * inv_c)
     a = _SQRT_2E * (tbrk - tc)
     t = a * ex * x + tc * th + visc * w
-    dt = a * ex * (1.0 - 2.0 * x * x) / w_st + tc * (1.0 - th * th) / w_c + visc
+    dt = a * ex * (1.0 - 2.0 * x * x) * inv_st + tc * (1.0 - th * th) * inv_c + visc
     return t, dt
 
 

@@ -1,0 +1,530 @@
+"""The closed loop of Figs. 6 and 10 on the simulated plant: what replaces the paper's Simulink.
+
+Trajectory generator -> outer attitude loop (none | PI | FPI, :mod:`pedestal_core.control`)
+-> Jacobian (Eq. 14) -> slider speed references -> the board's PD speed loops and the plant
+(:mod:`pedestal_core.drive`, :mod:`pedestal_core.plant`) -> encoders -> forward kinematics
+(Eq. 10) -> attitude feedback. The controller runs at ``controller_rate_hz`` (200 Hz by
+default), the plant at ``plant_rate_hz`` (1 kHz); the controller rate must divide the plant
+rate.
+
+Everything in the loop is one numba-compiled function (:func:`_closed_loop`, compiled once and
+cached on disk), run in chunks so that a caller can show progress. The kinematics inside it
+are two tables on a uniform grid of theta (half the slider angle), filled from
+:mod:`pedestal_core.kinematics` (Eq. 10 forward and Eq. 12 dtheta/dpitch) and interpolated
+linearly (error below 1e-6 deg, see the tests).
+
+The error is desired minus *actual* attitude (the sliders' true positions, behind the tooth
+gap), as the paper's Figs. 17-18 and 22-23 plot it; the controller sees only the encoders.
+ITAE (Eq. 23) is the rectangle sum of ``t |e| dt`` at the controller rate, per axis, in
+deg.s^2.
+
+For the tuner: :func:`prepare` builds a picklable :class:`PreparedRun` once, and
+:func:`run_itae` evaluates a controller on it returning only the two ITAE values, with no
+recording; it is safe to call from worker processes (numba's cache is shared on disk).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from pedestal_core.control import PI_STATE_SIZE, OuterLoopConfig, dual_loop_step
+from pedestal_core.drive import (
+    DEFAULT_GAINS,
+    G_WINDOW,
+    M_RING,
+    M_SPEED,
+    MAX_WINDOW_STEPS,
+    SpeedGains,
+    drive_reset,
+    drive_step,
+    pack_gains,
+)
+from pedestal_core.geometry import TABLE_IV, Geometry
+from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward, inverse
+from pedestal_core.plant import (
+    DEFAULT_PLANT,
+    N_STATE,
+    S_I,
+    S_U,
+    S_X,
+    PlantParams,
+    kinematics_samples,
+    measured_rail_rad,
+    pack,
+    table_lookup,
+)
+from pedestal_core.trajectory import Trajectory, TrajectoryError, TrajectoryLimits
+
+_DEG = 180.0 / math.pi
+_PD_SIZE = 3
+
+COLUMNS: tuple[str, ...] = (
+    "t_s",
+    "pitch_ref_deg",
+    "azimuth_ref_deg",
+    "pitch_deg",
+    "azimuth_deg",
+    "pitch_error_deg",
+    "azimuth_error_deg",
+    "theta1_deg",
+    "theta2_deg",
+    "speed1_ref_deg_s",
+    "speed2_ref_deg_s",
+    "speed1_deg_s",
+    "speed2_deg_s",
+    "voltage1_v",
+    "voltage2_v",
+    "current1_a",
+    "current2_a",
+)
+"""Columns of :attr:`SimResult.table`. theta1/2 are the sliders' true rail angles; speeds are
+what the board measures; errors are desired minus actual attitude."""
+N_COLUMNS = len(COLUMNS)
+
+A_ITAE_P, A_ITAE_A, A_MIN_P, A_MAX_P, A_MIN_A, A_MAX_A = range(6)
+N_ACC = 6
+
+KIN_TABLE_POINTS = 20001
+
+
+class SimulationError(ValueError):
+    """A simulation setting out of range; names the field, the value and the limit."""
+
+
+@dataclass(frozen=True, slots=True)
+class SimConfig:
+    """Rates, duration, start pose and seed of one run.
+
+    ``duration_s``: ``None`` runs the trajectory's own duration. ``start_pose_deg``:
+    ``(pitch, azimuth)`` to start at rest elsewhere than the trajectory's first pose (the
+    error at the start is then part of the result, as on the prototype).
+    """
+
+    controller_rate_hz: float = 200.0
+    plant_rate_hz: float = 1000.0
+    duration_s: float | None = None
+    start_pose_deg: tuple[float, float] | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("controller_rate_hz", "plant_rate_hz"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise SimulationError(f"{name} = {value!r} must be a finite number > 0")
+        if not 1.0 <= self.controller_rate_hz <= 10_000.0:
+            raise SimulationError(
+                f"controller_rate_hz = {self.controller_rate_hz} must lie in [1, 10000] Hz"
+            )
+        if not 100.0 <= self.plant_rate_hz <= 100_000.0:
+            raise SimulationError(
+                f"plant_rate_hz = {self.plant_rate_hz} must lie in [100, 100000] Hz"
+            )
+        ratio = self.plant_rate_hz / self.controller_rate_hz
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise SimulationError(
+                f"plant_rate_hz = {self.plant_rate_hz} must be a whole multiple of "
+                f"controller_rate_hz = {self.controller_rate_hz}"
+            )
+        if self.duration_s is not None and not (
+            math.isfinite(self.duration_s) and 0.0 < self.duration_s <= 86_400.0
+        ):
+            raise SimulationError(f"duration_s = {self.duration_s!r} must lie in (0, 86400] s")
+
+    @property
+    def substeps(self) -> int:
+        return round(self.plant_rate_hz / self.controller_rate_hz)
+
+
+@dataclass(frozen=True, slots=True)
+class KinematicsTable:
+    """Eq. 10 (pitch from theta) and Eq. 12 (dtheta/dpitch) on a uniform theta grid, packed as
+    ``[theta0_rad, dtheta_rad, values...]`` for :func:`pedestal_core.plant.table_lookup`."""
+
+    pitch_rad: NDArray[np.float64]
+    dtheta_dpitch: NDArray[np.float64]
+
+    @classmethod
+    def build(cls, geometry: Geometry, n: int = KIN_TABLE_POINTS) -> KinematicsTable:
+        _, theta, _ = kinematics_samples(geometry, 401)
+        grid = np.linspace(theta[0], theta[-1], n)
+        pitch, _ = forward(grid, -grid, geometry, check_limits=False)
+        k = dtheta_dpitch(pitch, geometry, check_limits=False)
+        head = [grid[0], grid[1] - grid[0]]
+        return cls(np.concatenate([head, pitch]), np.concatenate([head, k]))
+
+    def pitch_deg(self, theta1_deg: float, theta2_deg: float) -> float:
+        """Forward kinematics through the table (for tests and diagnostics)."""
+        return table_lookup(self.pitch_rad, math.radians(0.5 * (theta1_deg - theta2_deg))) * _DEG
+
+
+@dataclass(frozen=True, slots=True)
+class PreparedRun:
+    """Everything a run needs except the controller: plain arrays, picklable."""
+
+    trajectory_name: str
+    config: SimConfig
+    plant_params: NDArray[np.float64]
+    load_table: NDArray[np.float64]
+    gains: NDArray[np.float64]
+    kin_pitch: NDArray[np.float64]
+    kin_k: NDArray[np.float64]
+    refs: NDArray[np.float64]
+    start_theta_rad: tuple[float, float]
+    window_steps: int
+    plant_step_s: float
+    controller_dt_s: float
+    plant: PlantParams = field(default=DEFAULT_PLANT)
+    geometry: Geometry = field(default=TABLE_IV)
+
+    @property
+    def n_ticks(self) -> int:
+        return int(self.refs.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return (self.n_ticks - 1) * self.controller_dt_s
+
+
+@dataclass(frozen=True, slots=True)
+class SimResult:
+    """Arrays of one run (one row per controller tick, columns :data:`COLUMNS`), ITAE per axis
+    (Eq. 23, deg.s^2) and error bands (min, max) per axis in degrees."""
+
+    trajectory_name: str
+    controller_mode: str
+    table: NDArray[np.float64]
+    itae_pitch: float
+    itae_azimuth: float
+    error_band_pitch_deg: tuple[float, float]
+    error_band_azimuth_deg: tuple[float, float]
+    sim_s: float
+    wall_s: float
+    config: SimConfig
+
+    def column(self, name: str) -> NDArray[np.float64]:
+        try:
+            return self.table[:, COLUMNS.index(name)]
+        except ValueError:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(COLUMNS)}") from None
+
+    def __getattr__(self, name: str) -> Any:  # result.pitch_error_deg etc.
+        if name in COLUMNS:
+            return self.column(name)
+        raise AttributeError(name)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON of ``pedestal simulate --json``."""
+        return {
+            "trajectory": self.trajectory_name,
+            "controller": self.controller_mode,
+            "itae": {"pitch": self.itae_pitch, "azimuth": self.itae_azimuth},
+            "error_band_deg": {
+                "pitch": list(self.error_band_pitch_deg),
+                "azimuth": list(self.error_band_azimuth_deg),
+            },
+            "sim_s": self.sim_s,
+            "wall_s": self.wall_s,
+        }
+
+
+# ---- the compiled loop ---------------------------------------------------------------------
+
+
+@nb.njit(cache=True)
+def _closed_loop(
+    k0: int,
+    k1: int,
+    pp: NDArray[np.float64],
+    lt: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    kin_pitch: NDArray[np.float64],
+    kin_k: NDArray[np.float64],
+    refs: NDArray[np.float64],
+    mode: int,
+    fis_p: NDArray[np.float64],
+    fis_a: NDArray[np.float64],
+    par_p: NDArray[np.float64],
+    par_a: NDArray[np.float64],
+    dt_c: float,
+    h: float,
+    n_sub: int,
+    s: NDArray[np.float64],
+    pd: NDArray[np.float64],
+    meas: NDArray[np.float64],
+    st_p: NDArray[np.float64],
+    st_a: NDArray[np.float64],
+    acc: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
+    """Controller ticks ``k0 .. k1 - 1``; every state array is carried between calls.
+
+    ``refs[k] = (pitch, azimuth, pitch rate, azimuth rate)`` at ``t = k dt_c`` (deg, deg/s).
+    ``out`` has one row per tick (or zero rows: no recording, ITAE only).
+    """
+    record = out.shape[0] > 0
+    n = refs.shape[0]
+    for k in range(k0, k1):
+        t = k * dt_c
+        # what the controller sees: encoders -> Eq. 10
+        t1m = measured_rail_rad(pp, s, 0)
+        t2m = measured_rail_rad(pp, s, 1)
+        th_m = 0.5 * (t1m - t2m)
+        pitch_m = table_lookup(kin_pitch, th_m) * 57.29577951308232
+        az_m = 0.5 * (t1m + t2m) * 57.29577951308232
+        kk = table_lookup(kin_k, th_m)
+        # what the dish does: the sliders' true positions
+        x1 = s[0, S_X]
+        x2 = s[1, S_X]
+        pitch_a = table_lookup(kin_pitch, 0.5 * (x1 - x2)) * 57.29577951308232
+        az_a = 0.5 * (x1 + x2) * 57.29577951308232
+        e_p = refs[k, 0] - pitch_a
+        e_a = refs[k, 1] - az_a
+        acc[0] += t * abs(e_p) * dt_c
+        acc[1] += t * abs(e_a) * dt_c
+        if k == 0:
+            acc[2] = e_p
+            acc[3] = e_p
+            acc[4] = e_a
+            acc[5] = e_a
+        else:
+            acc[2] = min(acc[2], e_p)
+            acc[3] = max(acc[3], e_p)
+            acc[4] = min(acc[4], e_a)
+            acc[5] = max(acc[5], e_a)
+        r1, r2 = dual_loop_step(
+            mode,
+            st_p,
+            st_a,
+            fis_p,
+            fis_a,
+            par_p,
+            par_a,
+            refs[k, 0],
+            refs[k, 1],
+            refs[k, 2],
+            refs[k, 3],
+            pitch_m,
+            az_m,
+            kk,
+            dt_c,
+        )
+        if record:
+            row = out[k]
+            row[0] = t
+            row[1] = refs[k, 0]
+            row[2] = refs[k, 1]
+            row[3] = pitch_a
+            row[4] = az_a
+            row[5] = e_p
+            row[6] = e_a
+            row[7] = x1 * 57.29577951308232
+            row[8] = x2 * 57.29577951308232
+            row[9] = r1
+            row[10] = r2
+            row[11] = meas[0, M_SPEED] * 57.29577951308232
+            row[12] = meas[1, M_SPEED] * 57.29577951308232
+            row[13] = s[0, S_U]
+            row[14] = s[1, S_U]
+            row[15] = s[0, S_I]
+            row[16] = s[1, S_I]
+        if k < n - 1:
+            for _ in range(n_sub):
+                drive_step(pp, lt, s, pd, meas, gains, r1, r2, h, True)
+
+
+# ---- preparing and running -----------------------------------------------------------------
+
+
+def prepare(
+    trajectory: Trajectory,
+    *,
+    plant: PlantParams | None = None,
+    speed_gains: SpeedGains | None = None,
+    geometry: Geometry = TABLE_IV,
+    config: SimConfig | None = None,
+    limits: TrajectoryLimits | None = None,
+    check: bool = True,
+) -> PreparedRun:
+    """Check the trajectory (raises :class:`TrajectoryError`) and build the run's arrays."""
+    config = config or SimConfig()
+    plant = plant or DEFAULT_PLANT
+    speed_gains = speed_gains or DEFAULT_GAINS
+    if check:
+        trajectory.check(geometry, limits)
+    duration = config.duration_s if config.duration_s is not None else trajectory.duration_s
+    dt_c = 1.0 / config.controller_rate_hz
+    h = dt_c / config.substeps
+    n_ticks = int(math.floor(duration / dt_c + 1e-9)) + 1
+    t = np.arange(n_ticks) * dt_c
+    refs = np.ascontiguousarray(np.stack(trajectory._sample_array(t), axis=1))
+    if config.start_pose_deg is not None:
+        start_pitch, start_az = config.start_pose_deg
+    else:
+        start_pitch, start_az = float(refs[0, 0]), float(refs[0, 1])
+    try:
+        t1, t2 = inverse(math.radians(start_pitch), math.radians(start_az), geometry)
+    except KinematicsError as exc:
+        raise TrajectoryError("start_pose_deg", exc.value, exc.limit, time_s=0.0) from None
+    packed = pack(plant, geometry, config.seed)
+    gains = pack_gains(speed_gains, packed, h)
+    kin = _kinematics_table(geometry)
+    return PreparedRun(
+        trajectory_name=trajectory.name,
+        config=config,
+        plant_params=packed.params,
+        load_table=packed.load_table,
+        gains=gains,
+        kin_pitch=kin.pitch_rad,
+        kin_k=kin.dtheta_dpitch,
+        refs=refs,
+        start_theta_rad=(float(t1), float(t2)),
+        window_steps=int(gains[G_WINDOW]),
+        plant_step_s=h,
+        controller_dt_s=dt_c,
+        plant=plant,
+        geometry=geometry,
+    )
+
+
+_KIN_CACHE: dict[Geometry, KinematicsTable] = {}
+
+
+def _kinematics_table(geometry: Geometry) -> KinematicsTable:
+    if geometry not in _KIN_CACHE:
+        _KIN_CACHE[geometry] = KinematicsTable.build(geometry)
+    return _KIN_CACHE[geometry]
+
+
+def _controller_arrays(controller: OuterLoopConfig) -> tuple[Any, ...]:
+    fis_p, fis_a = controller.packed()
+    return (
+        controller.mode_code,
+        fis_p,
+        fis_a,
+        controller.pitch.params(),
+        controller.azimuth.params(),
+    )
+
+
+def _execute(
+    run: PreparedRun,
+    controller: OuterLoopConfig,
+    *,
+    record: bool,
+    progress: Callable[[float], None] | None = None,
+    chunk_ticks: int = 2000,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    mode, fis_p, fis_a, par_p, par_a = _controller_arrays(controller)
+    s = np.zeros((2, N_STATE))
+    pd = np.zeros((2, _PD_SIZE))
+    meas = np.zeros((2, M_RING + MAX_WINDOW_STEPS))
+    drive_reset(run.plant_params, s, pd, meas, run.window_steps, *run.start_theta_rad)
+    st_p = np.zeros(PI_STATE_SIZE)
+    st_a = np.zeros(PI_STATE_SIZE)
+    acc = np.zeros(N_ACC)
+    n = run.n_ticks
+    out = np.zeros((n if record else 0, N_COLUMNS))
+    step = n if progress is None else max(1, chunk_ticks)
+    for k0 in range(0, n, step):
+        k1 = min(n, k0 + step)
+        _closed_loop(
+            k0,
+            k1,
+            run.plant_params,
+            run.load_table,
+            run.gains,
+            run.kin_pitch,
+            run.kin_k,
+            run.refs,
+            mode,
+            fis_p,
+            fis_a,
+            par_p,
+            par_a,
+            run.controller_dt_s,
+            run.plant_step_s,
+            run.config.substeps,
+            s,
+            pd,
+            meas,
+            st_p,
+            st_a,
+            acc,
+            out,
+        )
+        if progress is not None:
+            progress(k1 / n)
+    return acc, out
+
+
+def run_itae(run: PreparedRun, controller: OuterLoopConfig) -> tuple[float, float]:
+    """ITAE (Eq. 23) of pitch and azimuth for this controller on a prepared run; no recording.
+
+    The lean entry point for the tuner: picklable inputs, two floats out.
+    """
+    acc, _ = _execute(run, controller, record=False)
+    return float(acc[A_ITAE_P]), float(acc[A_ITAE_A])
+
+
+def run_prepared(
+    run: PreparedRun,
+    controller: OuterLoopConfig,
+    *,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
+    """Run with recording; ``progress(fraction)`` is called after each chunk if given."""
+    start = time.perf_counter()
+    acc, out = _execute(run, controller, record=True, progress=progress)
+    wall = time.perf_counter() - start
+    return SimResult(
+        trajectory_name=run.trajectory_name,
+        controller_mode=controller.mode,
+        table=out,
+        itae_pitch=float(acc[A_ITAE_P]),
+        itae_azimuth=float(acc[A_ITAE_A]),
+        error_band_pitch_deg=(float(acc[A_MIN_P]), float(acc[A_MAX_P])),
+        error_band_azimuth_deg=(float(acc[A_MIN_A]), float(acc[A_MAX_A])),
+        sim_s=run.duration_s,
+        wall_s=wall,
+        config=run.config,
+    )
+
+
+def simulate(
+    trajectory: Trajectory,
+    controller: OuterLoopConfig,
+    *,
+    plant: PlantParams | None = None,
+    speed_gains: SpeedGains | None = None,
+    geometry: Geometry = TABLE_IV,
+    config: SimConfig | None = None,
+    limits: TrajectoryLimits | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
+    """Check the trajectory, then run the closed loop of Fig. 6 on the simulated plant."""
+    run = prepare(
+        trajectory,
+        plant=plant,
+        speed_gains=speed_gains,
+        geometry=geometry,
+        config=config,
+        limits=limits,
+    )
+    return run_prepared(run, controller, progress=progress)
+
+
+def simulate_itae(
+    trajectory: Trajectory,
+    controller: OuterLoopConfig,
+    **kwargs: Any,
+) -> tuple[float, float]:
+    """:func:`prepare` then :func:`run_itae` (keywords as :func:`prepare`)."""
+    return run_itae(prepare(trajectory, **kwargs), controller)
