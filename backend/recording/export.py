@@ -46,10 +46,6 @@ def file_name(record: SessionRecord, fmt: Format) -> str:
     return f"{slug[:60]}_{day}_session-{record.id}.{fmt}"
 
 
-def _csv_field(value: object) -> object:
-    return "" if value is None else value
-
-
 def iter_csv(store: SessionStore, record: SessionRecord) -> Iterator[str]:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
@@ -58,7 +54,7 @@ def iter_csv(store: SessionStore, record: SessionRecord) -> Iterator[str]:
     for batch in store.iter_sample_batches(record.id):
         buf.seek(0)
         buf.truncate()
-        writer.writerows([tuple(map(_csv_field, row)) for row in batch])
+        writer.writerows(batch)  # csv writes None as an empty field
         yield buf.getvalue()
 
 

@@ -1,8 +1,8 @@
 """Retention: drop the oldest finished sessions by age, then by the database's total size.
 
 Defaults (configurable): keep 90 days, and at most 2,000 MB of samples. At 200 Hz a session
-takes about 100 MB an hour, so 2 GB holds some twenty hours of runs; a session that is still
-recording is never deleted.
+takes about 140 MB an hour (measured by ``benchmarks/bench_recording.py``: 196 bytes a row),
+so 2 GB holds some fourteen hours of runs; a session still recording is never deleted.
 """
 
 from __future__ import annotations

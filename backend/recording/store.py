@@ -64,8 +64,8 @@ _INSERT_SAMPLE = (
     f"VALUES (?, ?, {', '.join('?' for _ in COLUMN_NAMES)})"
 )
 _SELECT_SAMPLES = (
-    f"SELECT seq, {', '.join(COLUMN_NAMES)} FROM samples "
-    "WHERE session_id = ? AND seq > ? ORDER BY seq LIMIT ?"
+    f"SELECT {', '.join(COLUMN_NAMES)} FROM samples "
+    "WHERE session_id = ? AND seq >= ? AND seq < ? ORDER BY seq"
 )
 
 
@@ -300,33 +300,24 @@ class SessionStore:
     def iter_sample_batches(
         self, session_id: int, batch_rows: int = 5000
     ) -> Iterator[list[Sample]]:
-        """The session's samples in order, ``batch_rows`` at a time.
+        """The session's samples in order, ``batch_rows`` at a time (plain tuples).
 
-        Each batch is its own short query (keyset paging on ``seq``), so no read transaction
-        stays open across a long download and consecutive batches may come from any thread.
+        Each batch is its own short query over a range of ``seq`` (the writer numbers a
+        session's samples 0, 1, 2, ... with no gaps), so no read transaction stays open across
+        a long download and consecutive batches may come from different threads. Samples
+        committed while the iteration runs are included.
         """
-        last_seq = -1
+        lo = 0
         while True:
-            rows = (
-                self._conn().execute(_SELECT_SAMPLES, (session_id, last_seq, batch_rows)).fetchall()
-            )
+            cur = self._conn().cursor()
+            cur.row_factory = None
+            rows = cur.execute(_SELECT_SAMPLES, (session_id, lo, lo + batch_rows)).fetchall()
             if not rows:
                 return
-            last_seq = rows[-1][0]
-            yield [tuple(r)[1:] for r in rows]
+            yield rows
             if len(rows) < batch_rows:
                 return
-
-    def last_sample_t_s(self, session_id: int) -> tuple[float | None, float | None]:
-        """Loop time of the session's first and last samples (None when it has none)."""
-        conn = self._conn()
-        first = conn.execute(
-            "SELECT t_s FROM samples WHERE session_id = ? ORDER BY seq LIMIT 1", (session_id,)
-        ).fetchone()
-        last = conn.execute(
-            "SELECT t_s FROM samples WHERE session_id = ? ORDER BY seq DESC LIMIT 1", (session_id,)
-        ).fetchone()
-        return (None if first is None else first[0], None if last is None else last[0])
+            lo += batch_rows
 
     def used_bytes(self) -> int:
         """Bytes the database's live pages take (the file less its free pages)."""

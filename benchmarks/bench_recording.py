@@ -1,0 +1,173 @@
+"""Recording: what the writer adds to the control loop's period at 200 Hz, and how fast a
+one-hour session downloads.
+
+1. The real control loop (simulated board, 200 Hz, ``backend.app.build_console``) for
+   ``LOOP_S`` seconds idle with nothing recorded (the baseline), then the same time with a
+   session open, every tick recorded and the writer thread committing four times a second to a
+   real file. Reported: period p50/p99 and p99 of |period - 5 ms|, overruns, and the tick
+   listener's own cost per tick (``sample_row`` + ``offer``).
+2. A one-hour session at 200 Hz (720,000 rows) written to a real file, then exported as CSV and
+   JSON through the same streaming generators the download route uses, and through the HTTP
+   route of a real uvicorn server. Baseline: reading the rows with a plain ``SELECT``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from backend.recording.columns import COLUMN_NAMES, INDEX
+from backend.recording.export import iter_export
+from backend.recording.store import SessionMeta, SessionStore
+from benchmarks.timing import row
+
+LOOP_S = 20.0
+HOUR_ROWS = 3600 * 200
+
+
+def _hour_of_rows(n: int) -> list[tuple]:
+    t = np.arange(n) / 200.0
+    pitch_ref = 45 + 20 * np.sin(2 * math.pi * t / 60)
+    az_ref = 60 * np.sin(2 * math.pi * t / 90)
+    rng = np.random.default_rng(0)
+    e = rng.normal(0, 0.05, (2, n))
+    cols = np.empty((len(COLUMN_NAMES) - 2, n))
+    cols[0], cols[1], cols[2] = t, pitch_ref, az_ref
+    cols[3], cols[4] = pitch_ref - e[0], az_ref - e[1]
+    cols[5], cols[6] = e[0], e[1]
+    cols[7:] = rng.normal(0, 10, (len(COLUMN_NAMES) - 2 - 7, n))
+    faults = ""
+    return [(*r, "trajectory", faults) for r in cols.T.tolist()]
+
+
+def _download(tmp: Path) -> None:
+    store = SessionStore.open(tmp)
+    rows = _hour_of_rows(HOUR_ROWS)
+    assert len(rows[0]) == len(COLUMN_NAMES) and INDEX["faults"] == len(COLUMN_NAMES) - 1
+    sid = store.create_session(SessionMeta(name="one hour", kind="manual"))
+    start = time.perf_counter()
+    for i in range(0, HOUR_ROWS, 50):  # the writer's batch at 200 Hz, 4 commits/s
+        store.append_samples(sid, i, rows[i : i + 50])
+    insert_s = time.perf_counter() - start
+    del rows
+    record = store.get_session(sid)
+    size_mb = store.used_bytes() / 1e6
+
+    start = time.perf_counter()
+    n = sum(len(b) for b in store.iter_sample_batches(sid))
+    read_s = time.perf_counter() - start
+    assert n == HOUR_ROWS
+    base = HOUR_ROWS / read_s
+    row(f"write 720,000 rows in 50-row commits ({size_mb:.0f} MB)", HOUR_ROWS / insert_s, "rows/s")
+    row("read back, plain SELECT in 5000-row pages (baseline)", base, "rows/s")
+    for fmt in ("csv", "json"):
+        start = time.perf_counter()
+        nbytes = sum(len(c) for c in iter_export(store, record, fmt))
+        dt = time.perf_counter() - start
+        rate = HOUR_ROWS / dt
+        row(f"export {fmt} generator ({nbytes / 1e6:.0f} MB)", rate, "rows/s", None)
+        print(f"      {fmt}: {dt:.1f} s for the hour, x{base / rate:.1f} the plain read time")
+    _download_http(tmp, sid)
+    store.close()
+
+
+def _download_http(tmp: Path, sid: int) -> None:
+    try:
+        from tests.backend.server import running_server  # the real-server helper
+    except ImportError:
+        print("      (HTTP download skipped: tests.backend.server is not available)")
+        return
+    import httpx
+
+    with running_server(data_dir=tmp) as base_url:
+        for fmt in ("csv", "json"):
+            start = time.perf_counter()
+            nbytes = 0
+            with httpx.stream(
+                "GET",
+                f"{base_url}/api/v1/sessions/{sid}/download",
+                params={"format": fmt},
+                timeout=600,
+            ) as resp:
+                resp.raise_for_status()
+                for chunk in resp.iter_raw():
+                    nbytes += len(chunk)
+            dt = time.perf_counter() - start
+            row(f"HTTP download {fmt} ({nbytes / 1e6:.0f} MB)", HOUR_ROWS / dt, "rows/s")
+
+
+def run() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-recording-") as tmp:
+        _loop_cost(Path(tmp) / "loop")
+        _download(Path(tmp) / "hour")
+
+
+def _loop_cost(tmp: Path) -> None:
+    try:
+        from backend.app import build_console
+        from backend.settings import load_settings
+    except ImportError as exc:
+        print(f"      (loop cost skipped: {exc})")
+        return
+    asyncio.run(_measure_loop(build_console, load_settings, tmp))
+
+
+async def _measure_loop(build_console, load_settings, tmp: Path) -> None:
+    from backend.recording.recorder import Recorder
+
+    console = build_console(load_settings({"data_dir": str(tmp)}, env={}))
+    loop = console.control_loop
+    recorder = Recorder(loop=loop, data_dir=tmp, geometry=console.geometry)
+    cost_s: list[float] = []
+
+    def timed_listener(sample) -> None:  # the recorder's own tick listener, timed
+        start = time.perf_counter()
+        recorder.on_tick(sample)
+        cost_s.append(time.perf_counter() - start)
+
+    await loop.start()
+    try:
+        await asyncio.sleep(1.0)  # settle
+        loop.stats.reset()
+        overruns0 = loop.overruns
+        await asyncio.sleep(LOOP_S)
+        base = _stats(loop, loop.overruns - overruns0)
+        await asyncio.to_thread(recorder.writer.start)  # recorder.start() minus its listener
+        remove = loop.add_tick_listener(timed_listener)
+        session_id = await recorder.start_manual("bench")
+        loop.stats.reset()
+        overruns0 = loop.overruns
+        await asyncio.sleep(LOOP_S)
+        rec = _stats(loop, loop.overruns - overruns0)
+        remove()
+        record = await recorder.stop_manual(session_id)
+        await recorder.stop()
+    finally:
+        await loop.stop()
+    row("loop period p99, not recording (baseline)", base["p99_ms"], "ms")
+    row("loop period p99, recording every tick", rec["p99_ms"], "ms")
+    row("loop |period error| p99, not recording (baseline)", base["err_p99_ms"], "ms")
+    row("loop |period error| p99, recording every tick", rec["err_p99_ms"], "ms")
+    cost = np.array(cost_s) * 1e6
+    row("tick listener cost p50 (Recorder.on_tick)", float(np.percentile(cost, 50)), "us")
+    row("tick listener cost p99", float(np.percentile(cost, 99)), "us")
+    print(
+        f"      overruns {base['overruns']} -> {rec['overruns']}; session {session_id}: "
+        f"{record.sample_count if record else '?'} samples committed, "
+        f"{recorder.status.dropped_samples} dropped, {len(cost_s)} offered twice "
+        "(recorder + timed listener)"
+    )
+
+
+def _stats(loop, overruns: int) -> dict[str, float]:
+    s = loop.stats
+    return {
+        "p99_ms": s.quantile_s(0.99) * 1e3,
+        "err_p99_ms": s.error_quantile_s(0.99) * 1e3,
+        "overruns": overruns,
+    }
