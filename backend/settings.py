@@ -38,6 +38,17 @@ class Settings(BaseModel):
     host: str = Field("127.0.0.1", description="address to bind; loopback unless a token is set")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     board: Literal["sim", "serial"] = Field("sim", description="motor board backend")
+    serial_port: str | None = Field(
+        None,
+        description="serial board: device path (/dev/ttyUSB0, or a board-emulator --link)",
+    )
+    serial_baud: int = Field(
+        115200,
+        ge=50,
+        le=4_000_000,
+        description="serial board: line rate; 115200 carries 200 Hz with 43 % to spare "
+        "(docs/serial-protocol.md)",
+    )
     rate_hz: float = Field(
         200.0,
         gt=0,

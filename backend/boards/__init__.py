@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
 BOARDS: dict[str, str] = {
     "sim": "backend.boards.sim_board:SimulatedBoard",
+    "serial": "backend.boards.serial_board:SerialBoard",
 }
 
 __all__ = [

@@ -16,6 +16,8 @@ FLAGS: dict[str, str] = {
     "host": "--host",
     "port": "--port",
     "board": "--board",
+    "serial_port": "--serial-port",
+    "serial_baud": "--baud",
     "rate_hz": "--rate-hz",
     "data_dir": "--data-dir",
     "token": "--token",
@@ -29,6 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", metavar="ADDR", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, metavar="N", help="HTTP port (default 8000; 0: any)")
     p.add_argument("--board", choices=("sim", "serial"), help="motor board (default sim)")
+    p.add_argument("--serial-port", metavar="PATH", help="serial board's device path")
+    p.add_argument(
+        "--baud", dest="serial_baud", type=int, metavar="N", help="serial line rate (115200)"
+    )
     p.add_argument("--rate-hz", type=float, metavar="HZ", help="control loop rate (200)")
     p.add_argument("--data-dir", metavar="DIR", help="data directory (default ./data)")
     p.add_argument("--token", metavar="TOKEN", help="bearer token the API requires")
