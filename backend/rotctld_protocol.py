@@ -34,6 +34,7 @@ class RigError(IntEnum):
     ENIMPL = 4
     ETIMEOUT = 5
     EIO = 6
+    EINTERNAL = 7
     EPROTO = 8
     ERJCTED = 9
     ENAVAIL = 11

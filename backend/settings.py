@@ -97,6 +97,25 @@ class Settings(BaseModel):
     sim_start_azimuth_deg: float = Field(
         0.0, description="simulated board: azimuth the pedestal rests at when the service starts"
     )
+    rotctld: bool = Field(True, description="serve Hamlib's rotctld protocol (--no-rotctld: off)")
+    rotctld_host: str = Field(
+        "127.0.0.1", description="rotctld address; loopback only (the protocol has no token)"
+    )
+    rotctld_port: int = Field(4533, ge=0, le=65535, description="rotctld TCP port (Hamlib's)")
+    park_pitch_deg: float = Field(
+        90.0, description="rotctld K / park: pitch of the stow pose (zenith, dish face up)"
+    )
+    park_azimuth_deg: float = Field(0.0, description="park: azimuth of the stow pose")
+    observer_latitude_deg: float | None = Field(
+        None, ge=-90, le=90, description="the pedestal's geodetic latitude (satellite tracking)"
+    )
+    observer_longitude_deg: float | None = Field(
+        None, ge=-180, le=360, description="the pedestal's longitude, east positive"
+    )
+    observer_height_m: float = Field(0.0, ge=-500, le=10000, description="height above WGS-84")
+    track_lead_s: float = Field(
+        0.1, ge=0, le=5, description="satellite tracking leads the target by this loop latency"
+    )
     log_level: Literal["debug", "info", "warning", "error"] = Field("info")
 
     _sources: dict[str, Source] = PrivateAttr(default_factory=dict)

@@ -16,6 +16,7 @@ from starlette.requests import HTTPConnection
 from backend.console import Console
 from backend.services.commands import CommandService
 from backend.settings import Settings
+from backend.sky import Sky
 
 
 def get_console(conn: HTTPConnection) -> Console:
@@ -33,3 +34,11 @@ def get_settings(conn: HTTPConnection) -> Settings:
 ConsoleDep = Annotated[Console, Depends(get_console)]
 CommandsDep = Annotated[CommandService, Depends(get_commands)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+def get_sky(conn: HTTPConnection) -> Sky:
+    """Sync offset, satellite tracker and rotctld server (``backend/sky.py``)."""
+    return conn.app.state.sky
+
+
+SkyDep = Annotated[Sky, Depends(get_sky)]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.routes import config, controller, health, motion, state, ws
+from backend.api.routes import config, controller, health, motion, state, track, ws
 
 api_router = APIRouter()
 api_router.include_router(state.router)
@@ -13,3 +13,4 @@ api_router.include_router(controller.router)
 api_router.include_router(config.router)
 api_router.include_router(health.router)
 api_router.include_router(ws.router)
+api_router.include_router(track.router)

@@ -22,6 +22,8 @@ FLAGS: dict[str, str] = {
     "data_dir": "--data-dir",
     "token": "--token",
     "config": "--config",
+    "rotctld_port": "--rotctld-port",
+    "rotctld": "--no-rotctld",
 }
 """Settings that have a flag here (others engineers add theirs: one entry and one argument)."""
 
@@ -39,6 +41,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data-dir", metavar="DIR", help="data directory (default ./data)")
     p.add_argument("--token", metavar="TOKEN", help="bearer token the API requires")
     p.add_argument("--config", metavar="FILE", help="settings TOML file")
+    p.add_argument("--rotctld-port", type=int, metavar="N", help="rotctld port (default 4533)")
+    p.add_argument(
+        "--no-rotctld", dest="rotctld", action="store_const", const=False, help="no rotctld"
+    )
     p.set_defaults(func=_serve)
 
 

@@ -1,0 +1,124 @@
+"""Satellite tracking and the pointing sync (thin: backend/services/tracking.py does it).
+
+* ``POST /track {tle, observer?, pass_index, hours, min_elevation_deg, start}``: the next
+  passes (AOS, LOS, max elevation) and, with ``start`` (default), tracks pass ``pass_index``:
+  202 with the plan (pre-position pose, departures from the target: keyhole, wrap).
+* ``GET /track``: the job in force (phase, countdown to AOS/LOS, plan), or null.
+* ``DELETE /track``: ends the job; a motion it started decelerates and holds.
+* ``GET /rotctld``: whether the rotctld server runs, its address and client count.
+* ``GET /pointing/offset``, ``PUT /pointing/offset {pitch_deg, azimuth_deg}``,
+  ``POST /pointing/sync {pitch_deg, azimuth_deg}`` (the beam is on this known target now):
+  the sky offset rotctld and tracking apply.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, status
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.api.deps import CommandsDep, SkyDep
+from backend.services.commands import CommandInvalid
+from backend.services.tracking import pass_public
+from pedestal_core.orbits import Observer, OrbitError
+
+router = APIRouter(tags=["tracking"])
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ObserverIn(_Body):
+    latitude_deg: float = Field(ge=-90, le=90)
+    longitude_deg: float = Field(ge=-180, le=360, description="east positive")
+    height_m: float = Field(0.0, ge=-500, le=10000, description="above the WGS-84 ellipsoid")
+
+
+class TrackRequest(_Body):
+    tle: str = Field(max_length=1000, description="two or three TLE lines (name first)")
+    observer: ObserverIn | None = Field(None, description="default: the configured observer")
+    pass_index: int = Field(0, ge=0, description="0 = the next pass (or the one in progress)")
+    hours: float = Field(24.0, gt=0, le=240, description="how far ahead to predict passes")
+    min_elevation_deg: float = Field(0.0, ge=-10, lt=90)
+    start: bool = Field(True, description="false: predict and plan only")
+
+
+class OffsetIn(_Body):
+    pitch_deg: float
+    azimuth_deg: float
+
+
+def _observer(body: TrackRequest) -> Observer | None:
+    if body.observer is None:
+        return None
+    o = body.observer
+    try:
+        return Observer(o.latitude_deg, o.longitude_deg, o.height_m)
+    except OrbitError as exc:  # the Field bounds catch this first; kept as a safeguard
+        raise CommandInvalid("observer", None, "", message=str(exc)) from exc
+
+
+@router.post("/track", status_code=status.HTTP_202_ACCEPTED)
+async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
+    """Predict the next passes and (``start``) track the selected one."""
+    tracking = sky.tracking
+    satellite = tracking.satellite(body.tle, _observer(body))
+    passes = tracking.passes(satellite, hours=body.hours,
+                             min_elevation_deg=body.min_elevation_deg)
+    if body.pass_index >= len(passes):
+        raise CommandInvalid(
+            "pass_index", body.pass_index,
+            f"is beyond the {len(passes)} pass(es) in the next {body.hours:g} h")
+    out: dict[str, Any] = {"satellite": satellite.tle.name,
+                           "passes": [pass_public(p) for p in passes],
+                           "pass_index": body.pass_index}
+    if body.start:
+        job = await tracking.track(satellite, passes[body.pass_index])
+        out["job"] = job.public(tracking.now_unix_s())
+    return out
+
+
+@router.get("/track")
+async def track_status(sky: SkyDep) -> dict[str, Any] | None:
+    return sky.tracking.status()
+
+
+@router.delete("/track", status_code=status.HTTP_202_ACCEPTED)
+async def track_cancel(sky: SkyDep) -> dict[str, Any] | None:
+    await sky.tracking.cancel()
+    return sky.tracking.status()
+
+
+def _offset(sky: Any) -> dict[str, float]:
+    off = sky.calibration.offset
+    return {"pitch_deg": off.pitch_deg, "azimuth_deg": off.azimuth_deg}
+
+
+@router.get("/pointing/offset")
+async def get_offset(sky: SkyDep) -> dict[str, float]:
+    return _offset(sky)
+
+
+@router.put("/pointing/offset")
+async def put_offset(body: OffsetIn, sky: SkyDep) -> dict[str, float]:
+    sky.calibration.set_offset(body.pitch_deg, body.azimuth_deg)
+    return _offset(sky)
+
+
+@router.post("/pointing/sync")
+async def sync(body: OffsetIn, sky: SkyDep, commands: CommandsDep) -> dict[str, float]:
+    """The beam is on a known target at (pitch_deg, azimuth_deg) now: offset = known - read."""
+    state = commands.state()
+    sky.calibration.sync(body.pitch_deg, body.azimuth_deg, state.pitch_deg, state.azimuth_deg)
+    return _offset(sky)
+
+
+@router.get("/rotctld")
+async def rotctld_status(sky: SkyDep) -> dict[str, Any]:
+    server = sky.rotctld
+    if server is None:
+        return {"enabled": False, "host": None, "port": None, "clients": 0}
+    return {"enabled": True, "host": server.config.host, "port": server.port,
+            "clients": server.client_count}

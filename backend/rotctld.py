@@ -1,0 +1,313 @@
+"""rotctld server: Hamlib's rotator network protocol on TCP, so that Gpredict, the SatNOGS
+client and ``rotctl -m 2`` point the pedestal with no change (protocol in
+:mod:`backend.rotctld_protocol`).
+
+* asyncio TCP server (default 127.0.0.1:4533), any number of clients at once; every command
+  goes through the :class:`~backend.services.commands.CommandService` (source ``rotctld``),
+  the same path as REST.
+* Each line gets exactly one reply, written with one ``write`` (Gpredict reads it with one
+  recv); an unknown command gets ``RPRT -11``.
+* ``P`` answers at once (the move goes on in the loop); an azimuth of 0..360 is mapped onto the
+  envelope (270 -> -90); a ``P`` identical to the goal in force changes nothing; positions are
+  sky coordinates: the sync offset (:mod:`backend.services.pointing`) is applied both ways.
+* ``M dir speed`` jogs at ``speed`` % of the console's attitude rate limit and keeps the jog's
+  dead-man refreshed until ``S``, ``P``, ``K``, ``R`` or the client that started it leaves.
+* ``K`` parks at the configured park pose (mechanical, no offset).
+
+Protocol-level refusals map to Hamlib codes: a value outside a limit -> ``RPRT -21``, a bad
+argument -> ``RPRT -1``, a command the mode forbids (estop latched, fault) -> ``RPRT -9``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from dataclasses import dataclass
+
+from backend.rotctld_protocol import (
+    QUIT,
+    ArgumentError,
+    Request,
+    RigError,
+    RotatorLimits,
+    format_angle,
+    format_dump_caps,
+    format_dump_state,
+    format_reply,
+    format_status,
+    parse_line,
+    parse_move,
+    parse_number,
+)
+from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.services.pointing import PointingCalibration
+from backend.settings import is_loopback
+
+log = logging.getLogger(__name__)
+
+SOURCE = "rotctld"
+MAX_LINE_BYTES = 4096
+"""A longer line is not a rotctld command: the client is answered RPRT -8 and dropped."""
+JOG_REFRESH_S = 0.2
+"""How often an ``M`` keeps the jog alive (below the 0.5 s dead-man of the service)."""
+DEFAULT_MOVE_SPEED = 50
+MOVING_RATE_DEG_S = 0.05
+"""A reference rate above this counts as moving for ``get_status``."""
+INFO = "Parallel antenna pedestal (2-DOF, two sliders on a circular rail)"
+
+
+@dataclass(frozen=True, slots=True)
+class RotctldConfig:
+    host: str = "127.0.0.1"
+    port: int = 4533
+    park_pitch_deg: float = 90.0
+    park_azimuth_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not is_loopback(self.host):
+            raise ValueError(
+                f"rotctld_host = {self.host!r}: the rotctld protocol has no authentication, so "
+                "it only binds to loopback; reach it from elsewhere through an SSH tunnel"
+            )
+        if not 0 <= self.port <= 65535:
+            raise ValueError(f"rotctld_port = {self.port} is outside [0, 65535]")
+
+
+class RotctldServer:
+    """The TCP server; :meth:`start` binds, :meth:`close` stops it and every client."""
+
+    def __init__(
+        self, commands: CommandService, calibration: PointingCalibration,
+        config: RotctldConfig | None = None,
+    ) -> None:
+        self._commands = commands
+        self._calibration = calibration
+        self.config = config or RotctldConfig()
+        self._server: asyncio.base_events.Server | None = None
+        self._clients: set[asyncio.Task[None]] = set()
+        self._jog_task: asyncio.Task[None] | None = None
+        self._jog_owner: object | None = None
+        self._move_speed = DEFAULT_MOVE_SPEED
+        env = commands.control_loop.geometry.envelope
+        self._envelope = env
+        # Advertise 0..360 as well as the envelope, so that clients with a 0..360 rotator
+        # (SatNOGS, rotctl's own range check) send what we then map back (see map_azimuth).
+        self.limits = RotatorLimits(
+            min_az_deg=min(env.azimuth_min_deg, 0.0),
+            max_az_deg=max(env.azimuth_max_deg, 360.0),
+            min_el_deg=env.pitch_min_deg,
+            max_el_deg=env.pitch_max_deg,
+        )
+
+    @property
+    def port(self) -> int:
+        """The bound port (the configured one, or the one the OS chose for port 0)."""
+        if self._server is None or not self._server.sockets:
+            return self.config.port
+        return int(self._server.sockets[0].getsockname()[1])
+
+    @property
+    def client_count(self) -> int:
+        return len(self._clients)
+
+    async def start(self) -> None:
+        self._server = await asyncio.start_server(
+            self._client, self.config.host, self.config.port, limit=MAX_LINE_BYTES
+        )
+        log.info("rotctld listening on %s:%d", self.config.host, self.port)
+
+    async def close(self) -> None:
+        if self._server is not None:
+            self._server.close()
+        await self._cancel_jog(stop=True)
+        for task in list(self._clients):
+            task.cancel()
+        for task in list(self._clients):
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+        if self._server is not None:
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._server.wait_closed(), 2.0)
+            self._server = None
+
+    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        task = asyncio.current_task()
+        assert task is not None
+        self._clients.add(task)
+        peer = writer.get_extra_info("peername")
+        log.info("rotctld client %s connected", peer)
+        try:
+            while True:
+                try:
+                    raw = await reader.readuntil(b"\n")
+                except asyncio.IncompleteReadError as exc:
+                    raw = exc.partial  # last line without newline, then EOF
+                    if not raw.strip():
+                        break
+                except asyncio.LimitOverrunError:
+                    writer.write(b"RPRT -8\n")
+                    await writer.drain()
+                    break
+                request = parse_line(raw.decode("utf-8", errors="replace"))
+                if request is QUIT:
+                    break
+                if request is None:
+                    continue
+                reply = await self.handle(request, owner=task)
+                writer.write(reply)
+                await writer.drain()
+                if raw and not raw.endswith(b"\n"):
+                    break
+        except (ConnectionError, asyncio.CancelledError):
+            pass
+        finally:
+            self._clients.discard(task)
+            if self._jog_owner is task:
+                await self._cancel_jog(stop=True)
+            writer.close()
+            with contextlib.suppress(Exception):
+                await writer.wait_closed()
+            log.info("rotctld client %s left", peer)
+
+    async def handle(self, request: Request, *, owner: object = None) -> bytes:
+        """The reply to one request (bytes of one send)."""
+        spec = request.spec
+        if spec is None:
+            return format_reply(request, RigError.ENAVAIL)
+        if not spec.implemented:
+            return format_reply(request, RigError.ENIMPL)
+        if len(request.args) < len(spec.in_args):
+            return format_reply(request, RigError.EINVAL)
+        try:
+            if spec.name == "dump_state":
+                return format_dump_state(request, self.limits)
+            if spec.name == "dump_caps":
+                return format_dump_caps(request, self.limits, "pedestal")
+            values = await getattr(self, f"_do_{spec.name}")(request, owner)
+            return format_reply(request, RigError.OK, values)
+        except ArgumentError as exc:
+            log.info("rotctld %s refused: %s", spec.name, exc)
+            return format_reply(request, exc.code)
+        except CommandInvalid as exc:
+            log.info("rotctld %s refused: %s", spec.name, exc)
+            code = RigError.ELIMIT if "outside" in exc.limit else RigError.EINVAL
+            return format_reply(request, code)
+        except CommandRejected as exc:
+            log.info("rotctld %s refused: %s", spec.name, exc.detail)
+            return format_reply(request, RigError.ERJCTED)
+        except Exception:  # a reply is owed whatever happened; the log keeps the trace
+            log.exception("rotctld %s failed", spec.name)
+            return format_reply(request, RigError.EINTERNAL)
+
+    # --- commands ------------------------------------------------------------------------
+
+    async def _do_set_pos(self, request: Request, owner: object) -> tuple[str, ...]:
+        az = parse_number("Azimuth", request.args[0])
+        el = parse_number("Elevation", request.args[1])
+        lim = self.limits
+        if not lim.min_el_deg <= el <= lim.max_el_deg:
+            raise ArgumentError(f"Elevation = {el:g} deg is outside [{lim.min_el_deg:g}, "
+                                f"{lim.max_el_deg:g}] deg", RigError.ELIMIT)
+        if not lim.min_az_deg <= az <= lim.max_az_deg:
+            raise ArgumentError(f"Azimuth = {az:g} deg is outside [{lim.min_az_deg:g}, "
+                                f"{lim.max_az_deg:g}] deg", RigError.ELIMIT)
+        # sky -> mechanical (sync offset), azimuth modulo 360 into the envelope (270 -> -90);
+        # a pose the offset pushes out of the envelope is refused by goto (RPRT -21)
+        pitch, azimuth = self._calibration.to_mechanical(el, az)
+        await self._cancel_jog(stop=False)
+        state = self._commands.state()
+        goal = state.goal
+        if (goal is not None and state.mode in ("goto", "hold")
+                and math.isclose(goal.pitch_deg, pitch, abs_tol=1e-6)
+                and math.isclose(goal.azimuth_deg, azimuth, abs_tol=1e-6)):
+            return ()  # the same P again (Gpredict, SatNOGS repeat theirs): nothing changes
+        await self._commands.goto(pitch, azimuth, source=SOURCE)
+        return ()
+
+    async def _do_get_pos(self, request: Request, owner: object) -> tuple[str, ...]:
+        state = self._commands.state()
+        pitch, azimuth = self._calibration.to_sky(state.pitch_deg, state.azimuth_deg)
+        return format_angle(azimuth), format_angle(pitch)
+
+    async def _do_stop(self, request: Request, owner: object) -> tuple[str, ...]:
+        await self._cancel_jog(stop=False)
+        await self._commands.stop(source=SOURCE)
+        return ()
+
+    async def _do_park(self, request: Request, owner: object) -> tuple[str, ...]:
+        await self._cancel_jog(stop=False)
+        await self._commands.goto(self.config.park_pitch_deg, self.config.park_azimuth_deg,
+                                  source=SOURCE)
+        return ()
+
+    async def _do_reset(self, request: Request, owner: object) -> tuple[str, ...]:
+        try:
+            int(request.args[0])
+        except ValueError as exc:
+            raise ArgumentError(f"Reset = {request.args[0]!r} is not an integer") from exc
+        await self._cancel_jog(stop=False)
+        await self._commands.reset(source=SOURCE)
+        return ()
+
+    async def _do_move(self, request: Request, owner: object) -> tuple[str, ...]:
+        (pitch_sign, az_sign), speed = parse_move(request.args[0], request.args[1])
+        if speed != -1:
+            self._move_speed = speed
+        rate = self._commands.max_rate_deg_s * self._move_speed / 100.0
+        pitch_rate, az_rate = pitch_sign * rate, az_sign * rate
+        await self._commands.jog(pitch_rate, az_rate, source=SOURCE)
+        await self._cancel_jog(stop=False)
+        self._jog_owner = owner
+        self._jog_task = asyncio.create_task(self._keep_jogging(pitch_rate, az_rate))
+        return ()
+
+    async def _do_get_info(self, request: Request, owner: object) -> tuple[str, ...]:
+        return (INFO,)
+
+    async def _do_get_status(self, request: Request, owner: object) -> tuple[str, ...]:
+        state = self._commands.state()
+        flags: set[str] = set()
+        if state.mode in ("jog", "goto", "trajectory"):
+            # attitude rates from the measured slider speeds (Eq. 14: azimuth rate is their
+            # mean, pitch rate has the sign of their difference since dtheta/dphi > 0)
+            s1, s2 = state.motors.speed1_deg_s, state.motors.speed2_deg_s
+            az_rate, pitch_rate = 0.5 * (s1 + s2), 0.5 * (s1 - s2)
+            flags.add("MOVING")
+            if abs(az_rate) > MOVING_RATE_DEG_S:
+                flags.update(("MOVING_AZ", "MOVING_RIGHT" if az_rate > 0 else "MOVING_LEFT"))
+            if abs(pitch_rate) > MOVING_RATE_DEG_S:
+                flags.update(("MOVING_EL", "MOVING_UP" if pitch_rate > 0 else "MOVING_DOWN"))
+        env = self._envelope
+        if state.pitch_deg >= env.pitch_max_deg - 0.01:
+            flags.add("LIMIT_UP")
+        if state.pitch_deg <= env.pitch_min_deg + 0.01:
+            flags.add("LIMIT_DOWN")
+        if state.azimuth_deg <= env.azimuth_min_deg + 0.01:
+            flags.add("LIMIT_LEFT")
+        if state.azimuth_deg >= env.azimuth_max_deg - 0.01:
+            flags.add("LIMIT_RIGHT")
+        return (format_status(flags),)
+
+    # --- jog dead-man --------------------------------------------------------------------
+
+    async def _keep_jogging(self, pitch_rate: float, az_rate: float) -> None:
+        try:
+            while True:
+                await asyncio.sleep(JOG_REFRESH_S)
+                if self._commands.state().mode != "jog":
+                    return  # preempted (REST goto, estop, a limit): stop refreshing
+                await self._commands.jog(pitch_rate, az_rate, source=SOURCE)
+        except (CommandRejected, CommandInvalid) as exc:
+            log.info("rotctld move ended: %s", exc)
+
+    async def _cancel_jog(self, *, stop: bool) -> None:
+        task, self._jog_task, self._jog_owner = self._jog_task, None, None
+        if task is None:
+            return
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        if stop and self._commands.state().mode == "jog":
+            await self._commands.stop(source=SOURCE)

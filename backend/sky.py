@@ -1,0 +1,52 @@
+"""The sky-pointing part of the service, started by the app's lifespan as one component:
+the sync offset, the satellite tracker and the rotctld server (unless ``--no-rotctld``).
+
+Exposed to routes as ``app.state.sky`` (:class:`Sky`; ``backend/api/deps.py``: ``SkyDep``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+
+from backend.console import Console
+from backend.rotctld import RotctldConfig, RotctldServer
+from backend.services.pointing import PointingCalibration
+from backend.services.tracking import TrackingService
+from pedestal_core.orbits import Observer
+
+
+@dataclass(frozen=True)
+class Sky:
+    calibration: PointingCalibration
+    tracking: TrackingService
+    rotctld: RotctldServer | None
+
+
+def configured_observer(console: Console) -> Observer | None:
+    s = console.settings
+    if s.observer_latitude_deg is None or s.observer_longitude_deg is None:
+        return None
+    return Observer(s.observer_latitude_deg, s.observer_longitude_deg, s.observer_height_m)
+
+
+@contextlib.asynccontextmanager
+async def run_sky(console: Console) -> AsyncIterator[Sky]:
+    settings = console.settings
+    calibration = PointingCalibration(console.geometry.envelope)
+    tracking = TrackingService(console.commands, calibration, console.geometry,
+                               observer=configured_observer(console),
+                               lead_s=settings.track_lead_s)
+    rotctld = None
+    if settings.rotctld:
+        rotctld = RotctldServer(console.commands, calibration, RotctldConfig(
+            host=settings.rotctld_host, port=settings.rotctld_port,
+            park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg))
+        await rotctld.start()
+    try:
+        yield Sky(calibration, tracking, rotctld)
+    finally:
+        await tracking.cancel()
+        if rotctld is not None:
+            await rotctld.close()

@@ -1,0 +1,221 @@
+"""The rotctld server of a real console (uvicorn, simulated pedestal), driven by Hamlib's own
+client ``rotctl -m 2`` (Debian's libhamlib-utils) and by raw sockets replaying Gpredict."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import time
+
+import pytest
+
+from tests.backend.conftest import wait_for
+
+ROTCTL = shutil.which("rotctl") or "/usr/bin/rotctl"
+pytestmark = pytest.mark.skipif(
+    not shutil.which("rotctl"), reason="needs Hamlib's rotctl (apt-get install libhamlib-utils)"
+)
+
+
+def _rotctld_port(console) -> int:
+    with console.client() as http:
+        info = http.get("/rotctld").json()
+    assert info["enabled"] and info["host"] == "127.0.0.1"
+    return int(info["port"])
+
+
+def _rotctl(port: int, *commands: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [ROTCTL, "-m", "2", "-r", f"127.0.0.1:{port}", *commands],
+        capture_output=True, text=True, timeout=30, check=False,
+    )
+
+
+def _state(console) -> dict:
+    with console.client() as http:
+        return http.get("/state").json()
+
+
+class RawClient:
+    """A line-at-a-time TCP client like Gpredict's: one send, one recv per command."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+
+    def ask(self, line: bytes, *, lines: int = 1) -> bytes:
+        self.sock.sendall(line)
+        data = b""
+        while data.count(b"\n") < lines:
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                break
+            data += chunk
+        return data
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def pedestal(console):
+    return console, _rotctld_port(console)
+
+
+def test_rotctl_set_then_get_reaches_the_position(pedestal) -> None:
+    console, port = pedestal
+    result = _rotctl(port, "P", "30", "50")
+    assert result.returncode == 0, result.stderr
+    wait_for(lambda: abs(_state(console)["azimuth_deg"] - 30.0) < 0.2
+             and abs(_state(console)["pitch_deg"] - 50.0) < 0.2, timeout_s=30)
+    got = _rotctl(port, "p")
+    assert got.returncode == 0, got.stderr
+    az, el = (float(x) for x in got.stdout.split())
+    assert az == pytest.approx(30.0, abs=0.2) and el == pytest.approx(50.0, abs=0.2)
+
+
+def test_rotctl_dump_state_shows_the_limits_we_advertise(pedestal) -> None:
+    _, port = pedestal
+    # rotctl prints the state its NET backend read from our \\dump_state at open
+    result = _rotctl(port, "dump_state")
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "min_az=-180.000000" in out and "max_az=360.000000" in out
+    assert "min_el=0.000000" in out and "max_el=90.000000" in out
+
+
+def test_rotctl_refuses_out_of_range_positions_before_sending(pedestal) -> None:
+    console, port = pedestal
+    before = _state(console)
+    result = _rotctl(port, "P", "10", "95")
+    assert result.returncode != 0 or "error" in (result.stdout + result.stderr).lower()
+    assert _state(console)["mode"] == before["mode"]
+
+
+def test_rotctl_azimuth_270_is_minus_90_on_the_pedestal(pedestal) -> None:
+    console, port = pedestal
+    assert _rotctl(port, "P", "270", "40").returncode == 0
+    wait_for(lambda: abs(_state(console)["azimuth_deg"] + 90.0) < 0.2, timeout_s=30)
+
+
+def test_rotctl_stop_holds_and_park_goes_to_the_park_pose(pedestal) -> None:
+    console, port = pedestal
+    assert _rotctl(port, "P", "-120", "10").returncode == 0
+    wait_for(lambda: _state(console)["mode"] == "goto")
+    assert _rotctl(port, "S").returncode == 0
+    wait_for(lambda: _state(console)["mode"] == "hold")
+    held = _state(console)["azimuth_deg"]
+    assert -120.0 < held < 0.0  # stopped on the way
+    assert _rotctl(port, "K").returncode == 0
+    wait_for(lambda: abs(_state(console)["pitch_deg"] - 90.0) < 0.2
+             and abs(_state(console)["azimuth_deg"]) < 0.2, timeout_s=40)
+
+
+def test_rotctl_move_jogs_until_stop(pedestal) -> None:
+    console, port = pedestal
+    start = _state(console)["azimuth_deg"]
+    # one rotctl process: move right at 20 %, wait 1.5 s (longer than the 0.5 s dead-man),
+    # then stop; the server must keep the jog alive in between
+    result = _rotctl(port, "M", "16", "20", "pause", "1.5", "S")
+    assert result.returncode == 0, result.stderr
+    wait_for(lambda: _state(console)["mode"] == "hold")
+    moved = _state(console)["azimuth_deg"] - start
+    assert moved > 2.0  # 20 % of 19.9 deg/s for 1.5 s is 6 deg, less the ramps: 3.7 deg
+
+
+def test_rotctl_get_info_and_status(pedestal) -> None:
+    _, port = pedestal
+    info = _rotctl(port, "_")
+    assert info.returncode == 0 and "pedestal" in info.stdout.lower()
+
+
+def test_gpredict_replay_two_decimals_get_stop_quit(pedestal) -> None:
+    console, port = pedestal
+    gpredict = RawClient(port)
+    try:
+        assert gpredict.ask(b"P 45.00 30.00\n") == b"RPRT 0\n"
+        time.sleep(0.1)
+        reply = gpredict.ask(b"p\n", lines=2)
+        az, el = (float(x) for x in reply.decode().split())
+        assert -180.0 <= az <= 180.0 and 0.0 <= el <= 90.0
+        assert reply.count(b"\n") == 2 and all(len(x.split(b".")[1]) == 2
+                                               for x in reply.split())
+        assert gpredict.ask(b"P 45.00 30.00\n") == b"RPRT 0\n"  # the same P again
+        assert gpredict.ask(b"S\n") == b"RPRT 0\n"
+        gpredict.sock.sendall(b"q\n")
+        assert gpredict.sock.recv(100) == b""  # closed without a reply
+    finally:
+        gpredict.close()
+    wait_for(lambda: _state(console)["mode"] in ("hold", "idle"))
+
+
+def test_every_line_is_answered_even_unknown_and_malformed_ones(pedestal) -> None:
+    _, port = pedestal
+    client = RawClient(port)
+    try:
+        assert client.ask(b"Z\n") == b"RPRT -11\n"
+        assert client.ask(b"\\frobnicate\n") == b"RPRT -11\n"
+        assert client.ask(b"P abc 1\n") == b"RPRT -1\n"
+        assert client.ask(b"P 10\n") == b"RPRT -1\n"
+        assert client.ask(b"P 10 95\n") == b"RPRT -21\n"
+        assert client.ask(b"P 600 10\n") == b"RPRT -21\n"
+        assert client.ask(b"M 3 50\n") == b"RPRT -1\n"
+        assert client.ask(b"\\set_level SPEED 3\n") == b"RPRT -4\n"
+        assert client.ask(b"P 1,5 2,5\r\n") == b"RPRT 0\n"
+        assert client.ask(b"+P 10 20\n", lines=2) == b"set_pos: 10 20\nRPRT 0\n"
+        reply = client.ask(b";p\n")
+        assert reply.startswith(b"get_pos:;Azimuth: ") and reply.endswith(b";RPRT 0\n")
+        assert client.ask(b"+\\dump_state\n", lines=11).endswith(b"done\nRPRT 0\n")
+        assert client.ask(b"s\n").endswith(b"\n")
+    finally:
+        client.close()
+
+
+def test_several_clients_at_once_and_a_refusal_during_estop(pedestal) -> None:
+    console, port = pedestal
+    a, b = RawClient(port), RawClient(port)
+    try:
+        with console.client() as http:
+            assert http.get("/rotctld").json()["clients"] == 2
+            http.post("/estop")
+        assert a.ask(b"P 10 20\n") == b"RPRT -9\n"  # rejected: estop is latched
+        assert b.ask(b"R 1\n") == b"RPRT 0\n"  # reset clears it (through the same service)
+        wait_for(lambda: _state(console)["mode"] == "idle")
+        assert a.ask(b"P 10 20\n") == b"RPRT 0\n"
+        reply = b.ask(b"p\n", lines=2)
+        assert len(reply.split()) == 2
+    finally:
+        a.close()
+        b.close()
+
+
+def test_sync_offset_is_applied_to_what_rotctld_reports_and_accepts(pedestal) -> None:
+    console, port = pedestal
+    client = RawClient(port)
+    try:
+        assert client.ask(b"P 20 40\n") == b"RPRT 0\n"
+        wait_for(lambda: abs(_state(console)["azimuth_deg"] - 20.0) < 0.05
+                 and abs(_state(console)["pitch_deg"] - 40.0) < 0.05, timeout_s=30)
+        with console.client() as http:
+            # the beam is really on a beacon at (40.5, 21.0) while the pedestal reads (40, 20)
+            off = http.post("/pointing/sync", json={"pitch_deg": 40.5, "azimuth_deg": 21.0})
+            assert off.status_code == 200
+            assert off.json()["azimuth_deg"] == pytest.approx(1.0, abs=0.06)
+            assert http.put("/pointing/offset", json={"pitch_deg": 0.0, "azimuth_deg": 20.0}
+                            ).status_code == 422
+        az, el = (float(x) for x in client.ask(b"p\n", lines=2).split())
+        assert az == pytest.approx(21.0, abs=0.1) and el == pytest.approx(40.5, abs=0.1)
+        # a sky command goes to the mechanical pose minus the offset
+        assert client.ask(b"P 31 50.5\n") == b"RPRT 0\n"
+        wait_for(lambda: _state(console)["goal"] is not None
+                 and abs(_state(console)["goal"]["azimuth_deg"] - 30.0) < 0.1
+                 and abs(_state(console)["goal"]["pitch_deg"] - 50.0) < 0.1)
+    finally:
+        client.close()
+
+
+def test_no_rotctld_switches_the_server_off(console_factory) -> None:
+    running = console_factory(rotctld=False)
+    with running.client() as http:
+        assert http.get("/rotctld").json() == {"enabled": False, "host": None, "port": None,
+                                               "clients": 0}
