@@ -110,11 +110,23 @@ class TickSample:
 TickListener = Callable[[TickSample], None]
 
 
+@dataclass(frozen=True, slots=True)
+class PeriodSummary:
+    ticks: int
+    p50_s: float
+    p99_s: float
+    max_s: float
+    error_p99_s: float
+
+
 class PeriodStats:
-    """Tick period statistics in O(1) per tick: a 10 us histogram up to 100 ms plus the max."""
+    """Tick period statistics in O(1) per tick: a 10 us histogram up to 40 ms (longer periods
+    land in the last bin) plus the exact maximum. :meth:`summary` is cached for
+    :data:`SUMMARY_REFRESH_S` so that many readers cost one computation."""
 
     BIN_S = 10e-6
-    BINS = 10_000
+    BINS = 4_000
+    SUMMARY_REFRESH_S = 0.2
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
@@ -122,8 +134,11 @@ class PeriodStats:
         self.n = 0
         self.max_s = 0.0
         centres = (np.arange(self.BINS + 1) + 0.5) * self.BIN_S
-        self._by_error = np.argsort(np.abs(centres - period_s), kind="stable")
-        self._errors = np.abs(centres - period_s)[self._by_error]
+        errors = np.abs(centres - period_s)
+        self._by_error = np.argsort(errors, kind="stable")
+        self._errors = errors[self._by_error]
+        self._summary = PeriodSummary(0, 0.0, 0.0, 0.0, 0.0)
+        self._summary_at = -math.inf
 
     def add(self, period_s: float) -> None:
         self.counts[min(int(period_s / self.BIN_S), self.BINS)] += 1
@@ -135,19 +150,23 @@ class PeriodStats:
         self.counts[:] = 0
         self.n = 0
         self.max_s = 0.0
+        self._summary_at = -math.inf
 
-    def quantile_s(self, q: float) -> float:
-        if self.n == 0:
-            return 0.0
-        index = int(np.searchsorted(np.cumsum(self.counts), q * self.n))
-        return (index + 0.5) * self.BIN_S
-
-    def error_quantile_s(self, q: float) -> float:
-        """Quantile of |period - nominal| (bin resolution, 10 us)."""
-        if self.n == 0:
-            return 0.0
-        index = int(np.searchsorted(np.cumsum(self.counts[self._by_error]), q * self.n))
-        return float(self._errors[min(index, len(self._errors) - 1)]) + 0.5 * self.BIN_S
+    def summary(self) -> PeriodSummary:
+        """p50, p99 and max of the period and p99 of |period - nominal| (10 us resolution)."""
+        now = time.perf_counter()
+        if now - self._summary_at < self.SUMMARY_REFRESH_S or self.n == 0:
+            return self._summary
+        n = self.n
+        cum = np.cumsum(self.counts)
+        p50 = (int(np.searchsorted(cum, 0.5 * n)) + 0.5) * self.BIN_S
+        p99 = (int(np.searchsorted(cum, 0.99 * n)) + 0.5) * self.BIN_S
+        cum_err = np.cumsum(self.counts[self._by_error])
+        j = min(int(np.searchsorted(cum_err, 0.99 * n)), len(self._errors) - 1)
+        err = float(self._errors[j]) + 0.5 * self.BIN_S
+        self._summary = PeriodSummary(n, p50, p99, self.max_s, err)
+        self._summary_at = now
+        return self._summary
 
 
 def warm_up(controller: DualLoopController) -> None:
@@ -212,6 +231,8 @@ class ControlLoop:
         self._trajectory_t0 = 0.0
         self._approach_arrived_s: float | None = None
         self._measured: tuple[float, float] = (math.nan, math.nan)
+        self.on_trajectory_end: Callable[[str, str, float], None] | None = None
+        """Called ``(id, "completed" | "stopped", elapsed_s)`` when a trajectory ends."""
 
     # ---- lifecycle -------------------------------------------------------------------
 
@@ -274,6 +295,10 @@ class ControlLoop:
         return self._controller.config.mode
 
     def _clear_trajectory(self) -> None:
+        """Forget the trajectory; one still running is reported as stopped (preempted)."""
+        progress = self.trajectory_progress()
+        if progress is not None and progress[1] != "done" and self.on_trajectory_end:
+            self.on_trajectory_end(progress[0], "stopped", progress[2])
         self._trajectory = None
         self._trajectory_id = None
         self._approach_arrived_s = None
@@ -317,6 +342,7 @@ class ControlLoop:
     def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
         self._take_reference_from_measured()
         self._goal = None
+        self._clear_trajectory()
         self._trajectory = trajectory
         self._trajectory_id = trajectory_id
         self._trajectory_phase = "approach"
@@ -335,6 +361,8 @@ class ControlLoop:
         elapsed = 0.0
         if self._trajectory_phase == "running":
             elapsed = min(self.now_s() - self._trajectory_t0, self._trajectory.duration_s)
+        elif self._trajectory_phase == "done":
+            elapsed = self._trajectory.duration_s
         return self._trajectory_id, self._trajectory_phase, elapsed, self._trajectory.duration_s
 
     @property
@@ -425,6 +453,7 @@ class ControlLoop:
             done_a = toward_position(self._azimuth, self._goal[1], v, a_max, dt)
             if done_p and done_a:
                 self.mode = "hold"
+                self._goal = None
         elif self.mode == "jog":
             if t_s - self._jog_refreshed_s > self.jog_deadman_s:
                 self.mode = "hold"  # dead-man: an unrefreshed jog stops by itself
@@ -469,6 +498,8 @@ class ControlLoop:
             self._azimuth.pos, self._azimuth.vel = a, 0.0
             self._trajectory_phase = "done"
             self.mode = "hold"
+            if self.on_trajectory_end and self._trajectory_id is not None:
+                self.on_trajectory_end(self._trajectory_id, "completed", traj.duration_s)
             return
         p, a, pr, ar = traj.sample(elapsed)
         self._pitch.pos, self._pitch.vel = p, pr

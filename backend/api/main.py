@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.routes import config, controller, health, motion, state, track, ws
+from backend.api.routes import config, controller, health, motion, state, track, trajectories, ws
 
 api_router = APIRouter()
 api_router.include_router(state.router)
 api_router.include_router(motion.router)
+api_router.include_router(trajectories.router)
 api_router.include_router(controller.router)
 api_router.include_router(config.router)
 api_router.include_router(health.router)

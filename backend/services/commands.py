@@ -32,11 +32,14 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from pydantic import BaseModel, Field
+
 from backend.control_loop import ControlLoop
 from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.limits import MotionLimits
 from backend.services.snapshot import SnapshotCache
 from backend.services.state import StatePublic
+from backend.services.trajectories import InvalidTrajectory, TrajectoryInfo, TrajectoryStore
 
 log = logging.getLogger(__name__)
 
@@ -52,15 +55,23 @@ class CommandRejected(Exception):
 class CommandInvalid(ValueError):
     """A value outside its limit (HTTP 422); names the field, the value and the limit."""
 
-    def __init__(self, field: str, value: Any, limit: str) -> None:
+    def __init__(self, field: str, value: Any, limit: str, *, message: str | None = None) -> None:
         self.field = field
         self.value = value
         self.limit = limit
-        super().__init__(f"{field} = {value!r} {limit}")
+        self.msg = message or f"{field} = {value!r} {limit}"
+        super().__init__(self.msg)
 
-    @property
-    def msg(self) -> str:
-        return f"{self.field} = {self.value!r} {self.limit}"
+
+class CommandsAccepted(BaseModel):
+    """The answer to an accepted motion command."""
+
+    command: str
+    mode: str = Field(description="the mode after the command")
+
+
+class TrajectoryNotFound(LookupError):
+    """No stored trajectory has this id (HTTP 404)."""
 
 
 def _finite(field: str, value: float) -> float:
@@ -96,6 +107,9 @@ class CommandService:
         self.goto_rate_deg_s = goto_rate_deg_s
         self.max_rate_deg_s = limits.max_rate_deg_s
         self._on_command = on_command
+        self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
+        self.snapshots.trajectory_names = self.trajectories.name_of
+        loop.on_trajectory_end = self.trajectories.mark
 
     @property
     def control_loop(self) -> ControlLoop:
@@ -173,6 +187,35 @@ class CommandService:
         self._log("reset", source)
         self._loop.reset()
         self._snapshots.invalidate()
+
+    async def create_trajectory(self, spec: dict[str, Any]) -> TrajectoryInfo:
+        """Build and check a trajectory (in a worker thread); 422 names time, axis, value and
+        limit of the first violation. Does not touch a motion in progress."""
+        try:
+            return await self.trajectories.create(spec)
+        except InvalidTrajectory as exc:
+            raise CommandInvalid(exc.field, exc.value, "", message=exc.message) from exc
+
+    async def start_trajectory(self, trajectory_id: str, *, source: str) -> None:
+        """Run a stored trajectory: approach its first pose, then follow its clock."""
+        item = self.trajectories.get(trajectory_id)
+        if item is None:
+            raise TrajectoryNotFound(trajectory_id)
+        self._refuse_in("start_trajectory", "estop", "fault", "trajectory")
+        self._log("start_trajectory", source, id=trajectory_id, name=item.info.name)
+        self._loop.start_trajectory(item.trajectory, trajectory_id)
+        self.trajectories.mark(trajectory_id, "approach", 0.0)
+        self._snapshots.invalidate()
+
+    def trajectory_info(self, trajectory_id: str) -> TrajectoryInfo:
+        """A stored trajectory with its live progress when it is the one running."""
+        item = self.trajectories.get(trajectory_id)
+        if item is None:
+            raise TrajectoryNotFound(trajectory_id)
+        progress = self._loop.trajectory_progress()
+        if progress is not None and progress[0] == trajectory_id and progress[1] != "done":
+            self.trajectories.mark(trajectory_id, progress[1], progress[2])
+        return item.info
 
     def get_controller(self) -> ControllerConfig:
         """The outer loop's configuration in force."""

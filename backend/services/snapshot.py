@@ -62,7 +62,7 @@ class SnapshotCache:
 
     def _build(self, s: TickSample | None) -> StatePublic:
         loop = self._loop
-        stats = loop.stats
+        stats = loop.stats.summary()
         link = loop.board.link
         nan = math.nan
         pitch, azimuth = (s.pitch_deg, s.azimuth_deg) if s else (nan, nan)
@@ -112,10 +112,10 @@ class SnapshotCache:
                 rate_hz=loop.rate_hz,
                 ticks=loop.ticks,
                 overruns=loop.overruns,
-                period_p50_ms=stats.quantile_s(0.5) * 1e3,
-                period_p99_ms=stats.quantile_s(0.99) * 1e3,
+                period_p50_ms=stats.p50_s * 1e3,
+                period_p99_ms=stats.p99_s * 1e3,
                 period_max_ms=stats.max_s * 1e3,
-                period_error_p99_ms=stats.error_quantile_s(0.99) * 1e3,
+                period_error_p99_ms=stats.error_p99_s * 1e3,
             ),
             link=LinkPublic(
                 board=link.board,

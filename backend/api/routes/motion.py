@@ -10,6 +10,7 @@ from fastapi import APIRouter, status
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import CommandsDep
+from backend.services.commands import CommandsAccepted as CommandAccepted
 
 router = APIRouter(tags=["motion"])
 
@@ -29,11 +30,6 @@ class GotoRequest(_Body):
 class JogRequest(_Body):
     pitch_rate_deg_s: float
     azimuth_rate_deg_s: float
-
-
-class CommandAccepted(BaseModel):
-    command: str
-    mode: str = Field(description="the mode after the command")
 
 
 @router.post("/goto", status_code=status.HTTP_202_ACCEPTED)

@@ -1,0 +1,137 @@
+"""Trajectories the operator uploads: built and checked once, kept by id, started by id.
+
+Specs are those of :func:`pedestal_core.trajectory.trajectory_from_spec` (paper-sim, paper-exp,
+sine, point-to-point, waypoints, csv). Each is checked against the envelope and the slider
+speed limit (Eq. 14) with :data:`SPEED_MARGIN` of the motor's rated speed, so that the
+feedback loops keep some headroom; a refusal names the time, axis, value and limit. Building
+and checking (up to 200,001 samples) run in a worker thread, never on the control loop's
+thread. The store keeps the newest :data:`MAX_STORED` trajectories.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+from pedestal_core.geometry import Geometry
+from pedestal_core.trajectory import (
+    Trajectory,
+    TrajectoryError,
+    TrajectoryLimits,
+    trajectory_from_spec,
+)
+
+SPEED_MARGIN = 0.9
+"""Fraction of the slider speed limit a trajectory may ask for by itself; the remaining 10 %
+is left to the outer loop's corrections (the paper's Eq. 25 needs 22 of 32.8 deg/s)."""
+MAX_STORED = 64
+PREVIEW_POINTS = 200
+
+RunStatus = Literal["ready", "approach", "running", "completed", "stopped"]
+
+
+class PosePublic(BaseModel):
+    pitch_deg: float
+    azimuth_deg: float
+
+
+class TrajectoryInfo(BaseModel):
+    """A stored trajectory: what POST /trajectories returns and GET /trajectories/{id} shows."""
+
+    id: str
+    name: str
+    kind: str
+    duration_s: float
+    start: PosePublic = Field(description="the first pose (a start moves there first)")
+    status: RunStatus = "ready"
+    elapsed_s: float = 0.0
+    progress: float = Field(0.0, ge=0, le=1)
+    preview: dict[str, list[float]] | None = Field(
+        None, description=f"{PREVIEW_POINTS} samples of t_s, pitch, azimuth, rates, speeds"
+    )
+
+
+@dataclass
+class _Stored:
+    trajectory: Trajectory
+    kind: str
+    info: TrajectoryInfo
+    preview: dict[str, list[float]] = field(default_factory=dict)
+
+
+class InvalidTrajectory(ValueError):
+    """A spec or trajectory that is refused; ``field`` and ``message`` for the 422."""
+
+    def __init__(self, error: TrajectoryError) -> None:
+        super().__init__(str(error))
+        self.field = error.axis
+        self.value = error.value
+        self.message = str(error)
+
+
+def _build(
+    spec: dict[str, Any], geometry: Geometry, slider_speed_max_deg_s: float
+) -> tuple[Trajectory, dict[str, list[float]]]:
+    try:
+        trajectory = trajectory_from_spec(spec)
+        trajectory.check(
+            geometry,
+            TrajectoryLimits(slider_speed_max_deg_s=slider_speed_max_deg_s, margin=SPEED_MARGIN),
+        )
+        preview = trajectory.preview(PREVIEW_POINTS, geometry).as_dict()
+    except TrajectoryError as exc:
+        raise InvalidTrajectory(exc) from exc
+    return trajectory, preview
+
+
+class TrajectoryStore:
+    """Holds checked trajectories by id ("t1", "t2", ...) and their run status."""
+
+    def __init__(self, geometry: Geometry, slider_speed_max_deg_s: float) -> None:
+        self._geometry = geometry
+        self._speed_max = slider_speed_max_deg_s
+        self._items: OrderedDict[str, _Stored] = OrderedDict()
+        self._ids = itertools.count(1)
+
+    async def create(self, spec: dict[str, Any]) -> TrajectoryInfo:
+        trajectory, preview = await asyncio.to_thread(
+            _build, spec, self._geometry, self._speed_max
+        )
+        tid = f"t{next(self._ids)}"
+        p0, a0 = trajectory.start_pose_deg()
+        info = TrajectoryInfo(
+            id=tid,
+            name=trajectory.name,
+            kind=str(spec.get("kind")),
+            duration_s=trajectory.duration_s,
+            start=PosePublic(pitch_deg=p0, azimuth_deg=a0),
+        )
+        self._items[tid] = _Stored(trajectory, info.kind, info, preview)
+        while len(self._items) > MAX_STORED:
+            self._items.popitem(last=False)
+        return info.model_copy(update={"preview": preview})
+
+    def get(self, trajectory_id: str) -> _Stored | None:
+        return self._items.get(trajectory_id)
+
+    def name_of(self, trajectory_id: str) -> str:
+        item = self._items.get(trajectory_id)
+        return item.info.name if item else trajectory_id
+
+    def mark(self, trajectory_id: str, status: RunStatus, elapsed_s: float) -> None:
+        item = self._items.get(trajectory_id)
+        if item is None:
+            return
+        duration = item.info.duration_s
+        item.info = item.info.model_copy(
+            update={
+                "status": status,
+                "elapsed_s": elapsed_s,
+                "progress": min(1.0, elapsed_s / duration) if duration > 0 else 1.0,
+            }
+        )

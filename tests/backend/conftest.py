@@ -1,0 +1,116 @@
+"""A real console server for the backend tests: uvicorn on a free 127.0.0.1 port, in a thread
+with its own event loop (the same loop the service runs on), a temporary data directory.
+
+Use the ``console`` fixture for a server with the defaults (simulated board, 200 Hz), or
+``console_factory(**settings)`` for other settings (``token="..."``, ``rate_hz=100``, ...).
+Each yields a :class:`RunningConsole` with ``base_url``, ``api`` (``.../api/v1``) and
+``ws_url``; the server is shut down (motors off) when the test ends.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from backend.server import ConsoleServer, make_server, new_event_loop
+from backend.settings import Settings, load_settings
+
+TEST_DEFAULTS: dict[str, Any] = {"host": "127.0.0.1", "port": 0, "rotctld_port": 0}
+"""Settings every test server starts with (add a line to switch a component off in tests)."""
+
+START_TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class RunningConsole:
+    base_url: str
+    settings: Settings
+
+    @property
+    def api(self) -> str:
+        return self.base_url + "/api/v1"
+
+    @property
+    def ws_url(self) -> str:
+        return "ws" + self.base_url.removeprefix("http") + "/api/v1/ws"
+
+    def client(self, **kwargs: Any) -> httpx.Client:
+        return httpx.Client(base_url=self.api, timeout=10.0, **kwargs)
+
+
+@contextmanager
+def run_console(data_dir: Path, **settings: Any) -> Iterator[RunningConsole]:
+    """Start a console server in a thread; stop it (and wait) on exit."""
+    values = {**TEST_DEFAULTS, "data_dir": data_dir, **settings}
+    config = load_settings(values, env={})
+    started = threading.Event()
+    server: ConsoleServer = make_server(config, on_started=lambda url: started.set(),
+                                        log_level="warning")
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        loop = new_event_loop()
+        try:
+            loop.run_until_complete(server.serve())
+        except BaseException as exc:  # reported to the test below
+            errors.append(exc)
+        finally:
+            loop.close()
+            started.set()
+
+    thread = threading.Thread(target=run, name="console-server", daemon=True)
+    thread.start()
+    if not started.wait(START_TIMEOUT_S) or errors or not server.base_url:
+        server.should_exit = True
+        thread.join(10)
+        raise RuntimeError(f"console server did not start: {errors or 'timeout'}")
+    try:
+        yield RunningConsole(base_url=server.base_url, settings=config)
+    finally:
+        server.should_exit = True
+        thread.join(30)
+
+
+@pytest.fixture
+def console(tmp_path: Path) -> Iterator[RunningConsole]:
+    with run_console(tmp_path / "data") as running:
+        yield running
+
+
+@pytest.fixture
+def console_factory(tmp_path: Path) -> Iterator[Callable[..., RunningConsole]]:
+    """``console_factory(token="...")`` starts a server with those settings."""
+    stack: list[Any] = []
+
+    def start(**settings: Any) -> RunningConsole:
+        cm = run_console(tmp_path / f"data{len(stack)}", **settings)
+        running = cm.__enter__()
+        stack.append(cm)
+        return running
+
+    yield start
+    for cm in reversed(stack):
+        cm.__exit__(None, None, None)
+
+
+def wait_for(
+    predicate: Callable[[], Any], timeout_s: float = 20.0, interval_s: float = 0.05
+) -> Any:
+    """Poll until ``predicate()`` is truthy and return it; fail the test after ``timeout_s``
+    (a bound against hanging, not a timing assertion)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"condition not met within {timeout_s} s: {predicate}")
+        time.sleep(interval_s)

@@ -1,0 +1,165 @@
+"""The motion commands against a real server on the simulated pedestal: goto, jog with its
+dead-man, stop, estop and reset, and the 409/422 answers (backend/services/commands.py)."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+from websockets.sync.client import connect
+
+from tests.backend.conftest import RunningConsole, wait_for
+
+START_PITCH_DEG = 45.0  # settings.sim_start_pitch_deg
+SETTLE_TOLERANCE_DEG = 0.2
+
+
+def _state(c: RunningConsole) -> dict:
+    with c.client() as http:
+        return http.get("/state").json()
+
+
+def test_state_starts_idle_at_the_simulated_rest_pose_with_the_contract_fields(console):
+    state = _state(console)
+    assert state["mode"] == "idle"
+    assert math.isclose(state["pitch_deg"], START_PITCH_DEG, abs_tol=0.05)
+    for key in ("t_s", "azimuth_deg", "theta1_deg", "theta2_deg", "target", "error", "motors",
+                "faults", "controller", "loop", "link", "trajectory", "recording"):
+        assert key in state
+    assert state["link"] == state["link"] | {"board": "sim", "connected": True}
+    assert state["controller"]["mode"] == "fpi"
+    assert state["loop"]["rate_hz"] == 200
+
+
+def test_goto_settles_within_tolerance_and_then_holds(console):
+    with console.client() as http:
+        reply = http.post("/goto", json={"pitch_deg": 52.0, "azimuth_deg": 8.0})
+        assert reply.status_code == 202
+        assert reply.json() == {"command": "goto", "mode": "goto"}
+        state = wait_for(lambda: (s := http.get("/state").json())["mode"] == "hold" and s)
+        assert state["goal"] is None
+        final = wait_for(
+            lambda: (s := http.get("/state").json())
+            and abs(s["pitch_deg"] - 52.0) < SETTLE_TOLERANCE_DEG
+            and abs(s["azimuth_deg"] - 8.0) < SETTLE_TOLERANCE_DEG
+            and s
+        )
+        assert final["target"] == {"pitch_deg": 52.0, "azimuth_deg": 8.0}
+        assert final["faults"] == []
+
+
+def test_goto_preempts_a_goto_in_progress(console):
+    with console.client() as http:
+        http.post("/goto", json={"pitch_deg": 80.0, "azimuth_deg": 0.0, "max_rate_deg_s": 2.0})
+        wait_for(lambda: http.get("/state").json()["pitch_deg"] > START_PITCH_DEG + 0.5)
+        http.post("/goto", json={"pitch_deg": 40.0, "azimuth_deg": -5.0})
+        assert http.get("/state").json()["goal"] == {"pitch_deg": 40.0, "azimuth_deg": -5.0}
+        wait_for(
+            lambda: (s := http.get("/state").json())["mode"] == "hold"
+            and abs(s["pitch_deg"] - 40.0) < SETTLE_TOLERANCE_DEG
+        )
+
+
+def test_jog_moves_and_stops_by_itself_after_the_dead_man_timeout(console):
+    with console.client() as http:
+        assert http.post("/jog", json={"pitch_rate_deg_s": 4.0, "azimuth_rate_deg_s": 0.0}
+                         ).json()["mode"] == "jog"
+        # no refresh: the dead-man (0.5 s) turns it into a stop and a hold, no command needed
+        held = wait_for(lambda: (s := http.get("/state").json())["mode"] == "hold" and s)
+        assert held["pitch_deg"] > START_PITCH_DEG + 0.2
+        wait_for(lambda: abs(http.get("/state").json()["motors"]["speed1_ref_deg_s"]) < 0.5)
+
+
+def test_a_refreshed_jog_keeps_moving(console):
+    with console.client() as http:
+        for _ in range(15):  # refreshed every 0.1 s, well inside the 0.5 s dead-man
+            assert http.post(
+                "/jog", json={"pitch_rate_deg_s": 0.0, "azimuth_rate_deg_s": 5.0}
+            ).json()["mode"] == "jog"
+            time.sleep(0.1)
+        assert http.get("/state").json()["azimuth_deg"] > 2.0
+        http.post("/stop")
+        assert http.get("/state").json()["mode"] == "hold"
+
+
+def test_estop_latches_and_cuts_the_motors_in_the_next_tick(console):
+    with console.client() as http, connect(console.ws_url + "?rate_hz=200") as ws:
+        http.post("/jog", json={"pitch_rate_deg_s": 5.0, "azimuth_rate_deg_s": 5.0})
+        wait_for(lambda: abs(http.get("/state").json()["motors"]["voltage1_v"]) > 0.1)
+        ws.send(json.dumps({"type": "estop"}))
+        frames = []
+        while len(frames) < 40:
+            message = json.loads(ws.recv(timeout=10))
+            if message["type"] == "state":
+                frames.append(message)
+            else:
+                assert message == {"type": "ack", "command": "estop"}
+        estopped = [f for f in frames if f["mode"] == "estop"]
+        first_tick = estopped[0]["loop"]["ticks"]
+        after = [f for f in estopped if f["loop"]["ticks"] > first_tick]
+        assert after, "no frame from the ticks after the estop"
+        for f in after:
+            assert f["motors"]["voltage1_v"] == 0.0 and f["motors"]["voltage2_v"] == 0.0
+            assert f["motors"]["speed1_ref_deg_s"] == 0.0
+        # latched: a goto is refused with 409 and says how to clear it
+        refused = http.post("/goto", json={"pitch_deg": 50.0, "azimuth_deg": 0.0})
+        assert refused.status_code == 409
+        assert "estop is latched" in refused.json()["detail"]
+        assert http.post("/stop").json()["mode"] == "estop"
+        assert http.post("/reset").json()["mode"] == "idle"
+        assert http.post("/goto", json={"pitch_deg": 50.0, "azimuth_deg": 0.0}).status_code == 202
+
+
+def test_goto_during_estop_is_refused_with_409(console):
+    with console.client() as http:
+        http.post("/estop")
+        reply = http.post("/goto", json={"pitch_deg": 50.0, "azimuth_deg": 0.0})
+        assert reply.status_code == 409
+        assert reply.json()["detail"] == "goto refused: estop is latched; POST /api/v1/reset"
+        jog = http.post("/jog", json={"pitch_rate_deg_s": 1.0, "azimuth_rate_deg_s": 0.0})
+        assert jog.status_code == 409
+
+
+def test_pitch_900_is_refused_with_422_naming_field_value_and_limit(console):
+    with console.client() as http:
+        reply = http.post("/goto", json={"pitch_deg": 900, "azimuth_deg": 0})
+        assert reply.status_code == 422
+        (error,) = reply.json()["detail"]
+        assert error["loc"] == ["body", "pitch_deg"]
+        assert error["input"] == 900
+        assert "[0, 90]" in error["msg"]
+        assert http.get("/state").json()["mode"] == "idle"
+
+
+def test_nan_is_refused_with_422(console):
+    with console.client() as http:
+        reply = http.post(
+            "/goto",
+            content=b'{"pitch_deg": NaN, "azimuth_deg": 0}',
+            headers={"content-type": "application/json"},
+        )
+        assert reply.status_code == 422
+        (error,) = reply.json()["detail"]
+        assert error["loc"] == ["body", "pitch_deg"]
+        assert "finite" in error["msg"]
+
+
+def test_rates_beyond_what_the_sliders_allow_are_refused_with_422(console):
+    with console.client() as http:
+        limit = http.get("/config").json()["limits"]["max_rate_deg_s"]
+        reply = http.post("/jog", json={"pitch_rate_deg_s": limit + 1, "azimuth_rate_deg_s": 0})
+        assert reply.status_code == 422
+        assert reply.json()["detail"][0]["loc"] == ["body", "pitch_rate_deg_s"]
+        reply = http.post(
+            "/goto", json={"pitch_deg": 50, "azimuth_deg": 0, "max_rate_deg_s": limit * 2}
+        )
+        assert reply.status_code == 422
+        assert f"{limit:g}" in reply.json()["detail"][0]["msg"]
+
+
+def test_unknown_fields_are_refused_rather_than_ignored(console):
+    with console.client() as http:
+        reply = http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0, "pitch": 3})
+        assert reply.status_code == 422
+        assert reply.json()["detail"][0]["loc"] == ["body", "pitch"]

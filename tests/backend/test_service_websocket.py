@@ -1,0 +1,101 @@
+"""WebSocket /api/v1/ws: telemetry at the client's rate, commands with ack/error replies, and a
+client that does not read never holds up the loop or the other clients."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+from websockets.sync.client import connect
+
+from tests.backend.conftest import wait_for
+
+
+def _next(ws, kind: str) -> dict:
+    while True:
+        message = json.loads(ws.recv(timeout=10))
+        if message["type"] == kind:
+            return message
+
+
+def test_frames_are_state_snapshots_with_the_contract_fields(console):
+    with connect(console.ws_url) as ws:
+        frame = _next(ws, "state")
+    assert frame["mode"] == "idle"
+    assert {"pitch_deg", "azimuth_deg", "motors", "loop", "link"} <= set(frame)
+
+
+def test_a_lower_rate_gives_fewer_frames_than_the_default(console):
+    def frames_in(url: str, seconds: float) -> int:
+        with connect(url) as ws:
+            _next(ws, "state")
+            end = time.monotonic() + seconds
+            n = 0
+            while time.monotonic() < end:
+                ws.recv(timeout=10)
+                n += 1
+            return n
+
+    slow = frames_in(console.ws_url + "?rate_hz=5", 1.0)
+    fast = frames_in(console.ws_url + "?rate_hz=50", 1.0)
+    assert slow < fast
+
+
+def test_jog_stop_and_set_rate_are_acknowledged(console):
+    with connect(console.ws_url) as ws:
+        ws.send(json.dumps({"type": "jog", "pitch_rate_deg_s": 2, "azimuth_rate_deg_s": 0}))
+        assert _next(ws, "ack") == {"type": "ack", "command": "jog"}
+        assert _next(ws, "state")["mode"] in ("jog", "hold")
+        ws.send(json.dumps({"type": "stop"}))
+        assert _next(ws, "ack") == {"type": "ack", "command": "stop"}
+        ws.send(json.dumps({"type": "set_rate", "rate_hz": 10}))
+        assert _next(ws, "ack") == {"type": "ack", "command": "set_rate"}
+
+
+def test_bad_commands_get_error_replies_and_the_socket_stays_open(console):
+    with connect(console.ws_url) as ws:
+        ws.send(json.dumps({"type": "jog", "pitch_rate_deg_s": 1e6, "azimuth_rate_deg_s": 0}))
+        error = _next(ws, "error")
+        assert error["status"] == 422 and "pitch_rate_deg_s" in error["detail"]
+        ws.send(json.dumps({"type": "set_rate", "rate_hz": 5000}))
+        assert "rate_hz" in _next(ws, "error")["detail"]
+        ws.send("not json")
+        assert _next(ws, "error")["status"] == 422
+        ws.send(json.dumps({"type": "fly"}))
+        assert _next(ws, "error")["status"] == 422
+        ws.send(json.dumps({"type": "estop"}))
+        _next(ws, "ack")
+        ws.send(json.dumps({"type": "jog", "pitch_rate_deg_s": 1, "azimuth_rate_deg_s": 0}))
+        refused = _next(ws, "error")
+        assert refused["status"] == 409 and "estop is latched" in refused["detail"]
+        assert _next(ws, "state")["mode"] == "estop"
+
+
+def test_a_rate_above_the_loop_rate_is_refused_at_connect(console):
+    with connect(console.ws_url + "?rate_hz=1000") as ws:
+        error = _next(ws, "error")
+    assert error["status"] == 422 and "(0, 200] Hz" in error["detail"]
+
+
+def test_a_client_that_never_reads_does_not_hold_up_the_loop_or_other_clients(console):
+    # a raw socket that completes the handshake and then never reads a byte
+    host, port = console.base_url.removeprefix("http://").split(":")
+    stuck = socket.create_connection((host, int(port)))
+    stuck.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    stuck.sendall(
+        b"GET /api/v1/ws?rate_hz=200 HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n"
+        b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+        b"Sec-WebSocket-Version: 13\r\n\r\n"
+    )
+    try:
+        with console.client() as http:
+            ticks0 = http.get("/state").json()["loop"]["ticks"]
+            with connect(console.ws_url + "?rate_hz=50") as ws:
+                for _ in range(100):  # two seconds of frames while the stuck client piles up
+                    _next(ws, "state")
+            ticks1 = http.get("/state").json()["loop"]["ticks"]
+            assert ticks1 - ticks0 > 200  # the loop kept ticking (200 Hz nominal)
+            wait_for(lambda: http.get("/health").json()["control_loop_running"])
+    finally:
+        stuck.close()
