@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES: tuple[str, ...] = ("kinematics", "board_emulator", "serve", "fuzzy")
+COMMAND_MODULES: tuple[str, ...] = ("kinematics", "board_emulator", "serve", "fuzzy", "sessions")
 
 
 class CliError(Exception):

@@ -1,11 +1,12 @@
 """A session's summary, accumulated batch by batch so an hour-long run never sits in memory.
 
-Per axis (pitch, azimuth): ITAE, ``J = integral of t |e(t)| dt`` (paper Eq. 23, trapezoid rule
-over the recorded samples) with ``t`` counted from the session's first sample, and the error band
-``[min, max]`` of the signed tracking error (desired minus actual), as ``pedestal simulate``
-reports it, plus the RMS error. Only samples that have a target (a non-NULL error) count; a
-stretch without a target breaks the ITAE integral rather than bridging it. Also: duration,
-sample count, the modes seen and every distinct fault with the loop time it first appeared.
+Per axis (pitch, azimuth): ITAE, ``J = integral of t |e(t)| dt`` (paper Eq. 23, computed by
+``pedestal_core.itae`` with the simulator's discretisation) with ``t`` counted from the
+session's first sample, and the error band ``[min, max]`` of the signed tracking error
+(desired minus actual), as ``pedestal simulate`` reports it, plus the RMS error. Only samples
+that have a target (a non-NULL error) count; a stretch without a target breaks the ITAE sum
+rather than bridging it. Also: duration, sample count, the modes seen and every distinct fault
+with the loop time it first appeared.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from backend.recording.columns import INDEX, Sample
+from pedestal_core.itae import error_band, itae
 
 AXES: tuple[str, ...] = ("pitch", "azimuth")
 _T = INDEX["t_s"]
@@ -26,7 +28,13 @@ _FAULTS = INDEX["faults"]
 
 
 class _AxisAccumulator:
-    """Running ITAE and error statistics of one axis."""
+    """Running ITAE and error statistics of one axis.
+
+    ``pedestal_core.itae.itae`` is the left rectangle sum whose last interval repeats the one
+    before. Batch by batch, each call's provisional last term is held back and replaced by the
+    exact one when the next batch extends the run (the last sample is carried over), and
+    added when the run ends, so the result equals one ``itae`` call over each whole run.
+    """
 
     def __init__(self) -> None:
         self.itae = 0.0
@@ -34,32 +42,42 @@ class _AxisAccumulator:
         self.sum_sq = 0.0
         self.min_error = math.inf
         self.max_error = -math.inf
-        self._last: tuple[float, float] | None = None  # (t from start, error) carried over
+        self._carry: tuple[float, float] | None = None  # last sample of the open run
+        self._pending = 0.0  # provisional last term of the open run
+
+    def _close_run(self) -> None:
+        self.itae += self._pending
+        self._pending = 0.0
+        self._carry = None
 
     def add(self, t_s: np.ndarray, error_deg: np.ndarray) -> None:
         """Add a batch (times from the session start, errors; NaN where there is no target)."""
+        n = error_deg.size
+        if n == 0:
+            return
         has = ~np.isnan(error_deg)
-        if self._last is not None and has.size and has[0]:
-            t_s = np.concatenate(([self._last[0]], t_s))
-            error_deg = np.concatenate(([self._last[1]], error_deg))
-            has = np.concatenate(([True], has))
-            fresh = slice(1, None)
-        else:
-            fresh = slice(0, None)
-        # ITAE over each run of consecutive samples that have a target; a gap breaks the run.
-        if has.size:
-            edges = np.flatnonzero(np.diff(np.concatenate(([0], has.view(np.int8), [0]))))
-            for start, stop in zip(edges[::2], edges[1::2], strict=True):
-                if stop - start >= 2:
-                    tt = t_s[start:stop]
-                    self.itae += float(np.trapezoid(tt * np.abs(error_deg[start:stop]), tt))
-        new_err = error_deg[fresh][has[fresh]]
+        if self._carry is not None and not has[0]:
+            self._close_run()
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], has.view(np.int8), [0]))))
+        for start, stop in zip(edges[::2], edges[1::2], strict=True):
+            seg_t, seg_e = t_s[start:stop], error_deg[start:stop]
+            if start == 0 and self._carry is not None:
+                seg_t = np.concatenate(([self._carry[0]], seg_t))
+                seg_e = np.concatenate(([self._carry[1]], seg_e))
+            if seg_t.size >= 2:
+                last = float(seg_t[-1] * abs(seg_e[-1]) * (seg_t[-1] - seg_t[-2]))
+                self.itae += itae(seg_t, seg_e) - last
+                self._pending = last
+            self._carry = (float(seg_t[-1]), float(seg_e[-1]))
+            if stop < n:
+                self._close_run()
+        new_err = error_deg[has]
         if new_err.size:
+            low, high = error_band(new_err)
             self.count += int(new_err.size)
             self.sum_sq += float(np.dot(new_err, new_err))
-            self.min_error = min(self.min_error, float(new_err.min()))
-            self.max_error = max(self.max_error, float(new_err.max()))
-        self._last = (float(t_s[-1]), float(error_deg[-1])) if has.size and has[-1] else None
+            self.min_error = min(self.min_error, low)
+            self.max_error = max(self.max_error, high)
 
     def result(self) -> dict[str, Any]:
         if self.count == 0:
@@ -70,7 +88,7 @@ class _AxisAccumulator:
                 "rms_error_deg": None,
             }
         return {
-            "itae": self.itae,
+            "itae": self.itae + self._pending,
             "samples_with_target": self.count,
             "error_band_deg": [self.min_error, self.max_error],
             "rms_error_deg": math.sqrt(self.sum_sq / self.count),

@@ -25,7 +25,7 @@ def test_an_open_session_becomes_interrupted_with_its_samples_and_summary(tmp_pa
         assert rec.state == "interrupted"
         assert rec.end_unix_s == pytest.approx(5002.0)
         assert rec.summary["samples"] == 401
-        assert rec.summary["axes"]["pitch"]["itae"] == pytest.approx(0.25 * 2.0**2 / 2)
+        assert rec.summary["axes"]["pitch"]["itae"] == pytest.approx(0.25 * 2.0 * 2.005 / 2)
         assert [r for b in store.iter_sample_batches(sid) for r in b] == rows
         assert store.get_session(done).state == "completed"
         assert recover_interrupted(store) == []

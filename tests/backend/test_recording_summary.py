@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from backend.recording.columns import COLUMN_NAMES, INDEX
 from backend.recording.summary import SummaryAccumulator
+from pedestal_core.itae import itae
 
 
 def row(
@@ -29,13 +30,14 @@ def row(
     return tuple(values)
 
 
-def test_constant_error_gives_itae_e_t_squared_over_two():
-    # integral of t * |e| dt over [0, T] = |e| T^2 / 2; the loop clock starts at 50 s.
+def test_constant_error_gives_the_rectangle_sum_of_e_t():
+    # sum_k t_k |e| dt for t_k = k dt, k = 0..N: |e| dt^2 N (N + 1) / 2 = |e| T (T + dt) / 2,
+    # the integral |e| T^2 / 2 plus the rectangle rule's half step. Loop clock starts at 50 s.
     rows = [row(50.0 + i / 200, -0.2, 0.1) for i in range(2001)]
     s = SummaryAccumulator().add_all([rows]).result()
     assert s["duration_s"] == pytest.approx(10.0)
-    assert s["axes"]["pitch"]["itae"] == pytest.approx(0.2 * 10.0**2 / 2)
-    assert s["axes"]["azimuth"]["itae"] == pytest.approx(0.1 * 10.0**2 / 2)
+    assert s["axes"]["pitch"]["itae"] == pytest.approx(0.2 * 10.0 * 10.005 / 2)
+    assert s["axes"]["azimuth"]["itae"] == pytest.approx(0.1 * 10.0 * 10.005 / 2)
     assert s["axes"]["pitch"]["error_band_deg"] == [-0.2, -0.2]
     assert s["axes"]["pitch"]["rms_error_deg"] == pytest.approx(0.2)
 
@@ -68,18 +70,19 @@ def test_samples_without_a_target_do_not_count_and_break_the_integral():
     s = SummaryAccumulator().add_all([on + off + on2]).result()
     pitch = s["axes"]["pitch"]
     assert pitch["samples_with_target"] == 202
-    # integral of t dt over [0,1] plus over [2,3]; the idle second in between is not bridged
-    assert pitch["itae"] == pytest.approx(0.5 + 2.5)
+    # each run on its own, the idle second in between is not bridged
+    t1, t2 = np.arange(101) * 0.01, 2.0 + np.arange(101) * 0.01
+    assert pitch["itae"] == pytest.approx(itae(t1, np.ones(101)) + itae(t2, np.ones(101)))
     assert s["axes"]["azimuth"]["itae"] is None
     assert s["modes"] == ["trajectory", "idle"]
 
 
-def test_itae_matches_a_trapezoid_of_a_sine_error():
+def test_itae_in_batches_equals_pedestal_core_itae_over_the_whole_run():
     t = np.arange(0, 5.0001, 0.005)
     e = 0.3 * np.sin(2 * math.pi * t)
     rows = [row(float(a), float(b), float(b)) for a, b in zip(t, e, strict=True)]
     s = SummaryAccumulator().add_all([rows[i : i + 333] for i in range(0, len(rows), 333)])
-    expected = float(np.trapezoid(t * np.abs(e), t))
+    expected = itae(t, e)
     assert s.result()["axes"]["pitch"]["itae"] == pytest.approx(expected, rel=1e-12)
     band = s.result()["axes"]["pitch"]["error_band_deg"]
     assert band[0] == pytest.approx(-0.3, abs=1e-6) and band[1] == pytest.approx(0.3, abs=1e-6)

@@ -63,7 +63,7 @@ def test_end_completes_the_session_with_its_summary(writer):
     assert record.sample_count == 201
     assert record.summary["samples"] == 201
     assert record.summary["duration_s"] == pytest.approx(1.0)
-    assert record.summary["axes"]["pitch"]["itae"] == pytest.approx(0.5 * 1.0 / 2)
+    assert record.summary["axes"]["pitch"]["itae"] == pytest.approx(0.5 * 1.0 * 1.005 / 2)
     assert record.summary["dropped_samples"] == 0
     assert writer.status.active_session_id is None
 

@@ -1,0 +1,124 @@
+"""`pedestal sessions list|show|export` as a user runs it: a real subprocess on a real store."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from backend.recording.columns import COLUMN_NAMES
+from backend.recording.store import SessionMeta, SessionStore
+from backend.recording.summary import SummaryAccumulator
+from tests.backend.test_recording_store import row
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    exe = shutil.which("pedestal") or sys.executable
+    cmd = [exe, *args] if exe.endswith("pedestal") else [exe, "-m", "backend.cli", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+
+
+@pytest.fixture
+def data_dir(tmp_path):
+    store = SessionStore.open(tmp_path)
+    rows = [row(i / 200, 0.02) for i in range(2001)]
+    first = store.create_session(SessionMeta(name="morning", kind="manual", start_unix_s=1e9))
+    store.append_samples(first, 0, rows)
+    summary = SummaryAccumulator().add_all([rows]).result()
+    store.finish_session(
+        first, state="completed", end_unix_s=1e9 + 10, end_reason="stopped", summary=summary
+    )
+    store.create_session(SessionMeta(name="paper-exp", kind="trajectory", start_unix_s=2e9))
+    store.close()
+    return tmp_path
+
+
+def test_list_json_is_newest_first(data_dir):
+    out = run("sessions", "--data-dir", str(data_dir), "list", "--json")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["total"] == 2
+    assert [s["name"] for s in data["items"]] == ["paper-exp", "morning"]
+
+
+def test_list_table_names_every_session(data_dir):
+    out = run("sessions", "--data-dir", str(data_dir), "list")
+    assert out.returncode == 0, out.stderr
+    assert "morning" in out.stdout and "paper-exp" in out.stdout
+    assert "(2 of 2 sessions" in out.stdout
+
+
+def test_show_prints_the_summary(data_dir):
+    out = run("sessions", "--data-dir", str(data_dir), "show", "1")
+    assert out.returncode == 0, out.stderr
+    # ITAE of a constant 0.02 deg error over 10 s at 200 Hz: 0.02 * 10 * 10.005 / 2 = 1.0005
+    assert re.search(r"^pitch itae +1\.001 +error band \[0\.02, 0\.02\] deg", out.stdout, re.M)
+    data = json.loads(run("sessions", "--data-dir", str(data_dir), "show", "1", "--json").stdout)
+    assert data["summary"]["axes"]["pitch"]["itae"] == pytest.approx(0.02 * 10 * 10.005 / 2)
+    assert data["state"] == "completed"
+
+
+def test_export_csv_and_json_write_every_sample(data_dir, tmp_path):
+    csv_path, json_path = tmp_path / "out.csv", tmp_path / "out.json"
+    out = run(
+        "sessions",
+        "--data-dir",
+        str(data_dir),
+        "export",
+        "1",
+        "--format",
+        "csv",
+        "--out",
+        str(csv_path),
+    )
+    assert out.returncode == 0, out.stderr
+    with csv_path.open() as fh:
+        lines = list(csv.reader(fh))
+    assert lines[0] == list(COLUMN_NAMES) and len(lines) == 1 + 2001
+    out = run(
+        "sessions",
+        "--data-dir",
+        str(data_dir),
+        "export",
+        "1",
+        "--format",
+        "json",
+        "--out",
+        str(json_path),
+    )
+    assert out.returncode == 0, out.stderr
+    assert len(json.loads(json_path.read_text())["samples"]) == 2001
+
+
+def test_an_unknown_session_exits_2_with_one_line_naming_it(data_dir):
+    out = run("sessions", "--data-dir", str(data_dir), "show", "99")
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines() == [
+        "pedestal sessions: error: argument ID: session 99 does not exist"
+    ]
+
+
+def test_a_data_dir_without_sessions_is_refused_by_name(tmp_path):
+    out = run("sessions", "--data-dir", str(tmp_path / "nothing"), "list")
+    assert out.returncode == 2
+    assert "--data-dir" in out.stderr and "nothing" in out.stderr
+
+
+def test_a_bad_format_is_refused(data_dir, tmp_path):
+    out = run(
+        "sessions",
+        "--data-dir",
+        str(data_dir),
+        "export",
+        "1",
+        "--format",
+        "xml",
+        "--out",
+        str(tmp_path / "x"),
+    )
+    assert out.returncode == 2 and "--format" in out.stderr
