@@ -17,7 +17,8 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/pedestal kinematics table
+	@echo "starting the console on the simulated pedestal (Ctrl-C stops it; motors off)"
+	$(VENV)/bin/pedestal serve
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

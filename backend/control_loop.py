@@ -365,6 +365,11 @@ class ControlLoop:
             elapsed = self._trajectory.duration_s
         return self._trajectory_id, self._trajectory_phase, elapsed, self._trajectory.duration_s
 
+    def reset_stats(self) -> None:
+        """Restart the period statistics and the overrun count."""
+        self.stats.reset()
+        self.overruns = 0
+
     @property
     def goal(self) -> tuple[float, float] | None:
         return self._goal

@@ -234,6 +234,12 @@ class CommandService:
         self._loop.set_controller(controller)
         self._snapshots.invalidate()
 
+    def reset_loop_stats(self, *, source: str) -> None:
+        """Restart the period statistics and the overrun count (nothing moves)."""
+        self._log("reset_loop_stats", source)
+        self._loop.reset_stats()
+        self._snapshots.invalidate()
+
     def state(self) -> StatePublic:
         """The latest snapshot (built at most once per tick), no waiting."""
         return self._snapshots.state()

@@ -15,3 +15,9 @@ async def read_state(commands: CommandsDep) -> StatePublic:
     """Pitch, azimuth, slider angles, motors, reference, errors, mode, faults, controller,
     loop statistics and link status; never waits for the loop."""
     return commands.state()
+
+
+@router.post("/loop/stats/reset", status_code=204)
+async def reset_loop_stats(commands: CommandsDep) -> None:
+    """Start the loop's period statistics and overrun count afresh (to measure a window)."""
+    commands.reset_loop_stats(source="rest")
