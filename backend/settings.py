@@ -58,6 +58,23 @@ class Settings(BaseModel):
     data_dir: Path = Field(
         Path("data"), description="where recorded sessions and other state are kept"
     )
+    recording_decimation: int = Field(
+        1, ge=1, le=1000, description="record every Nth control-loop tick (1: every tick)"
+    )
+    recording_commit_interval_s: float = Field(
+        0.25,
+        gt=0,
+        le=0.5,
+        description="the recorder commits at least this often; a crash loses at most this",
+    )
+    recording_max_age_days: float = Field(
+        90.0, gt=0, description="recorded sessions older than this are deleted"
+    )
+    recording_max_total_mb: float = Field(
+        2000.0,
+        gt=0,
+        description="oldest recorded sessions are deleted beyond this size (~140 MB/h at 200 Hz)",
+    )
     token: str | None = Field(
         None, min_length=8, description="bearer token every API request must carry"
     )

@@ -14,6 +14,7 @@ from fastapi import Depends
 from starlette.requests import HTTPConnection
 
 from backend.console import Console
+from backend.recording.recorder import Recorder
 from backend.services.commands import CommandService
 from backend.settings import Settings
 from backend.sky import Sky
@@ -42,3 +43,11 @@ def get_sky(conn: HTTPConnection) -> Sky:
 
 
 SkyDep = Annotated[Sky, Depends(get_sky)]
+
+
+def get_recorder(conn: HTTPConnection) -> Recorder:
+    """The session recorder (``backend/recording/``), started by the lifespan."""
+    return conn.app.state.recorder
+
+
+RecorderDep = Annotated[Recorder, Depends(get_recorder)]

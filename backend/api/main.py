@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from backend.api.routes import config, controller, health, motion, state, track, trajectories, ws
+from backend.api.routes import sessions
 
 api_router = APIRouter()
 api_router.include_router(state.router)
@@ -15,3 +16,4 @@ api_router.include_router(config.router)
 api_router.include_router(health.router)
 api_router.include_router(ws.router)
 api_router.include_router(track.router)
+api_router.include_router(sessions.router)

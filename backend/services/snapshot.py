@@ -37,6 +37,9 @@ class SnapshotCache:
         self._json: bytes = b""
         self._json_key: tuple[int, int] | None = None
         self.recording: Callable[[], int | None] | None = None
+        self.extra_faults: list[Callable[[], list[str]]] = []
+        """Problems of other components (the recorder: a read-only or full data directory)
+        reported in the state's faults next to the loop's; they do not stop the loop."""
         self.trajectory_names: Callable[[str], str] = lambda trajectory_id: trajectory_id
         self._generation = 0
 
@@ -106,7 +109,7 @@ class SnapshotCache:
                 current1_a=_finite_or_zero(s.current1_a) if s else 0.0,
                 current2_a=_finite_or_zero(s.current2_a) if s else 0.0,
             ),
-            faults=list(loop.faults),
+            faults=list(loop.faults) + [f for source in self.extra_faults for f in source()],
             controller=ControllerSummary(mode=loop.controller_mode),
             loop=LoopStats(
                 rate_hz=loop.rate_hz,
