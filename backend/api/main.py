@@ -4,8 +4,17 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.routes import config, controller, health, motion, state, track, trajectories, ws
-from backend.api.routes import sessions
+from backend.api.routes import (
+    config,
+    controller,
+    health,
+    motion,
+    sessions,
+    state,
+    track,
+    trajectories,
+    ws,
+)
 
 api_router = APIRouter()
 api_router.include_router(state.router)

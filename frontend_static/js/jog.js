@@ -1,0 +1,153 @@
+// Jog: press-and-hold buttons and the arrow keys (up/down: pitch, left/right: azimuth) at the
+// rate the operator sets.
+//
+// While anything is held the jog command is resent every RESEND_MS over the WebSocket, well
+// inside the API's 0.5 s dead-man, so the motion lasts exactly as long as the hold. Releasing,
+// the page losing focus or becoming hidden, and the link dropping all end the hold and send a
+// stop; if the stop cannot be delivered the dead-man stops the pedestal within 0.5 s.
+
+import { api } from "./api.js";
+import { $, showMessage } from "./dom.js";
+
+const RESEND_MS = 150;
+
+const KEYS = {
+  ArrowUp: ["pitch", 1],
+  ArrowDown: ["pitch", -1],
+  ArrowRight: ["azimuth", 1],
+  ArrowLeft: ["azimuth", -1],
+};
+
+function typingInto(target) {
+  return target instanceof HTMLElement
+    && (target.isContentEditable || ["INPUT", "SELECT", "TEXTAREA"].includes(target.tagName));
+}
+
+export function initJog(telemetry, config) {
+  const rateInput = $("jog-rate");
+  const rateOut = $("jog-rate-out");
+  const buttons = [...document.querySelectorAll("button.jog")];
+  /** source ("key:ArrowUp", "button:jog-az-cw") -> [axis, sign] */
+  const held = new Map();
+  let timer = null;
+  let lastSendAt = 0;
+
+  const showRate = () => { rateOut.textContent = `${Number(rateInput.value).toFixed(1)} °/s`; };
+  rateInput.addEventListener("input", () => {
+    showRate();
+    if (held.size) sendJog();
+  });
+  config.onChange((cfg) => {
+    const max = cfg.maxRateDegS;
+    if (typeof max === "number" && max > 0) {
+      rateInput.max = String(max);
+      if (Number(rateInput.value) > max) rateInput.value = String(max);
+      showRate();
+    }
+  });
+  showRate();
+
+  function rates() {
+    const rate = Number(rateInput.value);
+    let pitch = 0;
+    let azimuth = 0;
+    for (const [axis, sign] of held.values()) {
+      if (axis === "pitch") pitch += sign;
+      else azimuth += sign;
+    }
+    return { pitch_rate_deg_s: Math.sign(pitch) * rate, azimuth_rate_deg_s: Math.sign(azimuth) * rate };
+  }
+
+  function sendJog() {
+    const message = { type: "jog", ...rates() };
+    lastSendAt = performance.now();
+    if (!telemetry.send(message)) {
+      const { type, ...body } = message;
+      api("/jog", { method: "POST", body }).catch((err) => showMessage("jog-msg", err.message, "bad"));
+    }
+  }
+
+  function press(source, axis, sign) {
+    if (held.has(source)) return;
+    held.set(source, [axis, sign]);
+    showMessage("jog-msg", "");
+    sendJog();
+    if (timer === null) timer = setInterval(sendJog, RESEND_MS);
+    renderHeld();
+  }
+
+  function release(source) {
+    if (!held.delete(source)) return;
+    if (held.size) {
+      sendJog();
+    } else {
+      endHold();
+    }
+    renderHeld();
+  }
+
+  /** End every hold and ask for a stop. */
+  function releaseAll() {
+    if (!held.size) return;
+    held.clear();
+    endHold();
+    renderHeld();
+  }
+
+  function endHold() {
+    clearInterval(timer);
+    timer = null;
+    if (!telemetry.send({ type: "stop" })) {
+      api("/stop", { method: "POST" }).catch(() => {
+        // Unreachable server: the API's dead-man stops the jog within 0.5 s by itself.
+      });
+    }
+  }
+
+  function renderHeld() {
+    const sources = new Set(held.keys());
+    for (const button of buttons) button.classList.toggle("held", sources.has(`button:${button.id}`));
+  }
+
+  for (const button of buttons) {
+    const source = `button:${button.id}`;
+    const axis = button.dataset.axis;
+    const sign = Number(button.dataset.sign);
+    button.addEventListener("pointerdown", (event) => {
+      if (event.button !== 0) return;
+      button.setPointerCapture(event.pointerId);
+      press(source, axis, sign);
+    });
+    for (const type of ["pointerup", "pointercancel", "lostpointercapture"]) {
+      button.addEventListener(type, () => release(source));
+    }
+    button.addEventListener("contextmenu", (event) => event.preventDefault());
+  }
+
+  window.addEventListener("keydown", (event) => {
+    const mapping = KEYS[event.key];
+    if (!mapping || typingInto(event.target) || event.altKey || event.ctrlKey || event.metaKey) return;
+    event.preventDefault();
+    press(`key:${event.key}`, ...mapping);
+  });
+  window.addEventListener("keyup", (event) => {
+    if (KEYS[event.key]) release(`key:${event.key}`);
+  });
+  window.addEventListener("blur", releaseAll);
+  document.addEventListener("visibilitychange", () => {
+    if (document.hidden) releaseAll();
+  });
+  telemetry.on("link", ({ connected }) => {
+    if (!connected) {
+      held.clear();
+      clearInterval(timer);
+      timer = null;
+      renderHeld();
+    }
+  });
+  telemetry.on("reply", (message) => {
+    if (message.type === "error" && performance.now() - lastSendAt < 1000) {
+      showMessage("jog-msg", `${message.status ?? ""} ${message.detail ?? ""}`.trim(), "bad");
+    }
+  });
+}
