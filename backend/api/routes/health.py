@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
-from pydantic import BaseModel
+from typing import Any
+
+from fastapi import APIRouter, Request
+from pydantic import BaseModel, Field
 
 from backend.api.deps import CommandsDep
 
@@ -16,10 +18,15 @@ class HealthPublic(BaseModel):
     board_connected: bool
     mode: str
     problems: list[str]
+    recording: dict[str, Any] | None = Field(
+        None,
+        description="the session recorder: ok, error (read-only or full data directory), "
+        "data_dir, active_session_id, queue_depth, dropped_samples, committed_samples",
+    )
 
 
 @router.get("/health")
-async def health(commands: CommandsDep) -> HealthPublic:
+async def health(commands: CommandsDep, request: Request) -> HealthPublic:
     """``status`` is "ok" when the loop runs and the board answers, else "degraded"."""
     loop = commands.control_loop
     problems = []
