@@ -131,7 +131,8 @@ class Settings(BaseModel):
     )
     observer_height_m: float = Field(0.0, ge=-500, le=10000, description="height above WGS-84")
     track_lead_s: float = Field(
-        0.1, ge=0, le=5, description="satellite tracking leads the target by this loop latency"
+        0.5, ge=0, le=5,
+        description="satellite tracking leads the target by the loop's lag (0.5 s simulated)",
     )
     log_level: Literal["debug", "info", "warning", "error"] = Field("info")
 

@@ -40,6 +40,11 @@ from pedestal_core.geometry import TABLE_IV, Geometry
 from pedestal_core.kinematics import dtheta_dpitch, inverse, slider_rates
 from pedestal_core.orbits import OrbitError, Pass, Satellite
 
+DEFAULT_LEAD_S = 0.5
+"""How far the command leads the target: the closed loop (Table III PI and FPI, simulated)
+lags a slow ramp by about 0.5 s. Measured on a low ISS pass (pedestal_core.tracksim): RMS
+pointing error 0.10 deg with no lead, 0.046 at 0.3 s, 0.021 at 0.45 s, 0.017 at 0.5 s, 0.023
+at 0.6 s."""
 KEYHOLE_ELEVATION_DEG = 75.0
 """A departure that happens above this elevation is blamed on the zenith keyhole."""
 
@@ -226,7 +231,7 @@ def plan_track(
     limits: TrackLimits,
     *,
     geometry: Geometry = TABLE_IV,
-    lead_s: float = 0.1,
+    lead_s: float = DEFAULT_LEAD_S,
     step_s: float = 0.2,
     start_pose_deg: tuple[float, float] | None = None,
 ) -> TrackPlan:

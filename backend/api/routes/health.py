@@ -35,10 +35,15 @@ async def health(commands: CommandsDep, request: Request) -> HealthPublic:
     if not loop.board.link.connected:
         problems.append(f"board link down: {loop.board.link.last_error}")
     problems += loop.faults
+    recorder = getattr(request.app.state, "recorder", None)
+    recording = recorder.health() if recorder is not None else None
+    if recording is not None and recording["error"]:
+        problems.append(recording["error"])
     return HealthPublic(
         status="ok" if not problems else "degraded",
         control_loop_running=loop.running,
         board_connected=loop.board.link.connected,
         mode=loop.mode,
         problems=problems,
+        recording=recording,
     )
