@@ -28,6 +28,7 @@ from backend.api.security import TokenGuard
 from backend.boards import make_board
 from backend.console import Component, Console
 from backend.control_loop import ControlLoop
+from backend.recording.component import run_recorder
 from backend.services.commands import CommandService
 from backend.services.controller import ControllerService
 from backend.services.limits import motion_limits
@@ -52,6 +53,7 @@ async def _run_control_loop(console: Console) -> AsyncIterator[ControlLoop]:
 
 COMPONENTS: list[Component] = [
     Component("control_loop", _run_control_loop),
+    Component("recorder", run_recorder),
     Component("sky", run_sky),
 ]
 """Started in this order, stopped in reverse; add one line per part of the service."""
