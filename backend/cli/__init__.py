@@ -12,7 +12,9 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES: tuple[str, ...] = ("kinematics", "board_emulator", "serve", "fuzzy", "sessions")
+COMMAND_MODULES: tuple[str, ...] = (
+    "kinematics", "board_emulator", "serve", "fuzzy", "sessions", "simulate", "paper",
+)
 
 
 class CliError(Exception):

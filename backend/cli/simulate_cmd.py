@@ -1,0 +1,248 @@
+"""``pedestal simulate``: one closed-loop run (Figs. 6, 10) on the simulated plant."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from backend.cli import CliError
+from backend.cli.track_sim import add_track_arguments, run_track
+from pedestal_core.control import PRESETS, TABLE_III, TABLE_III_PI, OuterLoopConfig
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError, load_geometry
+from pedestal_core.plant import PlantError, PlantParams, plant_params_from_mapping
+from pedestal_core.simulate import SimConfig, SimResult, SimulationError, simulate
+from pedestal_core.trajectory import (
+    PAPER_TRAJECTORIES,
+    Trajectory,
+    TrajectoryError,
+    trajectory_from_spec,
+    waypoints_from_csv,
+)
+
+CONTROLLERS = {"none": PRESETS["none"], "pi": TABLE_III_PI, "fpi": TABLE_III}
+PROGRESS_MIN_SIM_S = 20.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="closed-loop run on the simulated plant (Figs. 6, 10)")
+    p.add_argument(
+        "--trajectory",
+        metavar="NAME",
+        help="paper-sim (Eq. 22), paper-exp (Eq. 25), a waypoint .csv or a spec .json",
+    )
+    p.add_argument(
+        "--controller",
+        choices=tuple(CONTROLLERS),
+        default="fpi",
+        help="outer loop: none (nPCtrl), pi or fpi (default; Table III)",
+    )
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="controller JSON (OuterLoopConfig, or a tune result with 'controller')",
+    )
+    p.add_argument("--plant", metavar="FILE", help="plant parameters (.toml or .json)")
+    p.add_argument("--geometry", metavar="FILE", help="geometry TOML (default: Table IV)")
+    p.add_argument(
+        "--inference",
+        choices=("exact", "lut"),
+        default=None,
+        help="fuzzy inference: exact centroid or lookup table (default: the params')",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="simulated seconds")
+    p.add_argument("--seed", type=int, default=0, metavar="N")
+    p.add_argument("--controller-rate", type=float, default=200.0, metavar="HZ")
+    p.add_argument("--plant-rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument(
+        "--start-pitch",
+        type=float,
+        metavar="DEG",
+        help="start at rest here instead of the first pose (with --start-azimuth)",
+    )
+    p.add_argument("--start-azimuth", type=float, metavar="DEG")
+    p.add_argument("--out", metavar="FILE.csv", help="write the whole table as CSV")
+    p.add_argument("--plot", metavar="FILE.png", help="plot attitude and errors")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_track_arguments(p)
+    p.set_defaults(func=_run)
+
+
+def load_trajectory(name: str) -> Trajectory:
+    """A named paper trajectory, a waypoint CSV file or a JSON spec file."""
+    if name in PAPER_TRAJECTORIES:
+        return PAPER_TRAJECTORIES[name]()
+    path = Path(name)
+    if not path.suffix:
+        raise CliError(
+            f"argument --trajectory: {name!r} is neither {' nor '.join(PAPER_TRAJECTORIES)} "
+            "nor a .csv/.json file"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CliError(f"argument --trajectory: cannot read {name}: {exc.strerror}") from exc
+    try:
+        if path.suffix.lower() == ".csv":
+            return waypoints_from_csv(text)
+        try:
+            spec = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CliError(
+                f"argument --trajectory: {name} is not JSON ({exc.msg} at line {exc.lineno})"
+            ) from exc
+        return trajectory_from_spec(spec)
+    except TrajectoryError as exc:
+        raise CliError(f"argument --trajectory: {name}: {exc}") from exc
+
+
+def load_controller(mode: str, params: str | None, inference: str | None) -> OuterLoopConfig:
+    config = CONTROLLERS[mode]
+    if params:
+        try:
+            data: Any = json.loads(Path(params).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise CliError(f"argument --params: cannot read {params}: {exc.strerror}") from exc
+        except json.JSONDecodeError as exc:
+            raise CliError(f"argument --params: {params} is not JSON ({exc.msg})") from exc
+        if isinstance(data, dict) and isinstance(data.get("controller"), dict):
+            data = data["controller"]
+        try:
+            config = OuterLoopConfig.from_dict(data)
+        except (ValueError, TypeError, AttributeError) as exc:
+            raise CliError(f"argument --params: {params}: {exc}") from exc
+        config = replace(config, mode=mode)
+    if inference:
+        config = replace(config, inference=inference)
+    return config
+
+
+def load_plant(path: str | None) -> PlantParams | None:
+    if not path:
+        return None
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CliError(f"argument --plant: cannot read {path}: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text) if path.endswith(".toml") else json.loads(text)
+        return plant_params_from_mapping(data)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise CliError(f"argument --plant: {path} does not parse: {exc}") from exc
+    except (PlantError, TypeError) as exc:
+        raise CliError(f"argument --plant: {path}: {exc}") from exc
+
+
+def load_geometry_arg(path: str | None) -> Geometry:
+    if not path:
+        return TABLE_IV
+    try:
+        return load_geometry(path)
+    except (OSError, GeometryError) as exc:
+        raise CliError(f"argument --geometry {path}: {exc}") from exc
+
+
+def _config(args: argparse.Namespace) -> SimConfig:
+    start = None
+    if (args.start_pitch is None) != (args.start_azimuth is None):
+        raise CliError("arguments --start-pitch and --start-azimuth go together")
+    if args.start_pitch is not None:
+        for flag, value in (
+            ("--start-pitch", args.start_pitch),
+            ("--start-azimuth", args.start_azimuth),
+        ):
+            if not math.isfinite(value):
+                raise CliError(f"argument {flag}: {value} is not a finite number")
+        start = (args.start_pitch, args.start_azimuth)
+    try:
+        return SimConfig(
+            controller_rate_hz=args.controller_rate,
+            plant_rate_hz=args.plant_rate,
+            duration_s=args.duration,
+            start_pose_deg=start,
+            seed=args.seed,
+        )
+    except SimulationError as exc:
+        flag = {
+            "controller_rate_hz": "--controller-rate",
+            "plant_rate_hz": "--plant-rate",
+            "duration_s": "--duration",
+        }
+        name = next((f for key, f in flag.items() if str(exc).startswith(key)), "--plant-rate")
+        raise CliError(f"argument {name}: {exc}") from exc
+
+
+class ProgressBar:
+    """A one-line bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+
+    def __call__(self, fraction: float) -> None:
+        width = 40
+        filled = int(round(width * fraction))
+        sys.stderr.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * fraction:5.1f} %"
+        )
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _run(args: argparse.Namespace) -> int:
+    if (args.trajectory is None) == (args.track is None):
+        raise CliError("arguments --trajectory and --track: give exactly one")
+    if args.track is not None:
+        return run_track(args, load_controller(args.controller, args.params, args.inference),
+                         load_plant(args.plant), load_geometry_arg(args.geometry))
+    trajectory = load_trajectory(args.trajectory)
+    controller = load_controller(args.controller, args.params, args.inference)
+    plant = load_plant(args.plant)
+    geometry = load_geometry_arg(args.geometry)
+    config = _config(args)
+    duration = config.duration_s or trajectory.duration_s
+    progress = None
+    if sys.stderr.isatty() and duration >= PROGRESS_MIN_SIM_S:
+        progress = ProgressBar(f"simulating {duration:g} s")
+    try:
+        result = simulate(
+            trajectory, controller, plant=plant, geometry=geometry, config=config, progress=progress
+        )
+    except TrajectoryError as exc:
+        raise CliError(f"trajectory {trajectory.name} refused: {exc}") from exc
+    _write_outputs(result, args)
+    if args.json:
+        print(json.dumps(result.summary()))
+    else:
+        _print_text(result)
+    return 0
+
+
+def _write_outputs(result: SimResult, args: argparse.Namespace) -> None:
+    from backend.sim_report import plot_result, write_csv
+
+    for flag, path, writer in (("--out", args.out, write_csv), ("--plot", args.plot, plot_result)):
+        if path:
+            try:
+                writer(result, path)
+            except OSError as exc:
+                raise CliError(f"argument {flag}: cannot write {path}: {exc.strerror}") from exc
+
+
+def _print_text(result: SimResult) -> None:
+    s = result.summary()
+    print(
+        f"trajectory {s['trajectory']}, controller {s['controller']}, "
+        f"{s['sim_s']:g} s simulated in {s['wall_s']:.3f} s"
+    )
+    for axis in ("pitch", "azimuth"):
+        lo, hi = s["error_band_deg"][axis]
+        print(
+            f"{axis:8s} ITAE {s['itae'][axis]:12.4f} deg.s^2   error band "
+            f"[{lo:+.4f}, {hi:+.4f}] deg"
+        )

@@ -1,0 +1,37 @@
+"""`pedestal paper`: the paper's comparisons rerun, written as Markdown, JSON and PNG plots."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    exe = shutil.which("pedestal") or os.path.join(os.path.dirname(sys.executable), "pedestal")
+    return subprocess.run([exe, "paper", *args], capture_output=True, text=True, timeout=400)
+
+
+def test_report_has_table_vi_the_quoted_ranges_the_verdicts_and_the_plots(tmp_path):
+    out = run("--out", str(tmp_path), "--exp-duration", "12", "--sim-duration", "12")
+    assert out.returncode == 0, out.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "33,339" in report and "13,665" in report and "10,783" in report  # Table VI
+    assert "[-1.50, +1.30]" in report and "[-0.70, +0.70]" in report  # section 5.2 ranges
+    assert "nPCtrl accumulates pitch error" in report
+    assert report.count("agree") >= 5
+    for n in (15, 16, 17, 18, 20, 21, 22, 23):
+        pngs = list(tmp_path.glob(f"fig{n}_*.png"))
+        assert len(pngs) == 1 and pngs[0].read_bytes()[:4] == b"\x89PNG"
+        assert f"({pngs[0].name})" in report
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert set(data["eq25"]) == {"none", "pi", "fpi"}
+    none, pi = data["eq25"]["none"], data["eq25"]["pi"]
+    assert none["itae"]["pitch"] > pi["itae"]["pitch"]
+    assert none["pitch_error_growth_deg"] > pi["pitch_error_growth_deg"]
+
+
+def test_bad_duration_is_refused():
+    out = run("--exp-duration", "0")
+    assert out.returncode == 2
+    assert "--exp-duration: 0.0 must lie in (0, 3600] s" in out.stderr
