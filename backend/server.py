@@ -10,6 +10,7 @@ benchmarks/bench_service.py for the measured period error.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import selectors
 import sys
@@ -40,6 +41,11 @@ class ConsoleServer(uvicorn.Server):
 
     async def startup(self, sockets: list | None = None) -> None:  # type: ignore[override]
         await super().startup(sockets)
+        # Everything built at start-up (app, numba dispatchers, pydantic schemas) lives as long
+        # as the service: move it out of the cyclic collector's sight, so that a full
+        # collection during a tick walks only what was allocated since.
+        gc.collect()
+        gc.freeze()
         if self.servers and self.servers[0].sockets:
             host, port = self.servers[0].sockets[0].getsockname()[:2]
             self.base_url = f"http://{host}:{port}"

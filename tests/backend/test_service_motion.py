@@ -163,3 +163,25 @@ def test_unknown_fields_are_refused_rather_than_ignored(console):
         reply = http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0, "pitch": 3})
         assert reply.status_code == 422
         assert reply.json()["detail"][0]["loc"] == ["body", "pitch"]
+
+
+def test_stop_during_a_goto_decelerates_and_holds_short_of_the_goal(console):
+    with console.client() as http:
+
+        def target_at_rest():
+            first = http.get("/state").json()["target"]
+            time.sleep(0.1)
+            second = http.get("/state").json()["target"]
+            return first == second and second
+
+        http.post("/goto", json={"pitch_deg": 85.0, "azimuth_deg": 0.0, "max_rate_deg_s": 10})
+        moving = wait_for(
+            lambda: (s := http.get("/state").json())["pitch_deg"] > START_PITCH_DEG + 5 and s
+        )
+        assert http.post("/stop").json()["mode"] == "hold"
+        target = wait_for(target_at_rest)
+        state = http.get("/state").json()
+        assert state["mode"] == "hold" and state["goal"] is None
+        # it slowed down (10 deg/s at 40 deg/s^2 takes 1.25 deg), neither instantly nor to the goal
+        assert moving["pitch_deg"] < target["pitch_deg"] < 85.0 - 5
+        wait_for(lambda: abs(http.get("/state").json()["pitch_deg"] - target["pitch_deg"]) < 0.2)
