@@ -44,7 +44,13 @@ from typing import Any
 import numba
 import numpy as np
 
-from pedestal_core.fuzzy import FuzzySystem, system_from_dict, system_to_dict, table_ii_system
+from pedestal_core.fuzzy import (
+    DEFAULT_LUT_SIZE,
+    FuzzySystem,
+    system_from_dict,
+    system_to_dict,
+    table_ii_system,
+)
 from pedestal_core.fuzzy_kernels import fis_eval
 
 PD_STATE_SIZE = 3
@@ -272,12 +278,15 @@ class OuterLoopConfig:
     fis_pitch: FuzzySystem = field(default_factory=table_ii_system)
     fis_azimuth: FuzzySystem = field(default_factory=table_ii_system)
     inference: str = "exact"
+    lut_size: int = DEFAULT_LUT_SIZE
 
     def __post_init__(self) -> None:
         if self.mode not in OUTER_MODES:
             raise ValueError(f"mode = {self.mode!r} must be one of {sorted(OUTER_MODES)}")
         if self.inference not in ("exact", "lut"):
             raise ValueError(f"inference = {self.inference!r} must be 'exact' or 'lut'")
+        if not (isinstance(self.lut_size, int) and 2 <= self.lut_size <= 4001):
+            raise ValueError(f"lut_size = {self.lut_size!r} must be an integer in [2, 4001]")
 
     @property
     def mode_code(self) -> int:
@@ -285,12 +294,14 @@ class OuterLoopConfig:
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
         """The packed fuzzy systems (pitch, azimuth) for the kernels."""
-        return self.fis_pitch.pack(self.inference), self.fis_azimuth.pack(self.inference)
+        n = self.lut_size if self.inference == "lut" else None
+        return self.fis_pitch.pack(self.inference, n), self.fis_azimuth.pack(self.inference, n)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "mode": self.mode,
             "inference": self.inference,
+            "lut_size": self.lut_size,
             "pitch": asdict(self.pitch),
             "azimuth": asdict(self.azimuth),
             "fis_pitch": system_to_dict(self.fis_pitch),
@@ -306,6 +317,7 @@ class OuterLoopConfig:
                 "pitch": AxisGains(**data["pitch"]),
                 "azimuth": AxisGains(**data["azimuth"]),
                 "inference": data.get("inference", "exact"),
+                "lut_size": data.get("lut_size", DEFAULT_LUT_SIZE),
             }
         except KeyError as exc:
             raise ValueError(f"controller: missing field {exc.args[0]!r}") from exc

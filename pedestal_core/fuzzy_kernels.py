@@ -35,6 +35,10 @@ HEADER = 5
 METHOD_EXACT = 0
 METHOD_SAMPLED = 1
 METHOD_LUT = 2
+W_EPS = 1e-13
+"""Output sets firing below this are left out of the exact centroid (they would shift it by
+less than about 1e-11); with Gaussian inputs every set fires a little, and skipping the
+negligible ones halves the breakpoints."""
 
 
 @numba.njit(cache=True)
@@ -59,6 +63,8 @@ def _clip(x: float, lo: float, hi: float) -> float:
 def gauss_mf(x: float, centre: float, sigma: float) -> float:
     """Gaussian membership ``exp(-(x - c)^2 / (2 sigma^2))`` (MATLAB gaussmf)."""
     d = (x - centre) / sigma
+    if d > 9.0 or d < -9.0:
+        return 0.0  # below 2.6e-18, far under W_EPS
     return np.exp(-0.5 * d * d)
 
 
@@ -75,31 +81,39 @@ def tri_mf(y: float, a: float, b: float, c: float) -> float:
 
 
 @numba.njit(cache=True)
-def _firing(fis: np.ndarray, x_e: float, x_ec: float, out: int, w: np.ndarray) -> None:
+def _memberships(
+    fis: np.ndarray, x_e: float, x_ec: float, mu_e: np.ndarray, mu_ec: np.ndarray
+) -> None:
+    """Membership of x_e and x_ec in every input set (2k exponentials per inference)."""
+    k = int(fis[0])
+    for s in range(k):
+        mu_e[s] = gauss_mf(x_e, fis[HEADER + 2 * s], fis[HEADER + 2 * s + 1])
+        mu_ec[s] = gauss_mf(x_ec, fis[HEADER + 2 * k + 2 * s], fis[HEADER + 2 * k + 2 * s + 1])
+
+
+@numba.njit(cache=True)
+def _firing(
+    fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, out: int, w: np.ndarray
+) -> None:
     """Firing strength of each set of output ``out``: max over its rules of min(mu_e, mu_ec)."""
     k = int(fis[0])
-    base_in = HEADER
     base_rules = HEADER + 10 * k + out * k * k
     for s in range(k):
         w[s] = 0.0
     for i_ec in range(k):
-        mu_ec = gauss_mf(x_ec, fis[base_in + 2 * k + 2 * i_ec], fis[base_in + 2 * k + 2 * i_ec + 1])
+        m_ec = mu_ec[i_ec]
         for i_e in range(k):
             s = int(fis[base_rules + i_ec * k + i_e])
             if s < 0:
                 continue
-            mu_e = gauss_mf(x_e, fis[base_in + 2 * i_e], fis[base_in + 2 * i_e + 1])
-            v = mu_e if mu_e < mu_ec else mu_ec
+            v = mu_e[i_e] if mu_e[i_e] < m_ec else m_ec
             if v > w[s]:
                 w[s] = v
 
 
 @numba.njit(cache=True)
-def _line(fis: np.ndarray, base_out: int, s: int, ws: float, xm: float) -> tuple[float, float]:
-    """Value at ``xm`` and slope of the clipped set ``min(ws, tri_s)`` on a piece containing xm."""
-    a = fis[base_out + 3 * s]
-    b = fis[base_out + 3 * s + 1]
-    c = fis[base_out + 3 * s + 2]
+def _line(a: float, b: float, c: float, ws: float, xm: float) -> tuple[float, float]:
+    """Value at ``xm`` and slope of the clipped set ``min(ws, tri)`` on a piece containing xm."""
     if xm <= a or xm >= c:
         return 0.0, 0.0
     if xm < b:
@@ -117,34 +131,39 @@ def _line(fis: np.ndarray, base_out: int, s: int, ws: float, xm: float) -> tuple
 
 
 @numba.njit(cache=True)
-def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, pts: np.ndarray) -> float:
-    """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe."""
+def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarray) -> float:
+    """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe.
+
+    ``scratch`` holds at least 8k + 2 floats (breakpoints, then the lines of one interval).
+    """
     k = int(fis[0])
     lo = fis[1]
     hi = fis[2]
     base_out = HEADER + 4 * k + out * 3 * k
-    npts = 0
-    pts[npts] = lo
-    npts += 1
-    pts[npts] = hi
-    npts += 1
+    pts = scratch
+    lv = scratch[5 * k + 2 : 6 * k + 2]
+    lg = scratch[6 * k + 2 : 7 * k + 2]
+    act = scratch[7 * k + 2 : 8 * k + 2]
+    npts = 2
+    pts[0] = lo
+    pts[1] = hi
+    n_act = 0
     for s in range(k):
         ws = w[s]
-        if ws <= 0.0:
+        if ws <= W_EPS:
             continue
+        act[n_act] = s
+        n_act += 1
         a = fis[base_out + 3 * s]
         b = fis[base_out + 3 * s + 1]
         c = fis[base_out + 3 * s + 2]
-        pts[npts] = a
-        pts[npts + 1] = b
-        pts[npts + 2] = c
-        pts[npts + 3] = a + ws * (b - a)
-        pts[npts + 4] = c - ws * (c - b)
+        pts[npts] = _clip(a, lo, hi)
+        pts[npts + 1] = _clip(b, lo, hi)
+        pts[npts + 2] = _clip(c, lo, hi)
+        pts[npts + 3] = _clip(a + ws * (b - a), lo, hi)
+        pts[npts + 4] = _clip(c - ws * (c - b), lo, hi)
         npts += 5
-    # clip to the universe, then insertion sort (at most 5k + 2 points)
-    for i in range(npts):
-        pts[i] = _clip(pts[i], lo, hi)
-    for i in range(1, npts):
+    for i in range(1, npts):  # insertion sort, at most 5k + 2 points
         v = pts[i]
         j = i - 1
         while j >= 0 and pts[j] > v:
@@ -159,50 +178,50 @@ def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, pts: np.ndarray) -
         if x1 <= x0:
             continue
         xm = 0.5 * (x0 + x1)
-        # upper envelope of the active lines (and the zero line), walked left to right
-        x = x0
-        cur_v = 0.0  # value at xm of the current line
+        # every active clipped set is one line on [x0, x1]; walk their upper envelope
+        cur = -1
+        cur_v = 0.0  # the zero line: mu >= 0 everywhere
         cur_g = 0.0
-        best_at_x = 0.0
-        for s in range(k):
-            if w[s] <= 0.0:
+        best = 0.0
+        n_l = 0
+        for q in range(n_act):
+            s = int(act[q])
+            o = base_out + 3 * s
+            v, g = _line(fis[o], fis[o + 1], fis[o + 2], w[s], xm)
+            if v == 0.0 and g == 0.0:
                 continue
-            v, g = _line(fis, base_out, s, w[s], xm)
-            vx = v + g * (x - xm)
-            if vx > best_at_x + 1e-15 or (abs(vx - best_at_x) <= 1e-15 and g > cur_g):
-                best_at_x = vx
+            lv[n_l] = v
+            lg[n_l] = g
+            vx = v + g * (x0 - xm)
+            if vx > best + 1e-15 or (abs(vx - best) <= 1e-15 and g > cur_g):
+                best = vx
+                cur = n_l
                 cur_v = v
                 cur_g = g
+            n_l += 1
+        x = x0
         while True:
-            # earliest line overtaking the current one after x
             x_next = x1
-            nxt_v = cur_v
-            nxt_g = cur_g
-            for s in range(k):
-                if w[s] <= 0.0:
-                    continue
-                v, g = _line(fis, base_out, s, w[s], xm)
+            nxt = cur
+            for q in range(n_l):
+                g = lg[q]
                 if g <= cur_g:
                     continue
-                # cur_v + cur_g (t - xm) = v + g (t - xm)
-                t = xm + (cur_v - v) / (g - cur_g)
-                if t > x and t < x_next:
+                t = xm + (cur_v - lv[q]) / (g - cur_g)  # where line q overtakes the current one
+                if t > x and (t < x_next or (t == x_next and nxt >= 0 and g > lg[nxt])):
                     x_next = t
-                    nxt_v = v
-                    nxt_g = g
-                elif t == x_next and g > nxt_g and t < x1:
-                    nxt_v = v
-                    nxt_g = g
+                    nxt = q
             m0 = cur_v + cur_g * (x - xm)
             m1 = cur_v + cur_g * (x_next - xm)
             h = x_next - x
             area += 0.5 * (m0 + m1) * h
             moment += h * (x * (2.0 * m0 + m1) + x_next * (m0 + 2.0 * m1)) / 6.0
-            if x_next >= x1:
+            if x_next >= x1 or nxt == cur:
                 break
             x = x_next
-            cur_v = nxt_v
-            cur_g = nxt_g
+            cur = nxt
+            cur_v = lv[cur]
+            cur_g = lg[cur]
     if area <= 0.0:
         return 0.5 * (lo + hi)
     return moment / area
@@ -244,16 +263,25 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     hi = fis[2]
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
-    w = np.empty(k)
-    pts = np.empty(5 * k + 2)
-    result = np.empty(2)
+    buf = np.empty(11 * k + 2)
+    mu_e = buf[0:k]
+    mu_ec = buf[k : 2 * k]
+    w = buf[2 * k : 3 * k]
+    scratch = buf[3 * k :]
+    _memberships(fis, x_e, x_ec, mu_e, mu_ec)
+    r0 = 0.0
+    r1 = 0.0
     for out in range(2):
-        _firing(fis, x_e, x_ec, out, w)
+        _firing(fis, mu_e, mu_ec, out, w)
         if method == METHOD_SAMPLED:
-            result[out] = _centroid_sampled(fis, out, w, n)
+            r = _centroid_sampled(fis, out, w, n)
         else:
-            result[out] = _centroid_exact(fis, out, w, pts)
-    return result[0], result[1]
+            r = _centroid_exact(fis, out, w, scratch)
+        if out == 0:
+            r0 = r
+        else:
+            r1 = r
+    return r0, r1
 
 
 @numba.njit(cache=True)
@@ -303,12 +331,18 @@ def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
 @numba.njit(cache=True)
 def fill_lut(fis: np.ndarray, n: int, out: np.ndarray) -> None:
     """Exact inference on the universe's n x n grid into ``out[2, n, n]`` (``[o, i_e, i_ec]``)."""
+    k = int(fis[0])
     lo = fis[1]
     hi = fis[2]
+    mu = np.empty((n, 2 * k))
     for i in range(n):
-        x_e = lo + (hi - lo) * i / (n - 1)
+        x = lo + (hi - lo) * i / (n - 1)
+        _memberships(fis, x, x, mu[i, :k], mu[i, k:])
+    buf = np.empty(9 * k + 2)  # w, then the 8k + 2 of _centroid_exact's scratch
+    w = buf[:k]
+    scratch = buf[k:]
+    for i in range(n):
         for j in range(n):
-            x_ec = lo + (hi - lo) * j / (n - 1)
-            a, b = fis_infer(fis, x_e, x_ec, METHOD_EXACT, 0)
-            out[0, i, j] = a
-            out[1, i, j] = b
+            for o in range(2):
+                _firing(fis, mu[i, :k], mu[j, k:], o, w)
+                out[o, i, j] = _centroid_exact(fis, o, w, scratch)
