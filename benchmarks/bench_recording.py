@@ -31,24 +31,26 @@ HOUR_ROWS = 3600 * 200
 
 
 def _hour_of_rows(n: int) -> list[tuple]:
-    t = np.arange(n) / 200.0
-    pitch_ref = 45 + 20 * np.sin(2 * math.pi * t / 60)
-    az_ref = 60 * np.sin(2 * math.pi * t / 90)
+    """``n`` rows like a tracking run's: sines for the references, small noisy errors."""
     rng = np.random.default_rng(0)
+    cols = rng.normal(0, 10, (len(COLUMN_NAMES), n))
+    t = np.arange(n) / 200.0
     e = rng.normal(0, 0.05, (2, n))
-    cols = np.empty((len(COLUMN_NAMES) - 2, n))
-    cols[0], cols[1], cols[2] = t, pitch_ref, az_ref
-    cols[3], cols[4] = pitch_ref - e[0], az_ref - e[1]
-    cols[5], cols[6] = e[0], e[1]
-    cols[7:] = rng.normal(0, 10, (len(COLUMN_NAMES) - 2 - 7, n))
-    faults = ""
-    return [(*r, "trajectory", faults) for r in cols.T.tolist()]
+    cols[INDEX["t_s"]] = t
+    cols[INDEX["pitch_ref_deg"]] = 45 + 20 * np.sin(2 * math.pi * t / 60)
+    cols[INDEX["azimuth_ref_deg"]] = 60 * np.sin(2 * math.pi * t / 90)
+    cols[INDEX["pitch_error_deg"]], cols[INDEX["azimuth_error_deg"]] = e
+    cols[INDEX["pitch_deg"]] = cols[INDEX["pitch_ref_deg"]] - e[0]
+    cols[INDEX["azimuth_deg"]] = cols[INDEX["azimuth_ref_deg"]] - e[1]
+    numeric = cols[: INDEX["mode"]].T.tolist()
+    tick = INDEX["tick"]
+    return [(*r[:tick], i, *r[tick + 1 :], "trajectory", "") for i, r in enumerate(numeric)]
 
 
 def _download(tmp: Path) -> None:
     store = SessionStore.open(tmp)
     rows = _hour_of_rows(HOUR_ROWS)
-    assert len(rows[0]) == len(COLUMN_NAMES) and INDEX["faults"] == len(COLUMN_NAMES) - 1
+    assert len(rows[0]) == len(COLUMN_NAMES) and INDEX["faults"] == INDEX["mode"] + 1
     sid = store.create_session(SessionMeta(name="one hour", kind="manual"))
     start = time.perf_counter()
     for i in range(0, HOUR_ROWS, 50):  # the writer's batch at 200 Hz, 4 commits/s

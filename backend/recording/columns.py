@@ -16,13 +16,14 @@ from dataclasses import dataclass
 @dataclass(frozen=True, slots=True)
 class Column:
     name: str
-    sql_type: str  # "REAL" | "TEXT"
-    unit: str  # "" for unitless text
+    sql_type: str  # "REAL" | "INTEGER" | "TEXT"
+    unit: str  # "" for counts and text
     description: str
 
 
 SAMPLE_COLUMNS: tuple[Column, ...] = (
     Column("t_s", "REAL", "s", "control-loop clock (the state's t_s)"),
+    Column("tick", "INTEGER", "", "control-loop tick number (a gap: decimation or overruns)"),
     Column("pitch_ref_deg", "REAL", "deg", "desired pitch"),
     Column("azimuth_ref_deg", "REAL", "deg", "desired azimuth"),
     Column("pitch_deg", "REAL", "deg", "actual pitch (forward kinematics, Eq. 10)"),

@@ -66,6 +66,7 @@ def sample_row(s: Any) -> Sample:
     """A :class:`backend.control_loop.TickSample` as a row in column order (NaN -> NULL)."""
     return (
         s.t_s,
+        s.tick,
         s.ref_pitch_deg,
         s.ref_azimuth_deg,
         s.pitch_deg,

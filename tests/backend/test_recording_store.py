@@ -13,6 +13,7 @@ from backend.recording.store import DB_FILE_NAME, SessionMeta, SessionStore, Sto
 def row(t_s: float, pitch_error_deg: float | None = 0.0, mode: str = "trajectory") -> tuple:
     values: list = [float(i) + t_s for i in range(len(COLUMN_NAMES))]
     values[INDEX["t_s"]] = t_s
+    values[INDEX["tick"]] = round(t_s * 200)
     values[INDEX["pitch_error_deg"]] = pitch_error_deg
     values[INDEX["azimuth_error_deg"]] = None if pitch_error_deg is None else -pitch_error_deg
     values[INDEX["mode"]] = mode
@@ -42,8 +43,8 @@ def test_open_creates_the_directory_and_a_wal_database(tmp_path):
 
 def test_every_sample_column_has_a_unit_or_is_text():
     for c in SAMPLE_COLUMNS:
-        assert (c.sql_type == "TEXT") == (c.unit == ""), c
-        assert c.sql_type == "TEXT" or c.name.endswith(("_s", "_deg", "_deg_s", "_v", "_a"))
+        assert (c.sql_type == "REAL") == (c.unit != ""), c
+        assert c.sql_type != "REAL" or c.name.endswith(("_s", "_deg", "_deg_s", "_v", "_a"))
 
 
 def test_a_data_dir_that_is_a_file_is_unavailable_with_the_path_in_the_message(tmp_path):
