@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from viser.transforms import SO3
 
 from pedestal_core.geometry import TABLE_IV, Geometry
 from pedestal_core.kinematics import joint_positions
@@ -57,6 +56,8 @@ class MechanismPoses:
     slider_a: NodePose
     rod_d: NodePose
     rod_a: NodePose
+    boresight: Vector
+    """Unit boresight in the world frame (Eq. 10's attitude as a direction)."""
 
 
 def hinges_on_platform_mm(geometry: Geometry = TABLE_IV) -> tuple[Vector, Vector]:
@@ -66,14 +67,21 @@ def hinges_on_platform_mm(geometry: Geometry = TABLE_IV) -> tuple[Vector, Vector
     return np.array([g.d1_mm, -back, g.d_mm]), np.array([-g.d1_mm, -back, g.d_mm])
 
 
-def column_rotation(azimuth_rad: float) -> SO3:
-    """Yaw of the column: turns the north axis (+y) onto the compass bearing ``azimuth``."""
-    return SO3.from_z_radians(-azimuth_rad)
+# The per-frame quaternions are written out for scalars: viser.transforms.SO3 gives the same
+# values (the tests compose poses with it) but costs ~50 us per call on one pose, and the view
+# computes a dozen per frame at 30 Hz beside the control loop.
 
 
-def platform_rotation(pitch_rad: float) -> SO3:
-    """Pitch of the platform about the column's local x: lifts the boresight (+y) by ``pitch``."""
-    return SO3.from_x_radians(pitch_rad)
+def column_rotation(azimuth_rad: float) -> Vector:
+    """Yaw of the column (wxyz): turns the north axis (+y) onto the bearing ``azimuth``."""
+    half = -0.5 * azimuth_rad
+    return np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
+
+
+def platform_rotation(pitch_rad: float) -> Vector:
+    """Pitch of the platform (wxyz) about the column's local x: lifts +y by ``pitch``."""
+    half = 0.5 * pitch_rad
+    return np.array([math.cos(half), math.sin(half), 0.0, 0.0])
 
 
 def segment_pose(start_mm: Vector, end_mm: Vector) -> NodePose:
@@ -87,21 +95,19 @@ def segment_pose(start_mm: Vector, end_mm: Vector) -> NodePose:
     length = float(np.linalg.norm(axis))
     if length == 0.0:
         raise ValueError("segment_pose: start and end coincide; a segment needs a direction")
-    u = axis / length
-    z = np.array([0.0, 0.0, 1.0])
-    cross = np.cross(z, u)
-    sin_angle = float(np.linalg.norm(cross))
-    angle = math.atan2(sin_angle, float(u[2]))
-    if sin_angle < 1e-12:
-        tangent = np.array([math.pi, 0.0, 0.0]) if u[2] < 0.0 else np.zeros(3)
+    ux, uy, uz = (float(c) / length for c in axis)
+    # The shortest rotation taking z onto u: q = (1 + z.u, z x u), normalised.
+    if uz < -1.0 + 1e-12:
+        wxyz = np.array([0.0, 1.0, 0.0, 0.0])  # half a turn about x
     else:
-        tangent = cross / sin_angle * angle
-    return NodePose(position=0.5 * (start + end) / MM_PER_UNIT, wxyz=SO3.exp(tangent).wxyz)
+        q = np.array([1.0 + uz, -uy, ux, 0.0])
+        wxyz = q / math.sqrt(float(q @ q))
+    return NodePose(position=0.5 * (start + end) / MM_PER_UNIT, wxyz=wxyz)
 
 
 def _slider_pose(point_mm: Vector) -> NodePose:
     bearing = math.atan2(float(point_mm[0]), float(point_mm[1]))
-    return NodePose(position=point_mm / MM_PER_UNIT, wxyz=column_rotation(bearing).wxyz)
+    return NodePose(position=point_mm / MM_PER_UNIT, wxyz=column_rotation(bearing))
 
 
 def mechanism_poses(
@@ -118,13 +124,14 @@ def mechanism_poses(
     return MechanismPoses(
         pitch_deg=float(pitch_deg),
         azimuth_deg=float(azimuth_deg),
-        column=NodePose(position=np.zeros(3), wxyz=column_rotation(azimuth_rad).wxyz),
+        column=NodePose(position=np.zeros(3), wxyz=column_rotation(azimuth_rad)),
         platform=NodePose(
             position=np.array([0.0, 0.0, geometry.H0_mm / MM_PER_UNIT]),
-            wxyz=platform_rotation(pitch_rad).wxyz,
+            wxyz=platform_rotation(pitch_rad),
         ),
         slider_d=_slider_pose(joints.slider_d),
         slider_a=_slider_pose(joints.slider_a),
         rod_d=segment_pose(joints.slider_d, joints.hinge_p2),
         rod_a=segment_pose(joints.slider_a, joints.hinge_p1),
+        boresight=joints.boresight,
     )

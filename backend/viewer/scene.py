@@ -22,6 +22,7 @@ current pose; at this scale that is below 2 um, far under a pixel.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,7 +66,9 @@ class ViewStyle:
     trail_radius_mm: float = 260.0
     compass_radius_mm: float = 205.0
     ghost_opacity: float = 0.28
-    trail_points: int = 240
+    trail_points: int = 180
+    trail_step_deg: float = 1.0
+    """A new trail tip once the boresight turned this far: 5 trail updates/s at 5 deg/s."""
     metal: Rgb = (150, 155, 165)
     base: Rgb = (205, 205, 210)
     column: Rgb = (95, 100, 110)
@@ -85,6 +88,17 @@ def _mm(value: float) -> float:
 
 def _vec_mm(*xyz: float) -> np.ndarray:
     return np.asarray(xyz, dtype=np.float64) / MM_PER_UNIT
+
+
+def _yield_gil() -> None:
+    """Let a waiting thread run now (``sleep(0)`` releases the GIL).
+
+    The view is refreshed from a thread of its own, but shares the GIL with the control loop:
+    a waiting thread only forces the GIL free after the switch interval (5 ms), so one long
+    pure-Python stretch here could delay a tick by that much. A viser pose assignment costs
+    tens of microseconds; yielding between nodes keeps every stretch that short.
+    """
+    time.sleep(0)
 
 
 _ALONG_X = SO3.from_y_radians(math.pi / 2.0).wxyz
@@ -110,16 +124,23 @@ class MechanismNodes:
     dish: viser.MeshHandle
 
     def set_poses(self, poses: MechanismPoses) -> None:
+        """Assign the poses that move (column and platform only turn: their origins are fixed
+        and were placed by :meth:`place_fixed`)."""
+        self.column.wxyz = poses.column.wxyz
+        self.platform.wxyz = poses.platform.wxyz
         for handle, pose in (
-            (self.column, poses.column),
-            (self.platform, poses.platform),
             (self.slider_d, poses.slider_d),
             (self.slider_a, poses.slider_a),
             (self.rod_d, poses.rod_d),
             (self.rod_a, poses.rod_a),
         ):
+            _yield_gil()
             handle.position = pose.position
             handle.wxyz = pose.wxyz
+
+    def place_fixed(self, poses: MechanismPoses) -> None:
+        self.column.position = poses.column.position
+        self.platform.position = poses.platform.position
 
 
 def _add_mechanism(
@@ -383,10 +404,15 @@ class MechanismScene:
             self.actual = _add_mechanism(scene, "/actual", self.geometry, self.style, ghost=False)
             self.ghost = _add_mechanism(scene, "/ghost", self.geometry, self.style, ghost=True)
             self.ghost.root.visible = False
+            rest = mechanism_poses(0.0, 0.0, self.geometry)
+            for nodes in (self.actual, self.ghost):
+                nodes.place_fixed(rest)
+                nodes.set_poses(rest)
             self.trail = BoresightTrail(
                 center=_vec_mm(0.0, 0.0, self.geometry.H0_mm),
                 radius=_mm(self.style.trail_radius_mm),
                 max_points=self.style.trail_points,
+                min_step_deg=self.style.trail_step_deg,
                 color=self.style.boresight,
             )
             points, colors = self.trail.segments()
@@ -401,31 +427,49 @@ class MechanismScene:
 
     def show(
         self, pitch_deg: float, azimuth_deg: float, target: tuple[float, float] | None
-    ) -> None:
+    ) -> bool:
         """Move the mechanism to an attitude and the ghost to ``target`` in one atomic frame.
 
-        Raises :class:`pedestal_core.kinematics.KinematicsError` (the scene unchanged) when a
-        pitch cannot be closed by the rods.
+        The ghost is hidden without a target and while the attitude is within
+        :data:`GHOST_HIDDEN_WITHIN_DEG` of it. Returns False (and sends nothing) when neither
+        the attitude nor the target changed since the last call. Raises
+        :class:`pedestal_core.kinematics.KinematicsError` (the scene unchanged) when a pitch
+        cannot be closed by the rods.
         """
-        actual = mechanism_poses(pitch_deg, azimuth_deg, self.geometry)
-        ghost = mechanism_poses(*target, self.geometry) if target is not None else None
-        boresight = boresight_world(actual)
+        if target is not None and _coincide(target, (pitch_deg, azimuth_deg)):
+            target = None  # on target: a ghost inside the real parts would only veil them
+        attitude = (float(pitch_deg), float(azimuth_deg))
+        target = None if target is None else (float(target[0]), float(target[1]))
+        state = self.state
+        moved = attitude != (state.pitch_deg, state.azimuth_deg)
+        retargeted = target != state.target or state.frames == 0
+        if not (moved or retargeted):
+            return False
+        actual = mechanism_poses(*attitude, self.geometry) if moved else None
+        ghost = mechanism_poses(*target, self.geometry) if retargeted and target else None
         with self.server.atomic():
-            self.actual.set_poses(actual)
+            if actual is not None:
+                self.actual.set_poses(actual)
+                _yield_gil()
+                if self.trail.add(actual.boresight):
+                    points, colors = self.trail.segments()
+                    self.trail_handle.points = points
+                    self.trail_handle.colors = colors
             if ghost is not None:
                 self.ghost.set_poses(ghost)
-            self.ghost.root.visible = ghost is not None
-            if self.trail.add(boresight):
-                points, colors = self.trail.segments()
-                self.trail_handle.points = points
-                self.trail_handle.colors = colors
-        self.state.pitch_deg = float(pitch_deg)
-        self.state.azimuth_deg = float(azimuth_deg)
-        self.state.target = None if target is None else (float(target[0]), float(target[1]))
-        self.state.frames += 1
+            self.ghost.root.visible = target is not None
+        state.pitch_deg, state.azimuth_deg = attitude
+        state.target = target
+        state.frames += 1
+        return True
 
 
-def boresight_world(poses: MechanismPoses) -> np.ndarray:
-    """Unit boresight in the world frame: the platform's +y through column and platform."""
-    rotation = SO3(poses.column.wxyz) @ SO3(poses.platform.wxyz)
-    return rotation.apply(np.array([0.0, 1.0, 0.0]))
+GHOST_HIDDEN_WITHIN_DEG = 0.2
+"""The ghost is hidden while the attitude is this close to the target on both axes."""
+
+
+def _coincide(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    return (
+        abs(a[0] - b[0]) <= GHOST_HIDDEN_WITHIN_DEG
+        and abs(math.remainder(a[1] - b[1], 360.0)) <= GHOST_HIDDEN_WITHIN_DEG
+    )

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import viser
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from viser.transforms import SO3
 
@@ -92,7 +92,9 @@ azimuths = st.floats(-180.0, 180.0)
 def test_rods_in_the_scene_join_ball_joint_to_hooke_joint_and_are_L_long(
     scene, pitch, azimuth, target_pitch, target_azimuth
 ):
+    assume(abs(target_pitch - pitch) > 1.0 or abs(target_azimuth - azimuth) > 1.0)
     _show_from_afar(scene, pitch, azimuth, (target_pitch, target_azimuth))
+    assert scene.ghost.root.visible is True
     _check_rods(scene.actual)
     _check_rods(scene.ghost)
 
@@ -137,19 +139,32 @@ def test_the_ghost_shows_the_target_and_hides_without_one(scene):
     assert scene.actual.root.visible is True
 
 
+def test_the_ghost_hides_while_the_dish_is_on_target(scene):
+    scene.show(20.0, 10.0, (70.0, -40.0))
+    assert scene.ghost.root.visible is True
+    scene.show(20.0, 179.95, (20.1, -179.95))
+    assert scene.ghost.root.visible is False
+
+
 def test_the_trail_grows_while_the_dish_moves_and_not_at_rest(scene):
     scene.trail.clear()
     for i in range(20):
-        scene.show(10.0 + i, 30.0, None)
+        scene.show(10.0 + 2.0 * i, 30.0, None)
     grown = len(scene.trail)
     assert grown == 20
     for _ in range(10):
-        scene.show(29.0, 30.0, None)
+        scene.show(48.0, 30.0 + 0.01 * _, None)
     assert len(scene.trail) == grown
     points = np.asarray(scene.trail_handle.points)
     assert points.shape == (grown - 1, 2, 3)
     tip = points[-1, 1].astype(np.float64)
     centre = np.array([0.0, 0.0, TABLE_IV.H0_mm / MM_PER_UNIT])
     elevation, bearing = _elevation_bearing_deg(tip - centre)
-    assert elevation == pytest.approx(29.0, abs=1e-4)
+    assert elevation == pytest.approx(48.0, abs=1e-4)
     assert bearing == pytest.approx(30.0, abs=1e-4)
+
+
+def test_an_unchanged_state_sends_nothing(scene):
+    assert scene.show(33.0, 44.0, (55.0, 66.0)) is True
+    assert scene.show(33.0, 44.0, (55.0, 66.0)) is False
+    assert scene.show(33.0, 44.5, (55.0, 66.0)) is True
