@@ -61,11 +61,13 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-LINK_TIMEOUT_S = 0.1
-"""No valid frame for this long is a lost link: 20 cycles at 200 Hz, half the board's 200 ms
-watchdog, so the console faults before the board stops by itself."""
+LINK_TIMEOUT_S = 0.25
+"""No valid frame for this long after a request is a lost link (50 cycles at 200 Hz). Longer
+than the board's 200 ms watchdog on purpose: a console stall shorter than the watchdog (a
+loaded machine, a garbage collection) never faults, and a longer one trips the board's
+watchdog, which the next reply reports (NOT_ENABLED) and which faults the loop anyway."""
 REPLY_TIMEOUT_S = 0.1
-"""A request unanswered for this long is counted as lost."""
+"""A request unanswered for this long is counted as lost (20 cycles; the wire takes 4 ms)."""
 HANDSHAKE_TIMEOUT_S = 0.5
 RECONNECT_MIN_S = 0.1
 RECONNECT_MAX_S = 2.0
@@ -104,7 +106,8 @@ class SerialBoard(Board):
         self._loss: str | None = None  # why the link went down, reported once by exchange
         self._refusal: str | None = None  # a refusal by the board, reported once by exchange
         self._latest: Feedback | None = None
-        self._latest_at = 0.0
+        self._latest_seq: int | None = None  # seq of the request ``_latest`` answers
+        self._waiting_since: float | None = None  # first request sent since the last frame
         self._pending: OrderedDict[int, tuple[float, str]] = OrderedDict()
         self._rtts: deque[float] = deque(maxlen=RTT_WINDOW)
         self._last_rtt_ms: float | None = None
@@ -118,6 +121,8 @@ class SerialBoard(Board):
         self._phase = "off"  # off -> clearing -> enabling -> on
         self._armed = False  # a cycle with enabled=False seen since the last loss
         self._delimit = True
+        self._stale_cycles = 0  # cycles whose feedback answers an older request
+        self._late_cycles = 0  # ... older than the one before the previous
         self._writes: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -170,8 +175,10 @@ class SerialBoard(Board):
         with self._lock:
             connected, loss, refusal = self._connected, self._loss, self._refusal
             self._loss = self._refusal = None
-            latest, latest_at = self._latest, self._latest_at
+            latest, latest_seq = self._latest, self._latest_seq
+            waiting_since = self._waiting_since
             self._expire_pending(now)
+        timeout = self.link_timeout_s
         if loss is not None or not connected:
             self._lost()
             raise BoardLinkError(loss or f"reconnecting to {self.port_path}")
@@ -179,9 +186,14 @@ class SerialBoard(Board):
             self._lost()
             self._send(Disable())
             raise BoardLinkError(refusal)
-        if latest is None or now - latest_at > self.link_timeout_s:
-            self._declare_lost(f"no reply from the board for {self.link_timeout_s * 1e3:g} ms")
-            raise BoardLinkError(f"no reply from the board for {self.link_timeout_s * 1e3:g} ms")
+        if latest is None or (waiting_since is not None and now - waiting_since > timeout):
+            reason = f"no reply from the board for {timeout * 1e3:g} ms"
+            self._declare_lost(reason)
+            raise BoardLinkError(reason)
+        if latest_seq is not None:
+            age = (self._seq - latest_seq) % 256  # 0: the reply to the previous cycle
+            self._stale_cycles += age >= 1
+            self._late_cycles += age >= 2
         self._send(self._request_for(command, latest))
         return self._feedback(latest)
 
@@ -224,7 +236,10 @@ class SerialBoard(Board):
             wire = b"\x00" + wire  # terminate whatever partial frame the board may hold
             self._delimit = False
         with self._lock:
-            self._pending[self._seq] = (time.monotonic(), type(message).__name__)
+            now = time.monotonic()
+            self._pending[self._seq] = (now, type(message).__name__)
+            if self._waiting_since is None:
+                self._waiting_since = now
         self._writes.put(wire)
 
     def _lost(self) -> None:
@@ -289,6 +304,8 @@ class SerialBoard(Board):
             error_replies=c["error_replies"],
             link_losses=c["link_losses"],
             reconnects=c["reconnects"],
+            stale_cycles=self._stale_cycles,
+            late_cycles=self._late_cycles,
             rtt_p50_ms=_quantile(rtts, 0.5),
             rtt_p99_ms=_quantile(rtts, 0.99),
         )
@@ -308,13 +325,15 @@ class SerialBoard(Board):
 
     def _fail(self, reason: str) -> None:
         with self._lock:
-            if self._connected:
+            was_connected = self._connected
+            if was_connected:  # else the port was closed on purpose (declared lost, closing)
                 self._counts["link_losses"] += 1
                 self._loss = reason
+                self.link.last_error = reason
             self._connected = False
             self._drop_port()
-            self.link.last_error = reason
-        log.warning("serial board: %s", reason)
+        if was_connected:
+            log.warning("serial board: %s", reason)
 
     def _writer(self) -> None:
         while not self._stop.is_set():
@@ -359,6 +378,7 @@ class SerialBoard(Board):
                 if isinstance(frame, Malformed):
                     continue
                 self._counts["frames"] += 1
+                self._waiting_since = None
                 sent = self._pending.pop(frame.seq, None)
                 # the board answers in order: anything sent before this request is lost
                 while self._pending:
@@ -371,12 +391,14 @@ class SerialBoard(Board):
                     rtt_ms = (now - sent[0]) * 1e3
                     self._rtts.append(rtt_ms)
                     self._last_rtt_ms = rtt_ms
-                self._take(frame.message, sent[1] if sent else "?", now)
+                if isinstance(frame.message, Feedback):
+                    self._latest_seq = frame.seq
+                self._take(frame.message, sent[1] if sent else "?")
 
-    def _take(self, message: Message, request: str, now: float) -> None:
+    def _take(self, message: Message, request: str) -> None:
         """(lock held) Act on one reply."""
         if isinstance(message, Feedback):
-            self._latest, self._latest_at = message, now
+            self._latest = message
             if message.result is not ResultCode.OK:
                 self._counts["error_replies"] += 1
                 if request in ("Speed", "Enable"):
@@ -386,7 +408,6 @@ class SerialBoard(Board):
                     )
         elif isinstance(message, ErrorReply):
             self._counts["error_replies"] += 1
-            self._latest_at = now  # the board is alive
 
     def _connect(self) -> bool:
         """Open the port, HELLO and QUERY; True when connected. Runs on the reader thread."""
@@ -422,8 +443,9 @@ class SerialBoard(Board):
         with self._lock:
             self.info = info
             self._port = port
-            self._latest, self._latest_at = fb, time.monotonic()
+            self._latest, self._latest_seq = fb, None
             self._pending.clear()
+            self._waiting_since = None
             self._connected = True
             if self._counts["connect_attempts"] > 1:
                 self._counts["reconnects"] += 1

@@ -144,7 +144,7 @@ def test_a_silent_board_is_a_lost_link_within_the_link_timeout(tmp_path: Path) -
         message = asyncio.run(main())
     finally:
         emu.terminate()
-    assert "no reply from the board for 100 ms" in message
+    assert "no reply from the board for 250 ms" in message
 
 
 def test_a_killed_board_faults_then_reconnects_and_waits_for_a_reset(tmp_path: Path) -> None:
