@@ -44,6 +44,9 @@ from backend.recording.writer import DEFAULT_COMMIT_INTERVAL_S, SessionWriter, W
 log = logging.getLogger(__name__)
 
 MAX_DECIMATION = 1000
+WRITER_REPLY_TIMEOUT_S = 30.0
+"""How long a route waits for the writer to open or close a session (it answers within one
+commit interval unless the disk hangs)."""
 MAX_NAME_LENGTH = 100
 
 
@@ -201,10 +204,12 @@ class Recorder:
         self._begin("manual", name, dec, None)
         assert self._open is not None
         try:
-            return await asyncio.wrap_future(self._open.future)
-        except StoreUnavailable:
-            self._open = None
-            raise
+            return await asyncio.wait_for(
+                asyncio.wrap_future(self._open.future), WRITER_REPLY_TIMEOUT_S
+            )
+        except (StoreUnavailable, TimeoutError) as exc:
+            self._close("could not be opened")
+            raise StoreUnavailable(str(exc) or "the session writer did not answer") from exc
 
     async def stop_manual(self, session_id: int) -> SessionRecord | None:
         """Close the open session if it is ``session_id``; returns the finished record."""
@@ -214,7 +219,12 @@ class Recorder:
                 "" if active is None else f"; session {active} is"
             )
             raise RecordingConflict(detail)
-        return await asyncio.wrap_future(self._close("stopped by operator"))
+        try:
+            return await asyncio.wait_for(
+                asyncio.wrap_future(self._close("stopped by operator")), WRITER_REPLY_TIMEOUT_S
+            )
+        except TimeoutError:
+            return None
 
     # -- the tick listener (the control loop's thread; must stay cheap) --------------------
 

@@ -182,6 +182,8 @@ class SessionWriter:
                 self._wake.wait(self.commit_interval_s)
                 self._wake.clear()
                 stopping = self._stop.is_set()
+                if self._store is None:
+                    self._ensure_store()  # a data directory that becomes writable is picked up
                 self._drain()
                 if stopping and not self._queue:
                     break
@@ -222,7 +224,12 @@ class SessionWriter:
             else:
                 self._flush(batch)
                 batch = []
-                self._control(item)
+                try:
+                    self._control(item)
+                except Exception as exc:  # whoever waits on it gets an answer, never a hang
+                    log.exception("session writer: %s failed", type(item).__name__)
+                    if not item.future.done():
+                        item.future.set_exception(StoreUnavailable(f"recording failed: {exc}"))
         self._flush(batch)
 
     def _flush(self, rows: list[Sample]) -> None:
@@ -285,9 +292,9 @@ class SessionWriter:
         if self._store is None:
             return None  # stays "recording" in the file: recovered as interrupted next start
         summary = session.summary.result()
-        record = self._store.get_session(session.id)
-        summary["dropped_samples"] = (0 if record is None else record.dropped_samples) + lost
         try:
+            record = self._store.get_session(session.id)
+            summary["dropped_samples"] = (0 if record is None else record.dropped_samples) + lost
             self._store.finish_session(
                 session.id,
                 state="completed",
@@ -297,6 +304,7 @@ class SessionWriter:
             )
             apply_retention(self._store, self.retention)
             return self._store.get_session(session.id)
-        except Exception as exc:
+        except Exception as exc:  # left "recording": the next start recovers it as interrupted
             self._error = f"recording write failed: {exc}"
+            log.warning("could not close session %d: %s", session.id, exc)
             return None

@@ -114,20 +114,24 @@ def test_kill_9_mid_recording_leaves_an_interrupted_session_with_every_committed
     assert [s["state"] for s in listed if s["id"] == sid] == ["interrupted"]
 
 
+def _in_mount_namespace(script: str) -> list[str] | None:
+    """A command prefix that runs ``script`` (mounts) in a private mount namespace, then the
+    command; None where this process may not create one (not root, no unshare)."""
+    unshare = shutil.which("unshare")
+    if os.geteuid() != 0 or unshare is None:
+        return None
+    if subprocess.run([unshare, "-m", "true"], capture_output=True).returncode != 0:
+        return None
+    return [unshare, "-m", "sh", "-c", script + ' && exec "$@"', "sh"]
+
+
 def _read_only_prefix(data_dir: Path) -> list[str] | None:
     """A command prefix under which ``data_dir`` cannot be written, or None."""
     if os.geteuid() != 0:
         data_dir.chmod(0o555)
         return []
-    unshare = shutil.which("unshare")
-    if unshare is None:
-        return None
-    probe = subprocess.run([unshare, "-m", "true"], capture_output=True)
-    if probe.returncode != 0:
-        return None
     d = str(data_dir)
-    script = f'mount --bind "{d}" "{d}" && mount -o remount,bind,ro "{d}" && exec "$@"'
-    return [unshare, "-m", "sh", "-c", script, "sh"]
+    return _in_mount_namespace(f'mount --bind "{d}" "{d}" && mount -o remount,bind,ro "{d}"')
 
 
 def test_a_read_only_data_dir_is_reported_and_the_control_loop_runs_on(tmp_path):
@@ -164,3 +168,33 @@ def test_a_read_only_data_dir_is_reported_and_the_control_loop_runs_on(tmp_path)
         wait_for(lambda: http.get(f"/trajectories/{tid}").json()["status"] == "completed")
         assert http.get("/state").json()["mode"] == "hold"
     assert list(data_dir.iterdir()) == []
+
+
+def test_a_full_disk_is_reported_and_the_control_loop_runs_on(tmp_path):
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    # a real file system of 400 kB: a 200 Hz recording fills it within seconds
+    prefix = _in_mount_namespace(f'mount -t tmpfs -o size=400k tmpfs "{data_dir}"')
+    if prefix is None:
+        pytest.skip("cannot mount a small file system here (needs root and mount namespaces)")
+    with serve(data_dir, prefix=prefix) as (_, api), httpx.Client(base_url=api, timeout=10) as http:
+        assert http.get("/health").json()["recording"]["ok"] is True
+        sid = http.post("/sessions", json={"name": "until the disk is full"}).json()["id"]
+        health = wait_for(
+            lambda: (h := http.get("/health").json())["recording"]["error"] and h,
+            timeout_s=120,
+        )
+        assert "full" in health["recording"]["error"]
+        assert health["status"] == "degraded" and health["control_loop_running"] is True
+        state = http.get("/state").json()
+        assert health["recording"]["error"] in state["faults"]
+        assert state["recording"] == {"session_id": sid}
+        assert http.post("/goto", json={"pitch_deg": 52, "azimuth_deg": -4}).status_code == 202
+        wait_for(
+            lambda: (
+                (s := http.get("/state").json())["mode"] == "hold"
+                and abs(s["pitch_deg"] - 52) < 0.3
+            )
+        )
+        kept = http.get(f"/sessions/{sid}").json()
+        assert kept["state"] == "recording" and kept["sample_count"] > 0
