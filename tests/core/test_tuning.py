@@ -1,0 +1,159 @@
+"""Tuning by differential evolution (sec. 5.1, Eq. 24): codings, integrality, runs, resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pedestal_core.control import TABLE_III
+from pedestal_core.fuzzy import table_ii_system
+from pedestal_core.fuzzy_coding import feature_rules
+from pedestal_core.simulate import SimConfig, prepare, run_itae
+from pedestal_core.trajectory import paper_sim
+from pedestal_core.tuning import (
+    Bounds,
+    Checkpoint,
+    Coding,
+    TuningError,
+    initial_population,
+    tune,
+)
+
+
+@pytest.fixture(scope="module")
+def short_run():  # 3 s of Eq. 22: enough for the start-up transient the tuner can improve
+    return prepare(paper_sim(), config=SimConfig(duration_s=3.0))
+
+
+def test_feature_coding_has_the_papers_32_variables() -> None:
+    coding = Coding("feature")
+    assert coding.size == 32 and len(coding.labels()) == 32
+    assert coding.labels()[0] == "pitch.kp0" and coding.labels()[16] == "azimuth.kp0"
+    assert coding.integrality().sum() == 10  # l of e, ec, outputs; j of dKp, dKi; per axis
+
+
+def test_full_coding_counts_every_set_and_rule() -> None:
+    coding = Coding("full")
+    assert coding.size == 2 * (6 + 160)
+    assert coding.integrality().sum() == 2 * 98
+
+
+def test_pi_coding_is_kp_ki_per_axis() -> None:
+    coding = Coding("pi")
+    cfg = coding.decode([1.0, 2.0, 3.0, 4.0])
+    assert cfg.mode == "pi" and (cfg.pitch.kp0, cfg.pitch.ki0) == (1.0, 2.0)
+    assert (cfg.azimuth.kp0, cfg.azimuth.ki0) == (3.0, 4.0)
+
+
+def test_feature_start_point_is_table_iii_with_the_untuned_system() -> None:
+    cfg = Coding("feature").decode(Coding("feature").start())
+    assert cfg.pitch == TABLE_III.pitch and cfg.azimuth == TABLE_III.azimuth
+    ref = table_ii_system()
+    np.testing.assert_allclose(cfg.fis_pitch.input_sets, ref.input_sets, atol=1e-15)
+    np.testing.assert_array_equal(cfg.fis_pitch.rules[0], feature_rules(1, 1, 45, 1))
+    np.testing.assert_array_equal(cfg.fis_azimuth.rules[1], feature_rules(1, 1, 45, -1))
+
+
+def test_full_start_point_decodes_to_table_ii() -> None:
+    cfg = Coding("full").decode(Coding("full").start())
+    np.testing.assert_array_equal(cfg.fis_pitch.rules, table_ii_system().rules)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_integer_variables_decode_l_and_j_to_plus_or_minus_one(seed: int) -> None:
+    coding = Coding("feature")
+    pop = initial_population(coding, 8, seed)
+    integ = coding.integrality()
+    assert set(np.unique(pop[:, integ])) <= {0.0, 1.0}
+    b = np.array(coding.all_bounds())
+    assert np.all(pop >= b[:, 0]) and np.all(pop <= b[:, 1])
+    for z in pop:
+        coding.decode(z)  # every point in the bounds is a valid controller
+
+
+def test_wrong_vector_length_is_refused() -> None:
+    with pytest.raises(TuningError, match="Z has 3 values; coding 'pi' needs 4"):
+        Coding("pi").decode([1.0, 2.0, 3.0])
+
+
+def test_bad_bounds_are_refused_naming_the_field() -> None:
+    with pytest.raises(TuningError, match="bounds.kp0"):
+        Bounds(kp0=(5.0, 1.0))
+    with pytest.raises(TuningError, match="unknown field 'kp'"):
+        Bounds.from_dict({"kp": [0, 1]})
+
+
+def test_a_short_tune_lowers_itae_below_its_start_and_keeps_l_j_binary(short_run) -> None:
+    coding = Coding("feature")
+    result = tune(short_run, coding, generations=3, popsize=8, seed=3)
+    assert result.itae < result.start_itae
+    assert result.itae == pytest.approx(sum(run_itae(short_run, result.controller)), rel=1e-12)
+    assert set(result.z[coding.integrality()]) <= {0.0, 1.0}
+    assert [h["generation"] for h in result.history] == [1, 2, 3]
+    best = [h["best_itae"] for h in result.history]
+    assert best == sorted(best, reverse=True)  # elitist: never worse from one to the next
+
+
+def test_pi_tune_is_deterministic_for_a_seed(short_run) -> None:
+    a = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=7)
+    b = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=7)
+    np.testing.assert_array_equal(a.z, b.z)
+
+
+def test_a_map_like_worker_gives_the_serial_result(short_run) -> None:
+    calls = []
+
+    def mapper(func, iterable):  # what Dask or a process pool does: map over a generation
+        items = list(iterable)
+        calls.append(len(items))
+        return list(map(func, items))
+
+    a = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=2)
+    b = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=2, workers=mapper)
+    np.testing.assert_array_equal(a.z, b.z)
+    assert calls and calls[0] == 6  # whole generations at once (deferred updating)
+
+
+def test_resume_continues_the_run_from_its_checkpoint(short_run) -> None:
+    coding = Coding("pi")
+    first = tune(short_run, coding, generations=2, popsize=6, seed=5)
+    cp = Checkpoint.from_dict(json.loads(json.dumps(first.checkpoint.to_dict())))
+    resumed = tune(short_run, coding, generations=4, popsize=6, seed=5, resume=cp)
+    assert [h["generation"] for h in resumed.history] == [1, 2, 3, 4]
+    assert resumed.history[:2] == first.history
+    assert resumed.itae <= first.itae  # the saved population (and its best) carried over
+    assert resumed.start_itae == first.start_itae
+    assert resumed.checkpoint.nfev == first.checkpoint.nfev + 6 + 2 * 6  # re-score + 2 gens
+
+
+def test_resume_of_feature_coding_continues_from_the_checkpoint(short_run) -> None:
+    coding = Coding("feature")
+    first = tune(short_run, coding, generations=1, popsize=6, seed=4)
+    resumed = tune(short_run, coding, generations=3, popsize=6, seed=4, resume=first.checkpoint)
+    assert [h["generation"] for h in resumed.history] == [1, 2, 3]
+    assert resumed.history[0] == first.history[0]
+    assert resumed.itae <= first.itae
+
+
+def test_on_generation_returning_true_stops_cleanly_with_the_best_so_far(short_run) -> None:
+    seen = []
+
+    def stop_after_first(cp: Checkpoint) -> bool:
+        seen.append(cp.generation)
+        return True
+
+    result = tune(short_run, Coding("pi"), generations=10, popsize=6, seed=1,
+                  on_generation=stop_after_first)
+    assert seen == [1] and result.status == "stopped"
+    assert result.checkpoint.generation == 1
+
+
+def test_resume_with_another_coding_is_refused(short_run) -> None:
+    first = tune(short_run, Coding("pi"), generations=1, popsize=6, seed=1)
+    with pytest.raises(TuningError, match="checkpoint has 4 variables"):
+        tune(short_run, Coding("feature"), generations=2, popsize=6, resume=first.checkpoint)
