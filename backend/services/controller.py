@@ -15,7 +15,14 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.control_loop import warm_up
-from pedestal_core.control import PRESETS, TABLE_III, DualLoopController, OuterLoopConfig
+from pedestal_core.control import (
+    DEFAULT_LUT_SIZE,
+    DEFAULT_RATE_LIMIT_DEG_S,
+    PRESETS,
+    TABLE_III,
+    DualLoopController,
+    OuterLoopConfig,
+)
 from pedestal_core.geometry import Geometry
 
 DEFAULT_PRESET = "table-iii"
@@ -33,7 +40,9 @@ class AxisGainsModel(BaseModel):
     ku1: float = Field(1.0, description="scaling factor of dKp")
     ku2: float = Field(1.0, description="scaling factor of dKi")
     rate_limit_deg_s: float = Field(
-        gt=0, default=20.0, description="output and integrator limit of the correction"
+        gt=0,
+        default=DEFAULT_RATE_LIMIT_DEG_S,
+        description="output and integrator limit of the correction",
     )
 
 
@@ -44,6 +53,9 @@ class ControllerConfig(BaseModel):
 
     mode: Literal["none", "pi", "fpi"]
     inference: Literal["exact", "lut"] = "exact"
+    lut_size: int = Field(
+        DEFAULT_LUT_SIZE, ge=2, le=4001, description="grid points per input of the lookup table"
+    )
     pitch: AxisGainsModel
     azimuth: AxisGainsModel
     fis_pitch: dict[str, Any] | None = Field(
@@ -53,7 +65,10 @@ class ControllerConfig(BaseModel):
 
     @classmethod
     def from_core(cls, config: OuterLoopConfig) -> ControllerConfig:
-        return cls.model_validate(config.to_dict())
+        """The core's configuration as the API shows it (entries the API does not know yet are
+        left out rather than failing the whole response)."""
+        data = config.to_dict()
+        return cls.model_validate({k: v for k, v in data.items() if k in cls.model_fields})
 
     def to_core(self) -> OuterLoopConfig:
         """Build the core configuration; ``ValueError`` names what the core refused."""
