@@ -105,9 +105,9 @@ class TrackingService:
         where = observer or self.default_observer
         if where is None:
             raise CommandInvalid(
-                "observer", None,
-                "is required: give latitude_deg, longitude_deg, height_m, or configure "
-                "observer_latitude_deg / observer_longitude_deg")
+                "observer", None, "",
+                message="observer is required: give latitude_deg, longitude_deg, height_m, "
+                        "or configure observer_latitude_deg and observer_longitude_deg")
         try:
             return Satellite(parse_tle(tle_text), where)
         except OrbitError as exc:
@@ -201,5 +201,16 @@ class TrackingService:
         return None if self.job is None else self.job.public(self._clock())
 
 
-def pass_public(p: Pass) -> dict[str, Any]:
-    return asdict(p) | {"duration_s": p.duration_s}
+PATH_STEP_S = 10.0
+"""Spacing of the sky path returned with each pass (for the dashboard's polar plot)."""
+
+
+def pass_public(p: Pass, satellite: Satellite | None = None) -> dict[str, Any]:
+    """A pass as JSON; with ``satellite``, its sky path every PATH_STEP_S (compass azimuth)."""
+    out = asdict(p) | {"duration_s": p.duration_s}
+    if satellite is not None:
+        t = np.append(np.arange(p.aos_unix_s, p.los_unix_s, PATH_STEP_S), p.los_unix_s)
+        look = satellite.look_angles(t)
+        out["path"] = {"t_unix_s": t.tolist(), "azimuth_deg": look.azimuth_deg.tolist(),
+                       "elevation_deg": look.elevation_deg.tolist()}
+    return out

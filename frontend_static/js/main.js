@@ -7,6 +7,7 @@ import { initCharts } from "./charts.js";
 import { initController } from "./controller.js";
 import { initGoto } from "./goto.js";
 import { initJog } from "./jog.js";
+import { initPasses } from "./passes.js";
 import { initSessions } from "./sessions.js";
 import { initStatus } from "./status.js";
 import { Telemetry } from "./telemetry.js";
@@ -22,6 +23,7 @@ initGoto(telemetry, config);
 initTrajectory(telemetry);
 initController(telemetry);
 initSessions(telemetry);
+initPasses(telemetry);
 
 // Exposed for a curious operator's devtools console; nothing depends on it.
 window.pedestal = { telemetry, config };

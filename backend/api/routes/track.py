@@ -72,7 +72,7 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
             "pass_index", body.pass_index,
             f"is beyond the {len(passes)} pass(es) in the next {body.hours:g} h")
     out: dict[str, Any] = {"satellite": satellite.tle.name,
-                           "passes": [pass_public(p) for p in passes],
+                           "passes": [pass_public(p, satellite) for p in passes],
                            "pass_index": body.pass_index}
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
