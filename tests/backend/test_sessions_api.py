@@ -69,7 +69,12 @@ def test_a_trajectory_run_is_recorded_and_its_csv_matches_the_websocket_telemetr
     assert len(rows) == done_session["sample_count"] > 100  # one row per tick of the run
     assert {r["mode"] for r in rows} == {"trajectory"}
     by_t = {float(r["t_s"]): r for r in rows}
-    shown = [f for f in frames if f["mode"] == "trajectory"]
+    first_t = min(by_t)
+    # A command rebuilds the snapshot at once: frames right after the start show the new mode
+    # with the last tick before it (one t_s, not part of the run); every later one is a tick.
+    early = {f["t_s"] for f in frames if f["mode"] == "trajectory" and f["t_s"] < first_t}
+    assert len(early) <= 1
+    shown = [f for f in frames if f["mode"] == "trajectory" and f["t_s"] >= first_t]
     assert len(shown) > 100
     for frame in shown:
         r = by_t[frame["t_s"]]  # every tick the WebSocket showed is in the file
