@@ -7,10 +7,11 @@ import shutil
 import socket
 import subprocess
 import time
+from collections.abc import Iterator
 
 import pytest
 
-from tests.backend.conftest import wait_for
+from tests.backend.conftest import RunningConsole, run_console, wait_for
 
 ROTCTL = shutil.which("rotctl") or "/usr/bin/rotctl"
 pytestmark = pytest.mark.skipif(
@@ -57,9 +58,22 @@ class RawClient:
         self.sock.close()
 
 
+@pytest.fixture(scope="module")
+def _server(tmp_path_factory) -> Iterator[RunningConsole]:
+    with run_console(tmp_path_factory.mktemp("rotctld"), viser=False) as running:
+        yield running
+
+
 @pytest.fixture
-def pedestal(console):
-    return console, _rotctld_port(console)
+def pedestal(_server):
+    """One console for the module, at rest before each test: estop cleared, motion stopped,
+    no sync offset."""
+    with _server.client() as http:
+        http.post("/reset").raise_for_status()
+        http.post("/stop").raise_for_status()
+        http.put("/pointing/offset", json={"pitch_deg": 0.0, "azimuth_deg": 0.0})
+    wait_for(lambda: _state(_server)["mode"] in ("idle", "hold"))
+    return _server, _rotctld_port(_server)
 
 
 def test_rotctl_set_then_get_reaches_the_position(pedestal) -> None:
@@ -95,20 +109,23 @@ def test_rotctl_refuses_out_of_range_positions_before_sending(pedestal) -> None:
 def test_rotctl_azimuth_270_is_minus_90_on_the_pedestal(pedestal) -> None:
     console, port = pedestal
     assert _rotctl(port, "P", "270", "40").returncode == 0
-    wait_for(lambda: abs(_state(console)["azimuth_deg"] + 90.0) < 0.2, timeout_s=30)
+    goal = wait_for(lambda: _state(console)["goal"])
+    assert goal["azimuth_deg"] == pytest.approx(-90.0) and goal["pitch_deg"] == pytest.approx(40.0)
 
 
 def test_rotctl_stop_holds_and_park_goes_to_the_park_pose(pedestal) -> None:
     console, port = pedestal
-    assert _rotctl(port, "P", "-120", "10").returncode == 0
+    start = _state(console)["azimuth_deg"]
+    target = start - 90.0 if start > -90.0 else start + 90.0
+    assert _rotctl(port, "P", f"{target:.2f}", "10").returncode == 0
     wait_for(lambda: _state(console)["mode"] == "goto")
     assert _rotctl(port, "S").returncode == 0
     wait_for(lambda: _state(console)["mode"] == "hold")
     held = _state(console)["azimuth_deg"]
-    assert -120.0 < held < 0.0  # stopped on the way
+    assert min(start, target) < held < max(start, target)  # stopped on the way
     assert _rotctl(port, "K").returncode == 0
-    wait_for(lambda: abs(_state(console)["pitch_deg"] - 90.0) < 0.2
-             and abs(_state(console)["azimuth_deg"]) < 0.2, timeout_s=40)
+    wait_for(lambda: _state(console)["mode"] == "goto")
+    assert _state(console)["goal"] == {"pitch_deg": 90.0, "azimuth_deg": 0.0}  # park pose
 
 
 def test_rotctl_move_jogs_until_stop(pedestal) -> None:
@@ -193,18 +210,20 @@ def test_sync_offset_is_applied_to_what_rotctld_reports_and_accepts(pedestal) ->
     console, port = pedestal
     client = RawClient(port)
     try:
-        assert client.ask(b"P 20 40\n") == b"RPRT 0\n"
-        wait_for(lambda: abs(_state(console)["azimuth_deg"] - 20.0) < 0.05
-                 and abs(_state(console)["pitch_deg"] - 40.0) < 0.05, timeout_s=30)
+        here = _state(console)
+        pitch, azimuth = here["pitch_deg"], here["azimuth_deg"]  # at rest (hold or idle)
         with console.client() as http:
-            # the beam is really on a beacon at (40.5, 21.0) while the pedestal reads (40, 20)
-            off = http.post("/pointing/sync", json={"pitch_deg": 40.5, "azimuth_deg": 21.0})
+            # the beam is really on a beacon 0.5 deg higher and 1 deg further clockwise
+            off = http.post("/pointing/sync",
+                            json={"pitch_deg": pitch + 0.5, "azimuth_deg": azimuth + 1.0})
             assert off.status_code == 200
-            assert off.json()["azimuth_deg"] == pytest.approx(1.0, abs=0.06)
+            assert off.json()["azimuth_deg"] == pytest.approx(1.0, abs=0.01)
+            assert off.json()["pitch_deg"] == pytest.approx(0.5, abs=0.01)
             assert http.put("/pointing/offset", json={"pitch_deg": 0.0, "azimuth_deg": 20.0}
                             ).status_code == 422
         az, el = (float(x) for x in client.ask(b"p\n", lines=2).split())
-        assert az == pytest.approx(21.0, abs=0.1) and el == pytest.approx(40.5, abs=0.1)
+        assert az == pytest.approx(azimuth + 1.0, abs=0.02)
+        assert el == pytest.approx(pitch + 0.5, abs=0.02)
         # a sky command goes to the mechanical pose minus the offset
         assert client.ask(b"P 31 50.5\n") == b"RPRT 0\n"
         wait_for(lambda: _state(console)["goal"] is not None
