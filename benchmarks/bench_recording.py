@@ -4,11 +4,12 @@ one-hour session downloads.
 1. The real control loop (simulated board, 200 Hz, ``backend.app.build_console``) for
    ``LOOP_S`` seconds idle with nothing recorded (the baseline), then the same time with a
    session open, every tick recorded and the writer thread committing four times a second to a
-   real file. Reported: period p50/p99 and p99 of |period - 5 ms|, overruns, and the tick
-   listener's own cost per tick (``sample_row`` + ``offer``).
+   real file. Reported: period p99 and p99 of |period - 5 ms|, overruns, and the tick
+   listener's own cost per tick (``Recorder.on_tick``: ``sample_row`` + ``offer``).
 2. A one-hour session at 200 Hz (720,000 rows) written to a real file, then exported as CSV and
    JSON through the same streaming generators the download route uses, and through the HTTP
-   route of a real uvicorn server. Baseline: reading the rows with a plain ``SELECT``.
+   route of a real uvicorn server (``tests.backend.conftest.run_console``). Baseline: reading
+   the rows with a plain ``SELECT``.
 """
 
 from __future__ import annotations
@@ -79,23 +80,17 @@ def _download(tmp: Path) -> None:
 
 
 def _download_http(tmp: Path, sid: int) -> None:
-    try:
-        from tests.backend.server import running_server  # the real-server helper
-    except ImportError:
-        print("      (HTTP download skipped: tests.backend.server is not available)")
-        return
+    """The same hour through ``GET /sessions/{id}/download`` of a real uvicorn server."""
     import httpx
 
-    with running_server(data_dir=tmp) as base_url:
+    from tests.backend.conftest import run_console  # the tests' real-server helper
+
+    with run_console(tmp) as console:
         for fmt in ("csv", "json"):
             start = time.perf_counter()
             nbytes = 0
-            with httpx.stream(
-                "GET",
-                f"{base_url}/api/v1/sessions/{sid}/download",
-                params={"format": fmt},
-                timeout=600,
-            ) as resp:
+            url = f"{console.api}/sessions/{sid}/download"
+            with httpx.stream("GET", url, params={"format": fmt}, timeout=600) as resp:
                 resp.raise_for_status()
                 for chunk in resp.iter_raw():
                     nbytes += len(chunk)

@@ -216,3 +216,30 @@ def test_health_reports_the_recorder(console):
         health = http.get("/health").json()
     assert health["recording"]["ok"] is True and health["recording"]["error"] is None
     assert health["recording"]["data_dir"] == str(console.settings.data_dir)
+
+
+def test_a_goto_that_preempts_a_trajectory_ends_its_session(console):
+    spec = {"kind": "waypoints", "points": [[0, 45, 0], [20, 50, 10]]}
+    with console.client() as http:
+        tid = http.post("/trajectories", json=spec).json()["id"]
+        http.post(f"/trajectories/{tid}/start")
+        sid = wait_for(lambda: (s := _newest(http, "trajectory")) and s["id"])
+        wait_for(lambda: http.get(f"/sessions/{sid}").json()["sample_count"] > 20)
+        assert http.post("/goto", json={"pitch_deg": 45, "azimuth_deg": 0}).status_code == 202
+        record = wait_for(
+            lambda: (s := http.get(f"/sessions/{sid}").json())["state"] == "completed" and s
+        )
+    assert record["end_reason"] == "trajectory ended: mode goto"
+    assert record["summary"]["modes"] == ["trajectory"]
+
+
+def test_a_trajectory_run_during_a_hand_started_session_is_part_of_it(console):
+    with console.client() as http:
+        sid = http.post("/sessions", json={"name": "whole shift"}).json()["id"]
+        tid = http.post("/trajectories", json=WAYPOINTS).json()["id"]
+        http.post(f"/trajectories/{tid}/start")
+        wait_for(lambda: http.get(f"/trajectories/{tid}").json()["status"] == "completed")
+        record = http.post(f"/sessions/{sid}/stop").json()
+        total = http.get("/sessions").json()["total"]
+    assert total == 1
+    assert {"idle", "trajectory", "hold"} <= set(record["summary"]["modes"])
