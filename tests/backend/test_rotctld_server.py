@@ -3,6 +3,7 @@ client ``rotctl -m 2`` (Debian's libhamlib-utils) and by raw sockets replaying G
 
 from __future__ import annotations
 
+import logging
 import shutil
 import socket
 import subprocess
@@ -238,3 +239,22 @@ def test_no_rotctld_switches_the_server_off(console_factory) -> None:
     with running.client() as http:
         assert http.get("/rotctld").json() == {"enabled": False, "host": None, "port": None,
                                                "clients": 0}
+
+
+def test_a_repeated_identical_p_sends_no_second_goto(pedestal, caplog) -> None:
+    console, port = pedestal
+    caplog.set_level(logging.INFO, logger="backend.services.commands")
+    client = RawClient(port)
+    try:
+        here = _state(console)["azimuth_deg"]
+        line = f"P {here + 20.0:.2f} 33.00\n".encode()
+        assert client.ask(line) == b"RPRT 0\n"
+        wait_for(lambda: _state(console)["mode"] == "goto")
+        assert client.ask(line) == b"RPRT 0\n"  # Gpredict and SatNOGS repeat their P
+        assert client.ask(line.replace(b"P ", b"P  ")) == b"RPRT 0\n"
+        status = client.ask(b"s\n")
+        assert status.startswith(b"MOVING ") and b"MOVING_AZ" in status
+    finally:
+        client.close()
+    gotos = [r for r in caplog.records if r.getMessage().startswith("goto from rotctld")]
+    assert len(gotos) == 1
