@@ -44,8 +44,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import differential_evolution
-from scipy.stats import qmc
 
 from pedestal_core.control import TABLE_III, AxisGains, OuterLoopConfig
 from pedestal_core.fuzzy import FuzzySystem, table_ii_system
@@ -320,6 +318,8 @@ def initial_population(coding: Coding, size: int, seed: int) -> NDArray[np.float
     """``size`` Latin-hypercube points in the bounds, the first replaced by the start point."""
     if not (isinstance(size, int) and 5 <= size <= 10_000):
         raise TuningError(f"popsize = {size!r} must be an integer in [5, 10000]")
+    from scipy.stats import qmc  # imported here: scipy.stats costs ~1 s, `pedestal` loads us
+
     b = np.array(coding.all_bounds())
     sample = qmc.LatinHypercube(d=coding.size, rng=np.random.default_rng(seed)).random(size)
     pop = b[:, 0] + sample * (b[:, 1] - b[:, 0])
@@ -347,6 +347,8 @@ def tune(
     """
     if not (isinstance(generations, int) and 1 <= generations <= 100_000):
         raise TuningError(f"generations = {generations!r} must be an integer in [1, 100000]")
+    from scipy.optimize import differential_evolution  # imported here, as qmc above
+
     start_time = time.perf_counter()
     objective = Objective(coding, run)
     rng = np.random.default_rng(seed)

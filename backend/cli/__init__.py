@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 COMMAND_MODULES: tuple[str, ...] = (
     "kinematics", "board_emulator", "serve", "fuzzy", "sessions", "simulate", "paper",
+    "tune",
 )
 
 
