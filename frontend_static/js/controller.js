@@ -59,6 +59,7 @@ export function initController(telemetry) {
     $("ctl-active").textContent = config.mode ?? "—";
     $("ctl-values").textContent = JSON.stringify(config, null, 2);
     for (const radio of form.querySelectorAll('input[name="mode"]')) radio.checked = radio.value === config.mode;
+    if (config.inference) $("ctl-inference").value = config.inference;
     renderGains(gainsBox, config);
   }
 
@@ -94,11 +95,20 @@ export function initController(telemetry) {
     const body = structuredClone(active);
     const mode = form.querySelector('input[name="mode"]:checked')?.value;
     if (mode) body.mode = mode;
+    if (body.inference !== undefined) body.inference = $("ctl-inference").value;
+    let ok = true;
     for (const input of gainsBox.querySelectorAll("input")) {
-      setPath(body, JSON.parse(input.dataset.path), Number(input.value));
+      const value = Number(input.value);
+      const bad = input.value.trim() === "" || !Number.isFinite(value);
+      showFieldError(input, input.nextElementSibling, bad ? `${input.dataset.field} needs a number` : "");
+      if (bad) ok = false;
+      else setPath(body, JSON.parse(input.dataset.path), value);
     }
-    put(body, "applied");
+    if (ok) put(body, "applied");
+    else showMessage("ctl-msg", "fix the marked gains first", "bad");
   });
+
+  $("ctl-preset").addEventListener("click", () => put({ preset: "table-iii" }, "preset Table III"));
 
   $("ctl-file").addEventListener("change", async (event) => {
     const file = event.target.files[0];

@@ -128,7 +128,9 @@ export function initJog(telemetry, config) {
     const mapping = KEYS[event.key];
     if (!mapping || typingInto(event.target) || event.altKey || event.ctrlKey || event.metaKey) return;
     event.preventDefault();
-    press(`key:${event.key}`, ...mapping);
+    // Only the first keydown starts a hold: auto-repeat must not restart a jog that an estop,
+    // a blur or a lost link has ended while the key stayed down.
+    if (!event.repeat) press(`key:${event.key}`, ...mapping);
   });
   window.addEventListener("keyup", (event) => {
     if (KEYS[event.key]) release(`key:${event.key}`);
@@ -137,12 +139,21 @@ export function initJog(telemetry, config) {
   document.addEventListener("visibilitychange", () => {
     if (document.hidden) releaseAll();
   });
+  /** Forget every hold without sending anything (no link, or the machine is stopped). */
+  function dropHolds() {
+    held.clear();
+    clearInterval(timer);
+    timer = null;
+    renderHeld();
+  }
   telemetry.on("link", ({ connected }) => {
-    if (!connected) {
-      held.clear();
-      clearInterval(timer);
-      timer = null;
-      renderHeld();
+    if (!connected) dropHolds();
+  });
+  telemetry.on("state", (s) => {
+    // An estop or a fault ends the hold: the operator must release and press again.
+    if (held.size && (s.mode === "estop" || s.mode === "fault")) {
+      dropHolds();
+      showMessage("jog-msg", `jog ended: ${s.mode}`, "bad");
     }
   });
   telemetry.on("reply", (message) => {

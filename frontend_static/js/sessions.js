@@ -79,12 +79,20 @@ export function initSessions(telemetry) {
     return tr;
   }
 
+  let recheck = null;
+  let rechecks = 0;
   async function load() {
+    clearTimeout(recheck);
     try {
       const page = await api("/sessions");
-      const sessions = Array.isArray(page) ? page : page.items ?? [];
+      const sessions = page.items ?? [];
       body.replaceChildren(...(sessions.length ? sessions.map(row) : [emptyRow()]));
-      showMessage("sessions-msg", "");
+      showMessage("sessions-msg", page.total > sessions.length ? `newest ${sessions.length} of ${page.total}` : "");
+      // The live state says a recording ended but the list still says "recording": the
+      // recorder is closing it; look again shortly (a few times at most).
+      const stale = sessions.some((x) => x.state === "recording" && x.id !== recordingId);
+      rechecks = stale ? rechecks + 1 : 0;
+      if (stale && rechecks <= 10) recheck = setTimeout(load, 500);
     } catch (err) {
       showMessage("sessions-msg", `GET /sessions failed: ${err.message}`, "bad");
     }
@@ -105,8 +113,10 @@ export function initSessions(telemetry) {
   recordButton.addEventListener("click", async () => {
     try {
       if (recordingId) {
-        await api(`/sessions/${recordingId}/stop`, { method: "POST" });
-        showMessage("sessions-msg", `stopped recording session ${recordingId}`, "ok");
+        const id = recordingId;
+        await api(`/sessions/${id}/stop`, { method: "POST" });
+        await load();
+        showMessage("sessions-msg", `stopped recording session ${id}`, "ok");
       } else {
         const name = $("record-name").value.trim() || `manual ${new Date().toISOString().slice(0, 19)}`;
         const created = await api("/sessions", { method: "POST", body: { name } });

@@ -109,11 +109,21 @@ export class Telemetry {
     const wasConnected = this.connected;
     this.connected = false;
     this.socket = null;
-    const reason = event.code === 1008 || event.code === 4401
-      ? "the server refused the token"
-      : `connection closed (code ${event.code})`;
-    if (wasConnected) console.warn(`telemetry: ${reason}; reconnecting`);
-    this.scheduleRetry(reason);
+    if (wasConnected) console.warn(`telemetry: connection closed (code ${event.code}); reconnecting`);
+    this.explainClose(event.code).then((reason) => this.scheduleRetry(reason));
+  }
+
+  /** Why the socket closed, in words: a refused token is worth telling the operator. */
+  async explainClose(code) {
+    try {
+      await api("/health");
+    } catch (err) {
+      if (err.status === 401) {
+        return "the server wants a token: open this page as /?token=TOKEN";
+      }
+      if (err.status === undefined) return "the server does not answer";
+    }
+    return `connection closed (code ${code})`;
   }
 
   scheduleRetry(reason) {

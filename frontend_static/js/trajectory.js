@@ -217,6 +217,10 @@ function renderProgress(trajectory) {
     return;
   }
   bar.value = trajectory.progress ?? 0;
+  if (trajectory.phase === "done") {
+    text.textContent = `${trajectory.name}: finished after ${fmtDuration(trajectory.duration_s)}, holding its last pose`;
+    return;
+  }
   const left = trajectory.duration_s - trajectory.elapsed_s;
   const phase = trajectory.phase && trajectory.phase !== "running" ? ` (${trajectory.phase})` : "";
   text.textContent = `${trajectory.name}${phase}: ${fmt(100 * (trajectory.progress ?? 0), 0)} %, `
