@@ -127,6 +127,7 @@ class SnapshotCache:
                 errors=link.errors,
                 rtt_ms=link.rtt_ms,
                 last_error=link.last_error,
+                details=dict(link.details),
             ),
             trajectory=trajectory,
             recording=RecordingPublic(session_id=session) if session is not None else None,

@@ -50,6 +50,11 @@ class LinkPublic(BaseModel):
     errors: int
     rtt_ms: float
     last_error: str | None = None
+    details: dict[str, float | int | str] = Field(
+        default_factory=dict,
+        description="backend-specific link figures (serial: crc_errors, lost_replies, "
+        "rtt_p50_ms, rtt_p99_ms, reconnects, ...; docs/serial-protocol.md)",
+    )
 
 
 class TrajectoryProgress(BaseModel):
