@@ -18,6 +18,7 @@ import numpy as np
 
 from backend.cli import CliError
 from backend.cli.simulate_cmd import CONTROLLERS
+from backend.cli.tune_cmd import add_paper_arguments, paper_tune_section
 from pedestal_core.control import OuterLoopConfig
 from pedestal_core.plant import DEFAULT_PLANT, PlantParams, slider_speed_capacity_deg_s
 from pedestal_core.simulate import SimConfig, SimResult, simulate
@@ -65,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="seconds of Eq. 22 (default 210)",
     )
     p.add_argument("--json", action="store_true", help="print the numbers as JSON too")
+    add_paper_arguments(p)  # --tune: Fig. 12 and Table III (backend/cli/tune_cmd.py)
     p.set_defaults(func=_run)
 
 
@@ -138,8 +140,11 @@ def _run(args: argparse.Namespace) -> int:
     figures += plot_figures(exp, EXP_FIGURES, out)
     wall = time.perf_counter() - start
     report = render(sim, exp, sens, figures, args, wall)
-    (out / "report.md").write_text(report, encoding="utf-8")
     numbers = summary(sim, exp, sens)
+    if args.tune:
+        tune_md, numbers["tune"] = paper_tune_section(args, out)
+        report += tune_md
+    (out / "report.md").write_text(report, encoding="utf-8")
     (out / "results.json").write_text(json.dumps(numbers, indent=2), encoding="utf-8")
     if args.json:
         print(json.dumps(numbers))

@@ -127,3 +127,18 @@ def test_bad_arguments_exit_2_naming_the_argument(
     r = run("tune", "--coding", "pi", *args, "--out", str(tmp_path / "x.json"))
     assert r.returncode == 2 and needle in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_paper_tune_adds_fig12_table_iii_and_the_reductions_against_pi(tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    r = run("paper", "--tune", "--tune-generations", "2", "--tune-popsize", "5",
+            "--sim-duration", "2", "--exp-duration", "2", "--out", str(out), timeout=400)
+    assert r.returncode == 0, r.stderr
+    report = (out / "report.md").read_text()
+    assert "## Tuning by differential evolution" in report and "-12.96 %" in report
+    assert "| pitch kp0 | 35.516 |" in report and "FPI, full coding" in report
+    assert (out / "fig12_tuning.png").stat().st_size > 10_000
+    tune = json.loads((out / "results.json").read_text())["tune"]
+    assert set(tune["history"]) == {"pi", "feature", "full"}
+    assert all(len(h) == 2 for h in tune["history"].values())
+    assert set(tune["reduction_vs_tuned_pi"]) == {"untuned_fpi", "feature", "full"}
