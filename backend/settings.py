@@ -19,7 +19,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
 
 ENV_PREFIX = "PEDESTAL_"
 
@@ -40,6 +48,7 @@ class Settings(BaseModel):
     board: Literal["sim", "serial"] = Field("sim", description="motor board backend")
     serial_port: str | None = Field(
         None,
+        validate_default=True,
         description="serial board: device path (/dev/ttyUSB0, or a board-emulator --link)",
     )
     serial_baud: int = Field(
@@ -137,6 +146,13 @@ class Settings(BaseModel):
     log_level: Literal["debug", "info", "warning", "error"] = Field("info")
 
     _sources: dict[str, Source] = PrivateAttr(default_factory=dict)
+
+    @field_validator("serial_port")
+    @classmethod
+    def _serial_board_needs_a_port(cls, value: str | None, info: ValidationInfo) -> str | None:
+        if info.data.get("board") == "serial" and not value:
+            raise ValueError("board = 'serial' needs the device path: --serial-port PATH")
+        return value
 
     @property
     def sources(self) -> dict[str, Source]:

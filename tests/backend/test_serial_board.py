@@ -190,3 +190,17 @@ def test_no_board_on_the_port_fails_open_with_the_path(tmp_path: Path) -> None:
 
     with pytest.raises(BoardLinkError, match="nothing"):
         asyncio.run(main())
+
+
+def test_serve_with_the_serial_board_and_no_port_exits_2_naming_the_setting() -> None:
+    import subprocess
+    import sys
+
+    from tests.backend.serial_fixtures import REPO
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "serve", "--board", "serial", "--port", "0"],
+        cwd=REPO, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "serial_port" in proc.stderr and "--serial-port PATH" in proc.stderr
