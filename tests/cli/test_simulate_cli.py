@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from backend.cli import main
 from pedestal_core.control import TABLE_III_PI
 from pedestal_core.simulate import COLUMNS
 
@@ -118,11 +119,16 @@ def test_waypoint_csv_and_a_start_pose(tmp_path):
         (("--trajectory", "paper-exp", "--controller", "pid"), "invalid choice: 'pid'"),
     ],
 )
-def test_bad_input_exits_2_with_one_line_naming_the_argument(args, words):
-    out = run(*args)
-    assert out.returncode == 2
-    assert words in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1
+def test_bad_input_exits_2_with_one_line_naming_the_argument(args, words, capsys):
+    # in-process (the same main() the console script calls): no interpreter start per case
+    try:
+        code = main(["simulate", *args])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert words in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_a_too_fast_trajectory_is_refused_with_time_axis_value_and_limit(tmp_path):
