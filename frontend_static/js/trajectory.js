@@ -202,18 +202,38 @@ export function initTrajectory(telemetry) {
     }
   });
 
-  telemetry.on("state", (s) => renderProgress(s.trajectory));
+  let last = null;
+  let fresh = true; // the first frame after (re)connecting always renders
+  telemetry.on("state", (s) => {
+    const current = s.trajectory ?? null;
+    if (current || last || fresh) renderProgress(current, last, s.mode);
+    last = current;
+    fresh = false;
+  });
   telemetry.on("link", ({ connected }) => {
-    if (!connected) renderProgress(null);
+    if (!connected) {
+      last = null;
+      fresh = true;
+      $("traj-progress").value = 0;
+      $("traj-progress-text").textContent = "unknown while disconnected";
+    }
   });
 }
 
-function renderProgress(trajectory) {
+/** The progress bar and its text from the state's `trajectory`; `last` is the previous one, so
+ *  that a run that ended early (stop, estop, a goto) says where it ended. */
+function renderProgress(trajectory, last, mode) {
   const bar = $("traj-progress");
   const text = $("traj-progress-text");
   if (!trajectory) {
-    bar.value = 0;
-    text.textContent = "no trajectory running";
+    if (!last) {
+      bar.value = 0;
+      text.textContent = "no trajectory running";
+    } else if (last.phase === "done") {
+      text.textContent = `${last.name} finished after ${fmtDuration(last.duration_s)}`;
+    } else {
+      text.textContent = `${last.name} ended at ${fmt(100 * (last.progress ?? 0), 0)} % (mode ${mode})`;
+    }
     return;
   }
   bar.value = trajectory.progress ?? 0;

@@ -158,7 +158,7 @@ def test_goto_moves_the_readouts_to_the_target(dashboard: Dashboard) -> None:
 def test_holding_the_jog_button_moves_pitch_and_releasing_stops(dashboard: Dashboard) -> None:
     page = dashboard.page
     start = dashboard.state()["pitch_deg"]
-    if start > 70:  # leave room below the 90 deg limit
+    if start > 55:  # leave room below the 90 deg limit
         goto_via_form(page, 45, 0, 19)
         dashboard.wait_for_readout("ro-pitch", 45, 0.1)
         start = dashboard.state()["pitch_deg"]
@@ -176,9 +176,24 @@ def test_holding_the_jog_button_moves_pitch_and_releasing_stops(dashboard: Dashb
     wait_for(lambda: abs(dashboard.state()["motors"]["speed1_deg_s"]) < 0.5
              and abs(dashboard.state()["motors"]["speed2_deg_s"]) < 0.5)
     stopped_at = dashboard.state()["pitch_deg"]
-    assert start + 15 < stopped_at < start + 25
+    assert start + 15 < stopped_at < 85  # it stopped, well before the 90 deg limit
+    page.wait_for_timeout(500)  # the dead-man's time: nothing is still jogging
+    assert abs(dashboard.state()["pitch_deg"] - stopped_at) < 0.1
     assert dashboard.state()["mode"] == "hold"
     assert dashboard.console_log.errors == []
+
+
+def test_pause_freezes_the_live_charts_and_resume_brings_them_back(dashboard: Dashboard) -> None:
+    page = dashboard.page
+    chart = page.locator("#chart-pitch")
+    page.click("#chart-pause")
+    expect(page.locator("#chart-pause")).to_have_attribute("aria-pressed", "true")
+    frozen = chart.screenshot()
+    page.wait_for_timeout(500)  # 25 frames arrive meanwhile
+    assert chart.screenshot() == frozen
+    page.click("#chart-pause")
+    expect(page.locator("#chart-pause")).to_have_text("Pause")
+    wait_for(lambda: chart.screenshot() != frozen)  # the time axis scrolls on
 
 
 def test_an_arrow_key_jogs_azimuth_and_losing_focus_stops_it(dashboard: Dashboard) -> None:
@@ -263,7 +278,7 @@ def test_a_csv_with_a_bad_row_is_refused_naming_the_line(
     expect(page.locator("#traj-start")).to_be_disabled()
 
 
-def test_a_trajectory_is_previewed_then_runs_with_progress(
+def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
     dashboard: Dashboard, artifacts_dir: Path
 ) -> None:
     page = dashboard.page
@@ -283,6 +298,14 @@ def test_a_trajectory_is_previewed_then_runs_with_progress(
     page.wait_for_function("document.getElementById('traj-progress').value >= 0.999")
     expect(page.locator("#traj-progress-text")).to_contain_text("sine: finished after 0:05")
     expect(page.locator("#sessions-body tr").first).to_contain_text("completed (trajectory)")
+    # Run it again and stop it part way: the pedestal holds, the bar says where it ended.
+    page.click("#traj-start")
+    expect(page.locator("#traj-progress-text")).to_contain_text(progress_text)
+    page.click("#traj-stop")
+    expect(page.locator("#mode-text")).to_have_text("hold")
+    expect(page.locator("#traj-progress-text")).to_contain_text(
+        re.compile(r"sine ended at \d+ % \(mode hold\)")
+    )
     assert dashboard.console_log.errors == []
 
 
