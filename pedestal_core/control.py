@@ -34,6 +34,14 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
 
 Units: the outer loop works on attitude in degrees and outputs deg/s (Table III's gains are
 in those units); the inner loop takes slider speeds in deg/s of rail angle and outputs volts.
+
+Python level (the live loop and configuration): :class:`PDSpeedController`,
+:class:`PIController`, :class:`FPIController` wrap the kernels one to one;
+:class:`AxisGains` (one axis's kp0, ki0, k_e, k_ec, ku1, ku2, rate limit) and
+:class:`OuterLoopConfig` (mode, both axes' gains and fuzzy systems, inference ``exact`` or
+``lut`` with ``lut_size``; JSON via ``to_dict``/``from_dict``) describe the outer loop, and
+:class:`DualLoopController` runs it through :func:`dual_loop_step`. Presets: :data:`TABLE_III`
+(the paper's optimum), :data:`TABLE_III_PI` (plain PI with its Kp0/Ki0) and ``"none"``.
 """
 
 from __future__ import annotations

@@ -98,15 +98,19 @@ def _prepare(name: str, duration: float | None, arg: str) -> PreparedRun:
         raise CliError(f"argument --trajectory {name}: {exc}") from exc
 
 
+def _read_json(path: str | Path, argument: str) -> Any:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise CliError(f"argument {argument}: cannot read {path}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise CliError(f"argument {argument}: {path} is not JSON ({exc.msg})") from exc
+
+
 def _bounds(path: str | None) -> Bounds:
     if not path:
         return Bounds()
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CliError(f"argument --bounds: cannot read {path}: {exc.strerror}") from exc
-    except json.JSONDecodeError as exc:
-        raise CliError(f"argument --bounds: {path} is not JSON ({exc.msg})") from exc
+    data = _read_json(path, "--bounds")
     if not isinstance(data, dict):
         raise CliError(f"argument --bounds: {path} must hold a JSON object")
     try:
@@ -117,6 +121,12 @@ def _bounds(path: str | None) -> Bounds:
 
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def local_pool(n: int) -> Any:
+    """N worker processes that ignore Ctrl-C (the parent stops the run cleanly instead)."""
+    ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
+    return ctx.Pool(n, initializer=_ignore_sigint)
 
 
 def _apply(func: Callable[[Any], float], x: Any) -> float:
@@ -189,12 +199,7 @@ def _settings(args: argparse.Namespace, coding: Coding) -> dict[str, Any]:
 
 
 def _load_checkpoint(path: Path, settings: dict[str, Any]) -> Checkpoint:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CliError(f"argument --resume: cannot read {path}: {exc.strerror}") from exc
-    except json.JSONDecodeError as exc:
-        raise CliError(f"argument --resume: {path} is not JSON ({exc.msg})") from exc
+    data = _read_json(path, "--resume")
     saved = data.get("settings", {})
     for key, value in settings.items():
         if saved.get(key) != value:
@@ -285,8 +290,7 @@ def _run(args: argparse.Namespace) -> int:
         dask = DaskMapper(args.dask)
         workers = dask
     elif args.workers > 1:
-        ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
-        pool = ctx.Pool(args.workers, initializer=_ignore_sigint)
+        pool = local_pool(args.workers)
         workers = pool.map
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
@@ -361,10 +365,7 @@ def paper_tune_section(args: argparse.Namespace, out: Path) -> tuple[str, dict[s
     run = prepare(paper_sim(duration) if duration else paper_sim())
     validation = prepare(paper_exp(args.exp_duration))
     results: dict[str, TuneResult] = {}
-    pool = None
-    if args.tune_workers > 1:
-        ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
-        pool = ctx.Pool(args.tune_workers, initializer=_ignore_sigint)
+    pool = local_pool(args.tune_workers) if args.tune_workers > 1 else None
     try:
         for name in TUNE_CURVES:
             sys.stderr.write(f"tuning {name} ...\n")
