@@ -10,6 +10,8 @@ exact at least 1000 x faster than scikit-fuzzy, under 5 us per call.
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
@@ -103,6 +105,11 @@ def run() -> None:
     p = TABLE_III.pitch
     _loop_fpi(exact, errors[:10], p.k_e, p.k_ec)
     t_fpi = best_of(lambda: _loop_fpi(exact, errors, p.k_e, p.k_ec), repeat=3) / N_LOOP
+    cpu = {}
+    for name, fis in (("exact", exact), ("lut", lut)):
+        c0 = time.process_time()
+        _loop_eval(fis, xs)
+        cpu[name] = (time.process_time() - c0) / N_LOOP
     t_py = best_of(lambda: [fis_eval(exact, a, b) for a, b in xs[:2000]], repeat=3) / 2000
 
     row("scikit-fuzzy, 6001-point universes (baseline)", t_skf * 1e6, "us/call")
@@ -111,6 +118,8 @@ def run() -> None:
     row("lookup table 241 x 241 bilinear, compiled loop", t_lut * 1e6, "us/call", t_skf * 1e6)
     row("fpi_step (exact inference + PI), compiled loop", t_fpi * 1e6, "us/call", t_skf * 1e6)
     row("exact centroid, one call from Python", t_py * 1e6, "us/call", t_skf * 1e6)
+    row("exact centroid, compiled loop, CPU time", cpu["exact"] * 1e6, "us/call", t_skf * 1e6)
+    row("lookup table, compiled loop, CPU time", cpu["lut"] * 1e6, "us/call", t_skf * 1e6)
     print(f"   scikit-fuzzy vs exact, largest difference: {worst:.1e} (6001 points), "
           f"{worst601:.1e} (601 points)")
     print(f"   ratio exact vs scikit-fuzzy 601 points: x{t_skf601 / t_exact:,.0f}")

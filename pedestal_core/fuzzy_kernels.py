@@ -102,7 +102,11 @@ def _firing(
         w[s] = 0.0
     for i_ec in range(k):
         m_ec = mu_ec[i_ec]
+        if m_ec <= W_EPS:
+            continue  # every rule of this row fires below W_EPS
         for i_e in range(k):
+            if mu_e[i_e] <= W_EPS:
+                continue
             s = int(fis[base_rules + i_ec * k + i_e])
             if s < 0:
                 continue
