@@ -100,13 +100,15 @@ export function initSessions(telemetry) {
 
   async function remove(session) {
     if (!window.confirm(`Delete session ${session.id}${session.name ? ` (${session.name})` : ""}?`)) return;
+    let outcome;
     try {
       await api(`/sessions/${session.id}`, { method: "DELETE" });
-      showMessage("sessions-msg", `deleted session ${session.id}`, "ok");
+      outcome = [`deleted session ${session.id}`, "ok"];
     } catch (err) {
-      showMessage("sessions-msg", `delete refused (${err.status ?? "network"}): ${err.message}`, "bad");
+      outcome = [`delete refused (${err.status ?? "network"}): ${err.message}`, "bad"];
     }
-    load();
+    await load();
+    showMessage("sessions-msg", ...outcome);
   }
 
   const recordButton = $("record-btn");

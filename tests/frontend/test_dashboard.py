@@ -336,7 +336,7 @@ def test_the_controller_mode_gains_and_a_tuned_file_become_the_active_values(
     assert dashboard.console_log.errors == []
 
 
-def test_a_recorded_session_downloads_as_csv(dashboard: Dashboard) -> None:
+def test_a_recorded_session_downloads_as_csv_and_can_be_deleted(dashboard: Dashboard) -> None:
     page = dashboard.page
     page.fill("#record-name", "dashboard download")
     page.click("#record-btn")
@@ -357,6 +357,14 @@ def test_a_recorded_session_downloads_as_csv(dashboard: Dashboard) -> None:
     assert any("pitch" in name for name in header)
     samples = [r for r in rows[1:] if r and not r[0].startswith("#")]
     assert len(samples) > 50
+    # Delete asks first; once confirmed the session is gone from the list and the server.
+    session_id = row.get_attribute("data-session-id")
+    page.once("dialog", lambda dialog: dialog.accept())
+    row.get_by_role("button", name="Delete").click()
+    expect(page.locator("#sessions-msg")).to_have_text(f"deleted session {session_id}")
+    expect(row).to_have_count(0)
+    gone = httpx.get(f"{dashboard.server.api}/sessions/{session_id}", timeout=5)
+    assert gone.status_code == 404
     assert dashboard.console_log.errors == []
 
 
