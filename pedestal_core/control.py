@@ -15,7 +15,9 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
         state float64[PI_STATE_SIZE] (same layout for PI and FPI): integral of Ki e dt,
         previous error, primed flag. ec = (e - e_prev) / dt_s (0 on the first step).
         dKp, dKi = F[clip(k_e e), clip(k_ec ec)] (fis: a packed fuzzy system, see
-        pedestal_core.fuzzy_kernels); Kp = kp0 + ku1 dKp, Ki = ki0 + ku2 dKi;
+        pedestal_core.fuzzy_kernels); Kp = max(kp0 + ku1 dKp, 0), Ki = max(ki0 + ku2 dKi, 0)
+        (the paper does not say; a negative gain would make the feedback positive, and
+        Table III's values never reach zero: pitch Kp >= 1.05, Ki >= 52.7);
         u = Kp e + integral(Ki e dt). Anti-windup by clamping: the integral does not grow
         while u is saturated in the same direction, and is itself kept within +-u_limit.
         With dKp = dKi = 0 fpi_step is pi_step exactly (same arithmetic).
@@ -129,7 +131,10 @@ def fpi_step(
     """Fuzzy PI, Eqs. 16-17: gains kp0 + ku1 dKp, ki0 + ku2 dKi from F[k_e e, k_ec ec]."""
     ec = (error - state[1]) / dt_s if state[2] != 0.0 else 0.0
     dkp, dki = fis_eval(fis, k_e * error, k_ec * ec)
-    return _pi_core(state, error, kp0 + ku1 * dkp, ki0 + ku2 * dki, dt_s, u_limit)
+    kp = kp0 + ku1 * dkp
+    ki = ki0 + ku2 * dki
+    # a negative gain would turn the loop's feedback positive: the gains stop at zero
+    return _pi_core(state, error, kp if kp > 0.0 else 0.0, ki if ki > 0.0 else 0.0, dt_s, u_limit)
 
 
 @numba.njit(cache=True)

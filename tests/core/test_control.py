@@ -78,6 +78,14 @@ def test_fpi_gains_follow_eq_17() -> None:
     assert u == pytest.approx((10 + ku1 * dkp) * e + (20 + ku2 * dki) * e * DT, rel=1e-12)
 
 
+def test_fpi_gains_stop_at_zero_instead_of_turning_negative() -> None:
+    fs = table_ii_system()
+    assert fs.evaluate(3.0, 0.0)[0] < -1.0  # large positive e: dKp strongly negative
+    # kp0 + ku1 dKp < 0 and Ki = 0: a negative Kp would push the error further; u stays 0
+    u = fpi_step(np.zeros(3), 0.5, fs.pack(), 1.0, 0.0, 6.0, 0.0, 10.0, 0.0, DT, 100.0)
+    assert u == 0.0
+
+
 def test_pi_integrates_a_constant_error() -> None:
     state = np.zeros(PI_STATE_SIZE)
     for _ in range(1000):
