@@ -123,6 +123,7 @@ class SerialBoard(Board):
         self._delimit = True
         self._stale_cycles = 0  # cycles whose feedback answers an older request
         self._late_cycles = 0  # ... older than the one before the previous
+        self._max_age_cycles = 0  # oldest feedback returned, in cycles beyond the usual one
         self._writes: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -194,6 +195,7 @@ class SerialBoard(Board):
             age = (self._seq - latest_seq) % 256  # 0: the reply to the previous cycle
             self._stale_cycles += age >= 1
             self._late_cycles += age >= 2
+            self._max_age_cycles = max(self._max_age_cycles, age)
         self._send(self._request_for(command, latest))
         return self._feedback(latest)
 
@@ -306,6 +308,7 @@ class SerialBoard(Board):
             reconnects=c["reconnects"],
             stale_cycles=self._stale_cycles,
             late_cycles=self._late_cycles,
+            max_age_cycles=self._max_age_cycles,
             rtt_p50_ms=_quantile(rtts, 0.5),
             rtt_p99_ms=_quantile(rtts, 0.99),
         )

@@ -8,11 +8,13 @@ host returns the reply to the previous cycle's request: one 5 ms period plus abo
 round trip at 115200 baud, under 10 ms) and re-quantises positions to the board's integer
 counts (half a count, 0.002 deg). At the goto rate of 10 deg/s, 10 ms of extra delay is up to
 0.1 deg more tracking error during the move: the mean error of the serial run may exceed the
-simulated one's by ``MEAN_TOLERANCE_DEG = 0.1``. On a loaded machine a reply is sometimes a
-cycle late (bench_serial's "stale" cycles), so a single sample may lag 20 ms: the peak error
-may exceed the simulated peak by ``PEAK_TOLERANCE_DEG = 0.25`` (20 ms x 10 deg/s = 0.2 deg,
-plus the 0.05 deg the simulated run itself varies between runs). Once settled, both hold the
-goal within ``SETTLE_TOLERANCE_DEG = 0.2`` as in tests/backend/test_service_motion.py.
+simulated one's by ``MEAN_TOLERANCE_DEG = 0.1``. On a loaded machine a reply can be cycles
+late (the link's ``max_age_cycles``); a sample may then lag by that many periods more, so the
+peak error may exceed the simulated peak by 10 deg/s x (max_age_cycles + 2) x 5 ms plus
+``PEAK_MARGIN_DEG = 0.05`` (how much the simulated run's own peak varies between runs). Once
+settled, both hold the goal within ``SETTLE_TOLERANCE_DEG = 0.2`` as in
+tests/backend/test_service_motion.py. The two consoles run one after the other, each alone in
+the test process.
 """
 
 from __future__ import annotations
@@ -30,12 +32,13 @@ import pytest
 from websockets.sync.client import connect
 
 from backend.boards.protocol import Feedback, Query, StatusBit
-from tests.backend.conftest import RunningConsole, wait_for
+from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.backend.serial_fixtures import REPO, Client, Emulator
 
 SETTLE_TOLERANCE_DEG = 0.2
 MEAN_TOLERANCE_DEG = 0.1
-PEAK_TOLERANCE_DEG = 0.25
+PEAK_MARGIN_DEG = 0.05
+GOTO_RATE_DEG_S = 10.0  # settings.goto_rate_deg_s, the default rate of a goto
 GOAL = {"pitch_deg": 52.0, "azimuth_deg": 8.0}
 
 
@@ -76,19 +79,21 @@ def _goto_run(console: RunningConsole) -> tuple[list[float], dict]:
     pytest.fail("goto did not settle within 30 s")
 
 
-def test_goto_settles_over_serial_as_on_the_simulated_board(board_link, console_factory):
+def test_goto_settles_over_serial_as_on_the_simulated_board(board_link, tmp_path):
     link, _ = board_link
-    serial_console = console_factory(board="serial", serial_port=str(link))
-    sim_console = console_factory(board="sim")
-    serial_errors, serial_final = _goto_run(serial_console)
-    sim_errors, sim_final = _goto_run(sim_console)
+    with run_console(tmp_path / "serial", board="serial", serial_port=str(link)) as console:
+        serial_errors, serial_final = _goto_run(console)
+    with run_console(tmp_path / "sim", board="sim") as console:
+        sim_errors, sim_final = _goto_run(console)
     assert serial_final["link"]["board"] == "serial" and sim_final["link"]["board"] == "sim"
     assert serial_final["faults"] == [] and serial_final["link"]["connected"]
     assert serial_errors and sim_errors
     serial_mean = sum(serial_errors) / len(serial_errors)
     sim_mean = sum(sim_errors) / len(sim_errors)
     assert serial_mean <= sim_mean + MEAN_TOLERANCE_DEG, (serial_mean, sim_mean)
-    assert max(serial_errors) <= max(sim_errors) + PEAK_TOLERANCE_DEG
+    age = serial_final["link"]["details"]["max_age_cycles"]
+    lag_deg = GOTO_RATE_DEG_S * (age + 2) / serial_final["loop"]["rate_hz"]
+    assert max(serial_errors) <= max(sim_errors) + lag_deg + PEAK_MARGIN_DEG, age
     for axis in ("pitch_deg", "azimuth_deg"):
         assert abs(serial_final[axis] - sim_final[axis]) < SETTLE_TOLERANCE_DEG
 
