@@ -390,6 +390,7 @@ class SerialBoard(Board):
                         break
                     del self._pending[seq]
                     self._counts["lost_replies"] += 1
+                    self._delimit = True
                 if sent is not None:
                     rtt_ms = (now - sent[0]) * 1e3
                     self._rtts.append(rtt_ms)
