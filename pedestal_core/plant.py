@@ -409,11 +409,24 @@ def friction_torque(
     inv_st = 1.0 / (wbrk * 1.4142135623730951)
     inv_c = 10.0 / wbrk
     x = w * inv_st
-    ex = math.exp(-x * x)
-    th = math.tanh(w * inv_c)
-    a = _SQRT_2E * (tbrk - tc)
-    t = a * ex * x + tc * th + visc * w
-    dt = a * ex * (1.0 - 2.0 * x * x) * inv_st + tc * (1.0 - th * th) * inv_c + visc
+    xx = x * x
+    # Beyond these bounds exp(-xx) < 2e-22 and tanh is exactly +-1.0 in double precision, so
+    # skipping the calls changes no bit of the result (and halves the cost while moving).
+    stribeck = 0.0
+    d_stribeck = 0.0
+    if xx < 50.0:
+        a_ex = _SQRT_2E * (tbrk - tc) * math.exp(-xx)
+        stribeck = a_ex * x
+        d_stribeck = a_ex * (1.0 - 2.0 * xx) * inv_st
+    z = w * inv_c
+    if z > 20.0:
+        th = 1.0
+    elif z < -20.0:
+        th = -1.0
+    else:
+        th = math.tanh(z)
+    t = stribeck + tc * th + visc * w
+    dt = d_stribeck + tc * (1.0 - th * th) * inv_c + visc
     return t, dt
 
 
@@ -448,6 +461,7 @@ def plant_step(
     """
     theta_half = 0.5 * (s[0, S_X] - s[1, S_X])
     g_load = table_lookup(lt, theta_half)
+    inv_h = 1.0 / h_s
     for m in range(2):
         u = u1_v if m == 0 else u2_v
         vmax = pp[m, P_VMAX]
@@ -466,19 +480,20 @@ def plant_step(
         if s[m, S_CONTACT] != 0.0:
             t_load = pp[m, P_LOAD_SIGN] * g_load * g
         tf, dtf = friction_torque(w0, pp[m, P_TC], pp[m, P_TBRK], pp[m, P_WBRK], pp[m, P_VISC])
-        jh = jm / h_s
+        jh = jm * inv_h
         if dtf < -0.5 * jh:
             dtf = -0.5 * jh
         # backward Euler on (i, w), friction linearised about w0
-        a11 = ind / h_s + r
+        ind_h = ind * inv_h
+        a11 = ind_h + r
         a12 = k
-        b1 = u + ind / h_s * i0
+        b1 = u + ind_h * i0
         a21 = -k
         a22 = jh + dtf
         b2 = jh * w0 - tf + dtf * w0 - t_load
-        det = a11 * a22 - a12 * a21
-        i1 = (b1 * a22 - a12 * b2) / det
-        w1 = (a11 * b2 - a21 * b1) / det
+        inv_det = 1.0 / (a11 * a22 - a12 * a21)
+        i1 = (b1 * a22 - a12 * b2) * inv_det
+        w1 = (a11 * b2 - a21 * b1) * inv_det
         q = s[m, S_Q] + 0.5 * (w0 + w1) * h_s
         s[m, S_I] = i1
         s[m, S_W] = w1
