@@ -3,7 +3,9 @@
 Routes take e.g. ``commands: CommandsDep``; the objects come from ``app.state`` where the
 app factory and the lifespan's components put them (``backend/app.py``). A component that
 exposes something to routes adds one getter and one alias here. ``HTTPConnection`` (not
-``Request``) so the same dependencies work in WebSocket routes.
+``Request``) so the same dependencies work in WebSocket routes. ``async def``, so that FastAPI
+calls them on the event loop: a plain ``def`` dependency runs in a worker thread, which costs a
+thread hop per request and GIL time the control loop needs.
 """
 
 from __future__ import annotations
@@ -20,15 +22,15 @@ from backend.settings import Settings
 from backend.sky import Sky
 
 
-def get_console(conn: HTTPConnection) -> Console:
+async def get_console(conn: HTTPConnection) -> Console:
     return conn.app.state.console
 
 
-def get_commands(conn: HTTPConnection) -> CommandService:
+async def get_commands(conn: HTTPConnection) -> CommandService:
     return conn.app.state.console.commands
 
 
-def get_settings(conn: HTTPConnection) -> Settings:
+async def get_settings(conn: HTTPConnection) -> Settings:
     return conn.app.state.settings
 
 
@@ -37,7 +39,7 @@ CommandsDep = Annotated[CommandService, Depends(get_commands)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-def get_sky(conn: HTTPConnection) -> Sky:
+async def get_sky(conn: HTTPConnection) -> Sky:
     """Sync offset, satellite tracker and rotctld server (``backend/sky.py``)."""
     return conn.app.state.sky
 
@@ -45,7 +47,7 @@ def get_sky(conn: HTTPConnection) -> Sky:
 SkyDep = Annotated[Sky, Depends(get_sky)]
 
 
-def get_recorder(conn: HTTPConnection) -> Recorder:
+async def get_recorder(conn: HTTPConnection) -> Recorder:
     """The session recorder (``backend/recording/``), started by the lifespan."""
     return conn.app.state.recorder
 

@@ -2,11 +2,14 @@
 follow it through the CommandService (a waypoint trajectory on the loop's clock).
 
 A track job: plan the pass (:func:`pedestal_core.trackplan.plan_track`) from the pose the
-pedestal is in; goto the plan's first pose at once (pre-position, well before AOS); at
-``AOS - lead`` start the plan as a waypoint trajectory (the pedestal is already on its first
-pose, so its clock starts within a tick); report the phase until LOS. A pass already in
-progress is joined: the plan is cut to start once the slew there is done, and the part missed
-is reported. The sync offset is applied (sky -> mechanical) before the waypoints are made.
+pedestal is in; goto the plan's first pose at once at the attitude rate limit (pre-position);
+at ``AOS - lead``, once that goto has ended, start the rest of the plan as a waypoint
+trajectory whose first row is the pose reached and which joins the plan JOIN_S later (the
+pedestal is already on its first pose, so the trajectory's clock starts within a tick and
+stays on the satellite's time). A pass already in progress is joined where the slew can reach
+it, and the time missed is reported. The sync offset is applied (sky -> mechanical) to every
+waypoint. A goto or stop from any front door during the pass preempts it (phase
+``preempted``).
 """
 
 from __future__ import annotations
@@ -34,10 +37,18 @@ WAYPOINT_STEP_S = 0.5
 """Waypoint spacing of the trajectory (the loop's cubic spline interpolates between them)."""
 JOIN_MARGIN_S = 3.0
 """Joining a pass in progress: time allowed beyond the computed slew for the settling."""
+JOIN_S = 2.0
+"""The trajectory starts at the pose the pedestal is at and joins the plan this much later."""
+CREATE_MARGIN_S = 0.3
+"""Time allowed for building and checking the trajectory before its clock starts."""
+ARRIVAL_TIMEOUT_S = 60.0
 PITCH_EDGE_DEG = 0.01
 """Waypoints keep this far inside the pitch envelope so that the spline never overshoots it."""
 
-Phase = Literal["waiting", "tracking", "done", "cancelled", "failed"]
+PREEMPT_POLL_S = 1.0
+"""How often a running track checks that its trajectory still runs (a goto preempts it)."""
+
+Phase = Literal["waiting", "tracking", "done", "cancelled", "failed", "preempted"]
 
 
 def orbit_invalid(exc: OrbitError) -> CommandInvalid:
@@ -125,59 +136,96 @@ class TrackingService:
     async def track(self, satellite: Satellite, pass_: Pass) -> TrackJob:
         """Plan ``pass_``, pre-position now, and follow it at its time (see module doc)."""
         state = self._commands.state()
-        start = self._calibration.to_sky(state.pitch_deg, state.azimuth_deg)
+        here_sky = self._calibration.to_sky(state.pitch_deg, state.azimuth_deg)
         try:
             plan = await asyncio.to_thread(
                 plan_track, satellite, pass_, self.limits, geometry=self._geometry,
-                lead_s=self.lead_s, start_pose_deg=start)
+                lead_s=self.lead_s, start_pose_deg=here_sky)
         except OrbitError as exc:
             raise orbit_invalid(exc) from exc
-        points, joined_late = self._waypoints(plan)
-        info = await self._commands.create_trajectory({"kind": "waypoints", "points": points})
+        rate = self._commands.max_rate_deg_s
+        now = self._clock()
+        first = self._first_command_unix_s(plan, (state.pitch_deg, state.azimuth_deg), rate, now)
+        # checked now (422 at once), built again from the pose reached when the track starts
+        await self._commands.create_trajectory(
+            {"kind": "waypoints", "points": self._waypoints(plan, first)})
         await self.cancel()
-        first_pitch, first_az = points[0][1], points[0][2]
-        await self._commands.goto(first_pitch, first_az, source=SOURCE)
-        job = TrackJob(satellite.tle.name, pass_, plan, trajectory_id=info.id,
-                       joined_late_s=joined_late)
-        start_at = float(plan.command_unix_s[0]) + joined_late
-        job.task = asyncio.create_task(self._follow(job, start_at, info.id))
+        pose = self._mechanical(plan, first)
+        await self._commands.goto(pose[0], pose[1], rate, source=SOURCE)
+        job = TrackJob(satellite.tle.name, pass_, plan,
+                       joined_late_s=first - float(plan.command_unix_s[0]))
+        job.task = asyncio.create_task(self._follow(job, first))
         self.job = job
         return job
 
-    def _waypoints(self, plan: TrackPlan) -> tuple[list[list[float]], float]:
-        """Mechanical waypoints every WAYPOINT_STEP_S; cut at the start for a pass in progress
-        (returns the seconds missed)."""
-        now = self._clock()
-        slew = (plan.preposition_s or 0.0) + JOIN_MARGIN_S
+    def _first_command_unix_s(
+        self, plan: TrackPlan, here: tuple[float, float], rate_deg_s: float, now: float
+    ) -> float:
+        """The plan's first command, or (pass in progress, or too close) the first one the
+        pedestal can reach: the slew at the goto rate and the loop's acceleration, plus a
+        margin for settling."""
         t_cmd = plan.command_unix_s
-        first = max(float(t_cmd[0]), now + slew)
-        joined_late = first - float(t_cmd[0])
+        accel = self._commands.limits.accel_deg_s2
+        first = float(t_cmd[0])
+        for _ in range(3):  # the pose to reach moves with the start time; converges fast
+            pose = self._mechanical(plan, max(first, now))
+            distance = max(abs(pose[0] - here[0]), abs(pose[1] - here[1]))
+            slew = distance / rate_deg_s + rate_deg_s / accel + JOIN_MARGIN_S
+            first = max(float(t_cmd[0]), now + slew)
         if first >= float(t_cmd[-1]) - 10.0:
             raise CommandInvalid(
                 "pass_index", None, "",
                 message=f"pass_index: the pass ends in {t_cmd[-1] - now:.0f} s, too soon to "
-                        f"reach it (the slew takes {slew:.0f} s)")
-        grid = np.arange(first, float(t_cmd[-1]), WAYPOINT_STEP_S)
-        pitch = np.interp(grid, t_cmd, plan.command_pitch_deg)
-        azimuth = np.interp(grid, t_cmd, plan.command_azimuth_deg)
-        env = self._geometry.envelope
-        low, high = env.pitch_min_deg + PITCH_EDGE_DEG, env.pitch_max_deg - PITCH_EDGE_DEG
-        rows = []
-        for t, p, a in zip(grid - grid[0], pitch, azimuth, strict=True):
-            mp, ma = self._calibration.to_mechanical(float(p), float(a))
-            mp = min(max(mp, low), high)
-            ma = min(max(ma, env.azimuth_min_deg), env.azimuth_max_deg)
-            rows.append([float(t), mp, ma])
-        return rows, joined_late
+                        f"reach it (the slew takes {first - now:.0f} s)")
+        return first
 
-    async def _follow(self, job: TrackJob, start_at_unix_s: float, trajectory_id: str) -> None:
+    def _mechanical(self, plan: TrackPlan, t_unix_s: float) -> tuple[float, float]:
+        """The plan's command at ``t_unix_s`` as a mechanical pose inside the envelope."""
+        t_cmd = plan.command_unix_s
+        pitch = float(np.interp(t_unix_s, t_cmd, plan.command_pitch_deg))
+        azimuth = float(np.interp(t_unix_s, t_cmd, plan.command_azimuth_deg))
+        mp, ma = self._calibration.to_mechanical(pitch, azimuth)
+        env = self._geometry.envelope
+        mp = min(max(mp, env.pitch_min_deg + PITCH_EDGE_DEG), env.pitch_max_deg - PITCH_EDGE_DEG)
+        return mp, min(max(ma, env.azimuth_min_deg), env.azimuth_max_deg)
+
+    def _waypoints(
+        self, plan: TrackPlan, start_unix_s: float, here: tuple[float, float] | None = None
+    ) -> list[list[float]]:
+        """Mechanical waypoints every WAYPOINT_STEP_S from ``start_unix_s`` (t = 0) to the last
+        command. With ``here`` (the pose the pedestal is at) the first row is that pose and the
+        plan is joined JOIN_S later, so that the trajectory's clock starts at once."""
+        t_cmd = plan.command_unix_s
+        join = start_unix_s + (JOIN_S if here is not None else 0.0)
+        grid = np.arange(join, float(t_cmd[-1]), WAYPOINT_STEP_S)
+        rows = [] if here is None else [[0.0, here[0], here[1]]]
+        rows += [[float(t - start_unix_s), *self._mechanical(plan, float(t))] for t in grid]
+        return rows
+
+    async def _follow(self, job: TrackJob, start_at_unix_s: float) -> None:
         try:
             await asyncio.sleep(max(start_at_unix_s - self._clock(), 0.0))
-            await self._commands.start_trajectory(trajectory_id, source=SOURCE)
+            await self._wait_for_arrival(job)
+            state = self._commands.state()
+            begin = self._clock() + CREATE_MARGIN_S
+            info = await self._commands.create_trajectory({"kind": "waypoints", "points":
+                self._waypoints(job.plan, begin, (state.pitch_deg, state.azimuth_deg))})
+            await asyncio.sleep(max(begin - self._clock(), 0.0))
+            await self._commands.start_trajectory(info.id, source=SOURCE)
+            job.trajectory_id = info.id
             job.phase = "tracking"
             log.info("tracking %s until LOS in %.0f s", job.satellite,
                      job.pass_.los_unix_s - self._clock())
-            await asyncio.sleep(max(job.pass_.los_unix_s - self._clock(), 0.0))
+            while self._clock() < job.pass_.los_unix_s:
+                await asyncio.sleep(min(PREEMPT_POLL_S, max(job.pass_.los_unix_s
+                                                            - self._clock(), 0.0)))
+                running = self._commands.state().trajectory
+                if running is None or running.id != info.id or running.phase == "done":
+                    if self._clock() < job.pass_.los_unix_s - PREEMPT_POLL_S:
+                        job.phase = "preempted"
+                        job.detail = "another command took over the pedestal before LOS"
+                        return
+                    break
             job.phase = "done"
         except asyncio.CancelledError:
             job.phase = "cancelled"
@@ -185,6 +233,19 @@ class TrackingService:
         except Exception as exc:  # reported in the job's status, not lost in a task
             job.phase, job.detail = "failed", str(exc)
             log.warning("track %s failed: %s", job.satellite, exc)
+
+    async def _wait_for_arrival(self, job: TrackJob) -> None:
+        """Until the pre-positioning goto has ended (hold); anything else took over."""
+        deadline = self._clock() + ARRIVAL_TIMEOUT_S
+        while True:
+            mode = self._commands.state().mode
+            if mode == "hold":
+                return
+            if mode != "goto":
+                raise RuntimeError(f"pre-positioning was interrupted (mode {mode})")
+            if self._clock() > deadline:
+                raise RuntimeError(f"pre-positioning took more than {ARRIVAL_TIMEOUT_S:g} s")
+            await asyncio.sleep(0.05)
 
     async def cancel(self) -> None:
         """End the current job; a motion it started decelerates and holds."""

@@ -79,12 +79,27 @@ def test_a_pass_in_progress_is_joined_and_followed_then_cancelled(console) -> No
             err = angular_separation_deg(state["pitch_deg"], state["azimuth_deg"],
                                          float(look.elevation_deg[0]),
                                          float(look.azimuth_deg[0]))
-            return bool(np.all(err < 1.0))
+            # the offline bound (0.3 deg, tests/core/test_tracksim.py) plus 0.2 deg for a real-time
+            # loop on a loaded machine (measured: 0.08 deg with 1000 overruns behind it)
+            return bool(np.all(err < 0.5))
 
         wait_for(on_target, timeout_s=40)
         assert http.delete("/track").status_code == 202
         wait_for(lambda: http.get("/track").json()["phase"] == "cancelled")
         wait_for(lambda: http.get("/state").json()["mode"] in ("hold", "idle"))
+
+
+def test_a_goto_during_a_track_preempts_it_and_the_job_says_so(console) -> None:
+    site = _observer_under_the_track(seconds_ahead=120.0, offset_deg=6.0)
+    observer = {"latitude_deg": site.latitude_deg, "longitude_deg": site.longitude_deg}
+    with console.client() as http:
+        assert http.post("/track", json={"tle": TLE, "observer": observer, "hours": 1}
+                         ).status_code == 202
+        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=40)
+        assert http.post("/goto", json={"pitch_deg": 45.0, "azimuth_deg": 0.0}
+                         ).status_code == 202
+        job = wait_for(lambda: (j := http.get("/track").json())["phase"] == "preempted" and j)
+        assert "took over" in job["detail"]
 
 
 @pytest.mark.parametrize(
