@@ -143,7 +143,7 @@ def drive_reset(
             meas[m, M_RING + k] = s[m, S_COUNTS]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _measure(
     pp: NDArray[np.float64], s: NDArray[np.float64], meas: NDArray[np.float64], h_s: float
 ) -> None:
@@ -163,7 +163,7 @@ def _measure(
             meas[m, M_SPEED] = s[m, S_W] * g
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def drive_step(
     pp: NDArray[np.float64],
     lt: NDArray[np.float64],

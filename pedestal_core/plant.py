@@ -446,7 +446,7 @@ def plant_reset(
         s[m, S_CONTACT] = 1.0 if pp[m, P_BACKLASH] == 0.0 else 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def plant_step(
     pp: NDArray[np.float64],
     lt: NDArray[np.float64],
