@@ -191,3 +191,16 @@ def test_angles_print_with_two_decimals_and_no_negative_zero() -> None:
     assert format_angle(-0.001) == "0.00"
     assert format_angle(123.456) == "123.46"
     assert format_angle(-27.006) == "-27.01"
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=60))
+def test_any_line_parses_to_something_that_can_be_answered(text) -> None:
+    line = text.replace("\n", " ") + "\n"
+    request = parse_line(line)
+    if request is None or request is QUIT:
+        return
+    for code in (RigError.OK, RigError.EINVAL, RigError.ENAVAIL):
+        values = tuple("x" for _ in request.spec.out_labels) if request.spec else ()
+        reply = format_reply(request, code, values)
+        assert reply.endswith(b"\n") and reply.count(b"RPRT") <= 1
