@@ -387,7 +387,12 @@ class ControlLoop:
             period = start - self._last_start
             self._last_start = start
             self.stats.add(period)
-            await self._tick(start - self._t0, period)
+            try:
+                await self._tick(start - self._t0, period)
+            except Exception as exc:  # a bug must not leave the motors running: fault, off
+                log.exception("control loop tick failed")
+                self._fault(f"internal error in the control loop: {exc!r}")
+                self._command = DISABLED
             deadline += self.period_s
             now = loop.time()
             if now > deadline:

@@ -81,7 +81,11 @@ def serve(settings: Settings, *, on_started: Callable[[str], None] | None = None
     asyncio.set_event_loop(loop)
     try:
         loop.run_until_complete(server.serve())
+    except KeyboardInterrupt:
+        pass  # uvicorn re-raises Ctrl-C after its graceful shutdown: the service has stopped
     finally:
+        loop.run_until_complete(loop.shutdown_asyncgens())
+        loop.run_until_complete(loop.shutdown_default_executor())
         loop.close()
     if not server.started:
         sys.stderr.write("pedestal serve: the service did not start (see the log above)\n")
