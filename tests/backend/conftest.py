@@ -26,7 +26,8 @@ from backend.settings import Settings, load_settings
 TEST_DEFAULTS: dict[str, Any] = {"host": "127.0.0.1", "port": 0, "rotctld_port": 0}
 """Settings every test server starts with (add a line to switch a component off in tests)."""
 
-START_TIMEOUT_S = 60.0
+START_TIMEOUT_S = 180.0
+"""Long enough for a first start on a fresh clone, when numba compiles the kernels."""
 
 
 @dataclass(frozen=True)
