@@ -228,3 +228,22 @@ def test_preview_samples_the_path_and_its_slider_speeds():
     )
     assert set(prev.as_dict()) >= {"t_s", "pitch_deg", "speed2_deg_s"}
     assert np.abs(prev.speed1_deg_s).max() < 22.0
+
+
+@given(
+    st.tuples(st.floats(0, 90), st.floats(-180, 180)),
+    st.tuples(st.floats(0, 90), st.floats(-180, 180)),
+    st.floats(0.5, 30.0),
+    st.floats(0.5, 50.0),
+)
+@settings(max_examples=40, deadline=None)
+def test_any_point_to_point_ends_on_target_within_its_limits(start, end, rate, accel):
+    move = PointToPoint(start, end, max_rate_deg_s=rate, max_accel_deg_s2=accel)
+    t = np.linspace(0.0, move.duration_s, 4001)
+    p, a, pr, ar = move.sample(t)
+    assert p[-1] == pytest.approx(end[0], abs=1e-9) and a[-1] == pytest.approx(end[1], abs=1e-9)
+    assert np.abs(pr).max() <= rate * (1 + 1e-9) and np.abs(ar).max() <= rate * (1 + 1e-9)
+    if move.duration_s > 0:
+        dt = t[1] - t[0]
+        assert np.abs(np.diff(pr)).max() <= accel * dt * 1.01
+        assert np.abs(np.diff(ar)).max() <= accel * dt * 1.01
