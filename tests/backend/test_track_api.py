@@ -135,3 +135,16 @@ def test_pointing_offset_is_checked_and_shared(console) -> None:
         ok = http.put("/pointing/offset", json={"pitch_deg": 0.5, "azimuth_deg": -1.0})
         assert ok.json() == {"pitch_deg": 0.5, "azimuth_deg": -1.0}
         assert http.get("/pointing/offset").json() == {"pitch_deg": 0.5, "azimuth_deg": -1.0}
+
+
+def test_the_configured_observer_is_the_default(console_factory) -> None:
+    running = console_factory(observer_latitude_deg=LONDON["latitude_deg"],
+                              observer_longitude_deg=LONDON["longitude_deg"],
+                              observer_height_m=LONDON["height_m"], rotctld=False)
+    with running.client() as http:
+        default = http.post("/track", json={"tle": TLE, "hours": 12, "start": False})
+        given = http.post("/track", json={"tle": TLE, "observer": LONDON, "hours": 12,
+                                          "start": False})
+    assert default.status_code == 202, default.text
+    aos = [p["aos_unix_s"] for p in default.json()["passes"]]
+    assert aos == pytest.approx([p["aos_unix_s"] for p in given.json()["passes"]], abs=2.0)
