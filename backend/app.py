@@ -76,8 +76,8 @@ def build_console(settings: Settings) -> Console:
         accel_deg_s2=settings.accel_deg_s2,
         jog_deadman_s=settings.jog_deadman_s,
         max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
+        approach_rate_deg_s=settings.goto_rate_deg_s,
     )
-    loop.approach_rate_deg_s = settings.goto_rate_deg_s
     commands = CommandService(
         loop,
         controller=controller,

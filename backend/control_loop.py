@@ -197,6 +197,7 @@ class ControlLoop:
         accel_deg_s2: float,
         jog_deadman_s: float,
         max_slider_speed_deg_s: float,
+        approach_rate_deg_s: float = 10.0,
     ) -> None:
         self.board = board
         self.geometry = geometry
@@ -205,6 +206,8 @@ class ControlLoop:
         self.accel_deg_s2 = accel_deg_s2
         self.jog_deadman_s = jog_deadman_s
         self.max_slider_speed_deg_s = max_slider_speed_deg_s
+        self.approach_rate_deg_s = approach_rate_deg_s
+        """Attitude rate of a trajectory's approach to its first pose (the goto rate)."""
         self.stats = PeriodStats(self.period_s)
         self.ticks = 0
         self.overruns = 0
@@ -488,7 +491,7 @@ class ControlLoop:
         assert traj is not None
         if self._trajectory_phase == "approach":
             p0, a0, _, _ = traj.sample(0.0)
-            v = self._approach_rate_deg_s()
+            v = self.approach_rate_deg_s
             done_p = toward_position(self._pitch, p0, v, self.accel_deg_s2, dt)
             done_a = toward_position(self._azimuth, a0, v, self.accel_deg_s2, dt)
             if not (done_p and done_a):
@@ -514,12 +517,6 @@ class ControlLoop:
         p, a, pr, ar = traj.sample(elapsed)
         self._pitch.pos, self._pitch.vel = p, pr
         self._azimuth.pos, self._azimuth.vel = a, ar
-
-    def _approach_rate_deg_s(self) -> float:
-        return self.approach_rate_deg_s
-
-    approach_rate_deg_s = 10.0
-    """Attitude rate of a trajectory's approach move (set from settings.goto_rate_deg_s)."""
 
     def _control(self, t_s: float, fb: BoardFeedback) -> BoardCommand:
         if self.mode == "estop":
