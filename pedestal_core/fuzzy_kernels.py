@@ -35,6 +35,8 @@ HEADER = 5
 METHOD_EXACT = 0
 METHOD_SAMPLED = 1
 METHOD_LUT = 2
+SCRATCH_PER_SET = 13
+"""Scratch floats per set that :func:`_centroid_exact` needs (plus 2)."""
 W_EPS = 1e-13
 """Output sets firing below this are left out of the exact centroid (they would shift it by
 less than about 1e-11); with Gaussian inputs every set fires a little, and skipping the
@@ -116,29 +118,11 @@ def _firing(
 
 
 @numba.njit(cache=True)
-def _line(a: float, b: float, c: float, ws: float, xm: float) -> tuple[float, float]:
-    """Value at ``xm`` and slope of the clipped set ``min(ws, tri)`` on a piece containing xm."""
-    if xm <= a or xm >= c:
-        return 0.0, 0.0
-    if xm < b:
-        v = (xm - a) / (b - a)
-        g = 1.0 / (b - a)
-    elif xm > b:
-        v = (c - xm) / (c - b)
-        g = -1.0 / (c - b)
-    else:
-        v = 1.0
-        g = 0.0
-    if v >= ws:
-        return ws, 0.0
-    return v, g
-
-
-@numba.njit(cache=True)
 def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarray) -> float:
     """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe.
 
-    ``scratch`` holds at least 8k + 2 floats (breakpoints, then the lines of one interval).
+    ``scratch`` holds at least SCRATCH_PER_SET k + 2 floats: breakpoints, the lines of one
+    interval, and per active set its triangle, reciprocal edge widths and firing strength.
     """
     k = int(fis[0])
     lo = fis[1]
@@ -147,7 +131,12 @@ def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarra
     pts = scratch
     lv = scratch[5 * k + 2 : 6 * k + 2]
     lg = scratch[6 * k + 2 : 7 * k + 2]
-    act = scratch[7 * k + 2 : 8 * k + 2]
+    ta = scratch[7 * k + 2 : 8 * k + 2]
+    tb = scratch[8 * k + 2 : 9 * k + 2]
+    tc = scratch[9 * k + 2 : 10 * k + 2]
+    rise = scratch[10 * k + 2 : 11 * k + 2]
+    fall = scratch[11 * k + 2 : 12 * k + 2]
+    wa = scratch[12 * k + 2 : 13 * k + 2]
     npts = 2
     pts[0] = lo
     pts[1] = hi
@@ -156,11 +145,16 @@ def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarra
         ws = w[s]
         if ws <= W_EPS:
             continue
-        act[n_act] = s
-        n_act += 1
         a = fis[base_out + 3 * s]
         b = fis[base_out + 3 * s + 1]
         c = fis[base_out + 3 * s + 2]
+        ta[n_act] = a
+        tb[n_act] = b
+        tc[n_act] = c
+        rise[n_act] = 1.0 / (b - a) if b > a else 0.0  # unused when b == a: xm < b never holds
+        fall[n_act] = 1.0 / (c - b) if c > b else 0.0
+        wa[n_act] = ws
+        n_act += 1
         pts[npts] = _clip(a, lo, hi)
         pts[npts + 1] = _clip(b, lo, hi)
         pts[npts + 2] = _clip(c, lo, hi)
@@ -189,11 +183,23 @@ def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarra
         best = 0.0
         n_l = 0
         for q in range(n_act):
-            s = int(act[q])
-            o = base_out + 3 * s
-            v, g = _line(fis[o], fis[o + 1], fis[o + 2], w[s], xm)
-            if v == 0.0 and g == 0.0:
-                continue
+            a = ta[q]
+            c = tc[q]
+            if xm <= a or xm >= c:
+                continue  # outside this set's support: the zero line
+            b = tb[q]
+            if xm < b:
+                v = (xm - a) * rise[q]
+                g = rise[q]
+            elif xm > b:
+                v = (c - xm) * fall[q]
+                g = -fall[q]
+            else:
+                v = 1.0
+                g = 0.0
+            if v >= wa[q]:  # on the plateau of the clipped set
+                v = wa[q]
+                g = 0.0
             lv[n_l] = v
             lg[n_l] = g
             vx = v + g * (x0 - xm)
@@ -267,7 +273,7 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     hi = fis[2]
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
-    buf = np.empty(11 * k + 2)
+    buf = np.empty((3 + SCRATCH_PER_SET) * k + 2)
     mu_e = buf[0:k]
     mu_ec = buf[k : 2 * k]
     w = buf[2 * k : 3 * k]
@@ -342,7 +348,7 @@ def fill_lut(fis: np.ndarray, n: int, out: np.ndarray) -> None:
     for i in range(n):
         x = lo + (hi - lo) * i / (n - 1)
         _memberships(fis, x, x, mu[i, :k], mu[i, k:])
-    buf = np.empty(9 * k + 2)  # w, then the 8k + 2 of _centroid_exact's scratch
+    buf = np.empty((1 + SCRATCH_PER_SET) * k + 2)  # w, then _centroid_exact's scratch
     w = buf[:k]
     scratch = buf[k:]
     for i in range(n):
