@@ -21,6 +21,8 @@ from pedestal_core.simulate import COLUMNS, SimResult  # noqa: E402
 
 LABELS = {"none": "nPCtrl", "pi": "PI", "fpi": "FPI"}
 COLOURS = {"none": "tab:gray", "pi": "tab:blue", "fpi": "tab:red"}
+STYLES = {"none": "-", "pi": "-", "fpi": "--"}
+"""FPI dashed, so that it stays visible where it lies on top of PI."""
 
 
 def write_csv(result: SimResult, path: str | Path) -> None:
@@ -81,7 +83,12 @@ def plot_comparison(
             target.plot(first.t_s, first.column(reference), "k--", lw=1.2, label="desired")
         for mode, r in results.items():
             target.plot(
-                r.t_s, r.column(column), color=COLOURS.get(mode), lw=1, label=LABELS.get(mode, mode)
+                r.t_s,
+                r.column(column),
+                STYLES.get(mode, "-"),
+                color=COLOURS.get(mode),
+                lw=1,
+                label=LABELS.get(mode, mode),
             )
         target.grid(alpha=0.3)
         target.set_xlabel("t (s)")
