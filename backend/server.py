@@ -69,6 +69,9 @@ def make_server(
         log_level=log_level or settings.log_level,
         access_log=False,
         ws_ping_interval=20.0,
+        # telemetry frames are ~1 kB of JSON on loopback or a LAN: compressing each one for
+        # each of 20 clients cost more CPU than the rest of the service (measured, bench_service)
+        ws_per_message_deflate=False,
         lifespan="on",
     )
     return ConsoleServer(config, on_started)

@@ -38,8 +38,8 @@ class _Telemetry:
         self.lock = asyncio.Lock()
 
     async def send(self, text: str) -> None:
-        async with self.lock:
-            await asyncio.wait_for(self.ws.send_text(text), SEND_TIMEOUT_S)
+        async with self.lock, asyncio.timeout(SEND_TIMEOUT_S):  # no extra task per frame
+            await self.ws.send_text(text)
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
