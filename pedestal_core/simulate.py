@@ -364,7 +364,7 @@ def prepare(
     h = dt_c / config.substeps
     n_ticks = int(math.floor(duration / dt_c + 1e-9)) + 1
     t = np.arange(n_ticks) * dt_c
-    refs = np.ascontiguousarray(np.stack(trajectory._sample_array(t), axis=1))
+    refs = np.ascontiguousarray(np.stack(trajectory.sample_array(t), axis=1))
     if config.start_pose_deg is not None:
         start_pitch, start_az = config.start_pose_deg
     else:

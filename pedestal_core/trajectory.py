@@ -124,7 +124,8 @@ class Trajectory:
         p, a, _, _ = self.sample(0.0)
         return float(p), float(a)
 
-    def _sample_array(self, t_s: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+    def sample_array(self, t_s: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+        """:meth:`sample` as four float arrays of the shape of ``t_s`` (also for constants)."""
         t = np.asarray(t_s, dtype=np.float64)
         out = self.sample(t)
         return tuple(np.broadcast_to(np.asarray(x, dtype=np.float64), t.shape) for x in out)
@@ -141,7 +142,7 @@ class Trajectory:
         """
         limits = limits or TrajectoryLimits()
         t = self.check_times()
-        pitch, azimuth, pitch_rate, azimuth_rate = self._sample_array(t)
+        pitch, azimuth, pitch_rate, azimuth_rate = self.sample_array(t)
         for axis, values in (
             ("pitch_deg", pitch),
             ("azimuth_deg", azimuth),
@@ -186,7 +187,7 @@ class Trajectory:
         if n < 2:
             raise TrajectoryError("n", float(n), "below 2")
         t = np.linspace(0.0, self.duration_s, n)
-        pitch, azimuth, pitch_rate, azimuth_rate = self._sample_array(t)
+        pitch, azimuth, pitch_rate, azimuth_rate = self.sample_array(t)
         try:
             s1, s2 = _slider_speeds(pitch, pitch_rate, azimuth_rate, geometry)
         except KinematicsError:
