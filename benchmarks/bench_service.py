@@ -31,6 +31,12 @@ REST_RATE_HZ = 100
 START_TIMEOUT_S = 90.0
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds the process has used (Linux /proc)."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _start_server(data_dir: str) -> tuple[subprocess.Popen[str], str]:
     env = {**os.environ, "PEDESTAL_VISER": "false", "PEDESTAL_ROTCTLD": "false"}
     proc = subprocess.Popen(
@@ -81,7 +87,9 @@ async def _rest_client(
         k += 1
 
 
-async def _window(api: str, seconds: float, *, load: bool) -> tuple[dict, list[float], list[int]]:
+async def _window(
+    api: str, seconds: float, *, load: bool, pid: int
+) -> tuple[dict, list[float], list[int], float]:
     async with httpx.AsyncClient(base_url=api, timeout=10.0) as http:
         (await http.post("/loop/stats/reset")).raise_for_status()
         stop = asyncio.Event()
@@ -99,22 +107,24 @@ async def _window(api: str, seconds: float, *, load: bool) -> tuple[dict, list[f
             tasks.append(asyncio.create_task(_rest_client(http, stop, latencies, paths)))
             await asyncio.sleep(1.0)  # clients connected before the window starts
             (await http.post("/loop/stats/reset")).raise_for_status()
+        cpu0, wall0 = _cpu_s(pid), time.perf_counter()
         await asyncio.sleep(seconds)
         loop_stats = (await http.get("/state")).json()["loop"]
+        cpu = (_cpu_s(pid) - cpu0) / (time.perf_counter() - wall0)
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
-        return loop_stats, latencies, counts
+        return loop_stats, latencies, counts, cpu
 
 
-async def _bench(api: str) -> None:
+async def _bench(api: str, pid: int) -> None:
     async with httpx.AsyncClient(base_url=api, timeout=30.0) as http:
         spec = {"kind": "paper-exp", "duration_s": DURATION_S * 1.5 + 60}
         tid = (await http.post("/trajectories", json=spec)).json()["id"]
         (await http.post(f"/trajectories/{tid}/start")).raise_for_status()
         while (await http.get(f"/trajectories/{tid}")).json()["status"] != "running":
             await asyncio.sleep(0.2)  # the approach move to Eq. 25's first pose
-    base, _, _ = await _window(api, max(5.0, DURATION_S / 6), load=False)
-    loaded, latencies, counts = await _window(api, DURATION_S, load=True)
+    base, _, _, cpu_idle = await _window(api, max(5.0, DURATION_S / 6), load=False, pid=pid)
+    loaded, latencies, counts, cpu_load = await _window(api, DURATION_S, load=True, pid=pid)
     print(f"   loaded window {DURATION_S:g} s, baseline {max(5.0, DURATION_S / 6):g} s; "
           f"a paper-exp trajectory runs throughout", flush=True)
     for key, label in (
@@ -125,6 +135,8 @@ async def _bench(api: str) -> None:
     ):
         row(f"{label}, idle (baseline)", base[key], "ms")
         row(f"{label}, {WS_CLIENTS} WS + {REST_RATE_HZ} req/s", loaded[key], "ms", base[key])
+    row("service CPU, idle (baseline)", cpu_idle * 100, "% of a core")
+    row("service CPU under load", cpu_load * 100, "% of a core")
     row("overruns, idle (baseline)", base["overruns"], "ticks")
     row("overruns under load (target 0)", loaded["overruns"], "ticks")
     row("ticks in the loaded window", loaded["ticks"], "ticks")
@@ -140,7 +152,7 @@ def run() -> None:
     with tempfile.TemporaryDirectory() as data_dir:
         proc, base_url = _start_server(data_dir)
         try:
-            asyncio.run(_bench(base_url + "/api/v1"))
+            asyncio.run(_bench(base_url + "/api/v1", proc.pid))
         finally:
             proc.terminate()
             try:

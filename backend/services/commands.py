@@ -39,6 +39,7 @@ from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.limits import MotionLimits
 from backend.services.snapshot import SnapshotCache
 from backend.services.state import StatePublic
+from backend.services.telemetry import TelemetryHub
 from backend.services.trajectories import InvalidTrajectory, TrajectoryInfo, TrajectoryStore
 
 log = logging.getLogger(__name__)
@@ -108,6 +109,7 @@ class CommandService:
         self.max_rate_deg_s = limits.max_rate_deg_s
         self._on_command = on_command
         self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
+        self.telemetry = TelemetryHub(loop)
         self.snapshots.trajectory_names = self.trajectories.name_of
         loop.on_trajectory_end = self.trajectories.mark
 

@@ -5,10 +5,11 @@ Server -> client: ``{"type": "state", ...}`` frames at ``rate_hz`` (query parame
 ``estop``, ``set_rate``; each gets ``{"type": "ack", "command": ...}`` or
 ``{"type": "error", "status": 409|422, "detail": ...}`` (docs/architecture.md).
 
-A slow client never slows the loop: the sender always sends the newest snapshot (the JSON is
-encoded once per tick for all clients), so a client that cannot keep up skips frames; one
-whose send has not completed within :data:`SEND_TIMEOUT_S` is dropped. A client that closes
-changes nothing in the motion (a jog it started still stops by its dead-man).
+A slow client never slows the loop: frames are paced by the loop's ticks through
+:class:`backend.services.telemetry.TelemetryHub`, each the newest snapshot (its JSON encoded
+once per tick for all clients); a client that cannot keep up skips frames, one stuck for
+``STALL_LIMIT_S`` is dropped. A client that closes changes nothing in the motion (a jog it
+started still stops by its dead-man).
 """
 
 from __future__ import annotations
@@ -31,32 +32,36 @@ SEND_TIMEOUT_S = 2.0
 
 
 class _Telemetry:
+    """One client: its subscription to the hub, its writer, and replies to its commands."""
+
     def __init__(self, ws: WebSocket, commands: CommandService, rate_hz: float) -> None:
         self.ws = ws
         self.commands = commands
-        self.rate_hz = rate_hz
+        self.hub = commands.telemetry
+        self.sub = self.hub.subscribe(rate_hz)
         self.lock = asyncio.Lock()
 
-    async def send(self, text: str) -> None:
-        async with self.lock, asyncio.timeout(SEND_TIMEOUT_S):  # no extra task per frame
-            await self.ws.send_text(text)
+    def set_rate(self, rate_hz: float) -> None:
+        self.sub.set_rate(rate_hz)
+
+    async def reply(self, message: dict[str, Any]) -> None:
+        async with self.lock, asyncio.timeout(SEND_TIMEOUT_S):
+            await self.ws.send_text(json.dumps(message))
 
     async def run(self) -> None:
-        loop = asyncio.get_running_loop()
-        deadline = loop.time()
-        last_tick = -1
-        while True:
-            deadline += 1.0 / self.rate_hz
-            delay = deadline - loop.time()
-            if delay > 0:
-                await asyncio.sleep(delay)
-            else:
-                deadline = loop.time()  # fell behind: skip frames, do not catch up
-            tick = self.commands.control_loop.ticks
-            if tick == last_tick:
-                continue
-            last_tick = tick
-            await self.send(self.commands.state_json().decode())
+        """Send the newest snapshot each time the hub says a frame is due."""
+        sub = self.sub
+        sub.writer = asyncio.current_task()
+        try:
+            while True:
+                await sub.ready.wait()
+                sub.ready.clear()
+                sub.busy_since_s = self.hub.now_s()
+                async with self.lock:
+                    await self.ws.send_text(self.commands.state_json().decode())
+                sub.busy_since_s = None
+        finally:
+            self.hub.unsubscribe(sub)
 
 
 def _check_rate(value: Any, max_hz: float) -> float:
@@ -85,7 +90,7 @@ async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
     elif kind == "estop":
         await commands.estop(source="ws")
     elif kind == "set_rate":
-        telemetry.rate_hz = _check_rate(message.get("rate_hz"), commands.control_loop.rate_hz)
+        telemetry.set_rate(_check_rate(message.get("rate_hz"), commands.control_loop.rate_hz))
     else:
         raise CommandInvalid("type", kind, "must be one of jog, stop, estop, set_rate")
     return {"type": "ack", "command": kind}
@@ -131,4 +136,4 @@ async def _receive(telemetry: _Telemetry) -> None:
                 reply = {"type": "error", "status": 422, "detail": exc.msg}
             except CommandRejected as exc:
                 reply = {"type": "error", "status": 409, "detail": exc.detail}
-            await telemetry.send(json.dumps(reply))
+            await telemetry.reply(reply)
