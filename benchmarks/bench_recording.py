@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -58,6 +59,10 @@ def _download(tmp: Path) -> None:
         store.append_samples(sid, i, rows[i : i + 50])
     insert_s = time.perf_counter() - start
     del rows
+    # closed, as a finished run is (an open one would be recovered when the server starts)
+    store.finish_session(
+        sid, state="completed", end_unix_s=time.time(), end_reason="bench", summary={}
+    )
     record = store.get_session(sid)
     size_mb = store.used_bytes() / 1e6
 
@@ -105,13 +110,15 @@ def run() -> None:
 
 
 def _loop_cost(tmp: Path) -> None:
+    from backend.app import build_console
+    from backend.server import new_event_loop  # the service's microsecond-resolution loop
+    from backend.settings import load_settings
+
+    event_loop = new_event_loop()
     try:
-        from backend.app import build_console
-        from backend.settings import load_settings
-    except ImportError as exc:
-        print(f"      (loop cost skipped: {exc})")
-        return
-    asyncio.run(_measure_loop(build_console, load_settings, tmp))
+        event_loop.run_until_complete(_measure_loop(build_console, load_settings, tmp))
+    finally:
+        event_loop.close()
 
 
 async def _measure_loop(build_console, load_settings, tmp: Path) -> None:
@@ -130,22 +137,20 @@ async def _measure_loop(build_console, load_settings, tmp: Path) -> None:
     await loop.start()
     try:
         await asyncio.sleep(1.0)  # settle
-        loop.stats.reset()
-        overruns0 = loop.overruns
+        loop.reset_stats()
         await asyncio.sleep(LOOP_S)
-        base = _stats(loop, loop.overruns - overruns0)
+        base = _stats(loop)
         await asyncio.to_thread(recorder.writer.start)  # recorder.start() minus its listener
         remove = loop.add_tick_listener(timed_listener)
         session_id = await recorder.start_manual("bench")
-        loop.stats.reset()
-        overruns0 = loop.overruns
+        loop.reset_stats()
         await asyncio.sleep(LOOP_S)
-        rec = _stats(loop, loop.overruns - overruns0)
+        rec = _stats(loop)
         remove()
         record = await recorder.stop_manual(session_id)
         await recorder.stop()
     finally:
-        await loop.stop()
+        await loop.close()
     row("loop period p99, not recording (baseline)", base["p99_ms"], "ms")
     row("loop period p99, recording every tick", rec["p99_ms"], "ms")
     row("loop |period error| p99, not recording (baseline)", base["err_p99_ms"], "ms")
@@ -156,15 +161,11 @@ async def _measure_loop(build_console, load_settings, tmp: Path) -> None:
     print(
         f"      overruns {base['overruns']} -> {rec['overruns']}; session {session_id}: "
         f"{record.sample_count if record else '?'} samples committed, "
-        f"{recorder.status.dropped_samples} dropped, {len(cost_s)} offered twice "
-        "(recorder + timed listener)"
+        f"{recorder.status.dropped_samples} dropped, of {len(cost_s)} ticks; "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     )
 
 
-def _stats(loop, overruns: int) -> dict[str, float]:
-    s = loop.stats
-    return {
-        "p99_ms": s.quantile_s(0.99) * 1e3,
-        "err_p99_ms": s.error_quantile_s(0.99) * 1e3,
-        "overruns": overruns,
-    }
+def _stats(loop) -> dict[str, float]:
+    s = loop.stats.summary()
+    return {"p99_ms": s.p99_s * 1e3, "err_p99_ms": s.error_p99_s * 1e3, "overruns": loop.overruns}

@@ -160,7 +160,10 @@ class Recorder:
         """The store for reads and deletes; :class:`StoreUnavailable` when it cannot be used."""
         store = self.writer.store
         if store is None:
-            raise StoreUnavailable(self.writer.status.error or "recording store is not open")
+            raise StoreUnavailable(
+                self.writer.status.error
+                or "recording store is not open yet (recovering interrupted sessions)"
+            )
         return store
 
     @property
