@@ -3,7 +3,8 @@
 Per tick (paper Fig. 6, the dual loop, with the board closing the inner speed loops):
 
 1. ``board.exchange`` sends the previous tick's speed references and reads the sliders,
-2. forward kinematics (Eq. 10, ``check_limits=False`` so an overshoot is reported, not raised),
+2. forward kinematics (Eq. 10, ``check_limits=False`` so an overshoot is reported, not raised;
+   through the simulator's table inside the envelope, see :meth:`ControlLoop._forward`),
 3. the reference moves one period (goto/jog/stop ramps from :mod:`pedestal_core.setpoint`,
    or a trajectory's ``sample``),
 4. the outer attitude controller (none | PI | FPI, Eqs. 16-17) per axis on the error, added to
@@ -52,7 +53,9 @@ from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, Bo
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward
+from pedestal_core.plant import table_lookup
 from pedestal_core.setpoint import AxisSetpoint, toward_position, toward_rate
+from pedestal_core.simulate import KinematicsTable
 
 log = logging.getLogger(__name__)
 
@@ -234,6 +237,12 @@ class ControlLoop:
         self._trajectory_t0 = 0.0
         self._approach_arrived_s: float | None = None
         self._measured: tuple[float, float] = (math.nan, math.nan)
+        self._k = 0.5
+        self._kin = KinematicsTable.build(geometry)
+        x0, dx = self._kin.pitch_rad[0], self._kin.pitch_rad[1]
+        n = len(self._kin.pitch_rad) - 2
+        self._kin_theta_lo = x0 + dx  # strictly inside: the table's ends hold outside
+        self._kin_theta_hi = x0 + (n - 2) * dx
         self.on_trajectory_end: Callable[[str, str, float], None] | None = None
         """Called ``(id, "completed" | "stopped", elapsed_s)`` when a trajectory ends."""
 
@@ -416,19 +425,33 @@ class ControlLoop:
         self._command = self._control(t_s, fb)
         self._publish(t_s, period_s, fb)
 
+    def _forward(self, theta1_deg: float, theta2_deg: float) -> tuple[float, float, float]:
+        """Eq. 10 and Eq. 12 at the measured sliders: (pitch_deg, azimuth_deg, dtheta/dpitch).
+
+        Inside the envelope (widened) through the simulator's table of Eqs. 10 and 12
+        (:class:`pedestal_core.simulate.KinematicsTable`, 20,001 points; pitch within 2e-7 deg,
+        dtheta/dpitch within 3e-9 of the exact solution) at a few microseconds, where the exact
+        numpy functions cost hundreds on scalars; outside it the exact ones, which refuse a
+        slider pair no pose reaches (raising :class:`KinematicsError`)."""
+        theta = math.radians(0.5 * (theta1_deg - theta2_deg))
+        azimuth_deg = 0.5 * (theta1_deg + theta2_deg)
+        if self._kin_theta_lo < theta < self._kin_theta_hi:
+            pitch = table_lookup(self._kin.pitch_rad, theta)
+            return math.degrees(pitch), azimuth_deg, table_lookup(self._kin.dtheta_dpitch, theta)
+        pitch, azimuth = forward(
+            math.radians(theta1_deg), math.radians(theta2_deg), self.geometry, check_limits=False
+        )
+        k = float(dtheta_dpitch(pitch, self.geometry, check_limits=False))
+        return math.degrees(pitch), math.degrees(azimuth), k
+
     def _update_measured(self, fb: BoardFeedback) -> None:
         try:
-            pitch, azimuth = forward(
-                math.radians(fb.theta1_deg),
-                math.radians(fb.theta2_deg),
-                self.geometry,
-                check_limits=False,
-            )
+            pitch, azimuth, self._k = self._forward(fb.theta1_deg, fb.theta2_deg)
         except KinematicsError as exc:
             self._measured = (math.nan, math.nan)
             self._fault(f"kinematics: {exc}")
             return
-        self._measured = (math.degrees(pitch), math.degrees(azimuth))
+        self._measured = (pitch, azimuth)
         env = self.geometry.envelope
         p, a = self._measured
         m = ENVELOPE_MARGIN_DEG
@@ -528,11 +551,7 @@ class ControlLoop:
         if self.mode not in ("jog", "goto", "trajectory", "hold"):
             return DISABLED
         pitch, azimuth = self._measured
-        try:
-            k = float(dtheta_dpitch(math.radians(pitch), self.geometry, check_limits=False))
-        except KinematicsError as exc:
-            self._fault(f"kinematics: {exc}")
-            return DISABLED
+        k = self._k
         # Fig. 6 outer loop + Eq. 14 (inverse Jacobian) -> slider speed references
         s1, s2 = self._controller.step(
             pitch_ref_deg=self._pitch.pos,

@@ -185,3 +185,15 @@ def test_stop_during_a_goto_decelerates_and_holds_short_of_the_goal(console):
         # it slowed down (10 deg/s at 40 deg/s^2 takes 1.25 deg), neither instantly nor to the goal
         assert moving["pitch_deg"] < target["pitch_deg"] < 85.0 - 5
         wait_for(lambda: abs(http.get("/state").json()["pitch_deg"] - target["pitch_deg"]) < 0.2)
+
+
+def test_the_reported_pose_is_eq10_forward_kinematics_of_the_reported_sliders(console):
+    from pedestal_core.kinematics import forward
+
+    with console.client() as http:
+        http.post("/goto", json={"pitch_deg": 71.0, "azimuth_deg": -12.0})
+        wait_for(lambda: http.get("/state").json()["mode"] == "hold")
+        state = http.get("/state").json()
+    pitch, azimuth = forward(math.radians(state["theta1_deg"]), math.radians(state["theta2_deg"]))
+    assert abs(math.degrees(pitch) - state["pitch_deg"]) < 1e-6
+    assert abs(math.degrees(azimuth) - state["azimuth_deg"]) < 1e-9
