@@ -34,6 +34,7 @@ from backend.services.controller import ControllerService
 from backend.services.limits import motion_limits
 from backend.settings import Settings, check_exposure
 from backend.sky import run_sky
+from backend.viewer.server import run_viewer
 from pedestal_core.geometry import TABLE_IV, Geometry, load_geometry
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,7 @@ async def _run_control_loop(console: Console) -> AsyncIterator[ControlLoop]:
 COMPONENTS: list[Component] = [
     Component("control_loop", _run_control_loop),
     Component("recorder", run_recorder),
+    Component("viewer", run_viewer),
     Component("sky", run_sky),
 ]
 """Started in this order, stopped in reverse; add one line per part of the service."""

@@ -144,6 +144,14 @@ class Settings(BaseModel):
         description="satellite tracking leads the target by the loop's lag (0.5 s simulated)",
     )
     log_level: Literal["debug", "info", "warning", "error"] = Field("info")
+    viser: bool = Field(True, description="serve the live 3D view (viser); off with --no-viser")
+    viser_port: int = Field(
+        8080,
+        ge=0,
+        le=65535,
+        description="port of the 3D view (viser's default 8080; 0: any free port; if taken, "
+        "viser takes the next free one; GET /api/v1/config reports the port bound)",
+    )
 
     _sources: dict[str, Source] = PrivateAttr(default_factory=dict)
 

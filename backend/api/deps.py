@@ -20,6 +20,7 @@ from backend.recording.recorder import Recorder
 from backend.services.commands import CommandService
 from backend.settings import Settings
 from backend.sky import Sky
+from backend.viewer.server import Viewer
 
 
 async def get_console(conn: HTTPConnection) -> Console:
@@ -34,9 +35,15 @@ async def get_settings(conn: HTTPConnection) -> Settings:
     return conn.app.state.settings
 
 
+async def get_viewer(conn: HTTPConnection) -> Viewer | None:
+    """The running 3D view, or None when it is off (``--no-viser``) or not started yet."""
+    return getattr(conn.app.state, "viewer", None)
+
+
 ConsoleDep = Annotated[Console, Depends(get_console)]
 CommandsDep = Annotated[CommandService, Depends(get_commands)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+ViewerDep = Annotated[Viewer | None, Depends(get_viewer)]
 
 
 async def get_sky(conn: HTTPConnection) -> Sky:

@@ -22,6 +22,8 @@ FLAGS: dict[str, str] = {
     "data_dir": "--data-dir",
     "token": "--token",
     "config": "--config",
+    "viser_port": "--viser-port",
+    "viser": "--no-viser",
     "rotctld_port": "--rotctld-port",
     "rotctld": "--no-rotctld",
 }
@@ -41,6 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data-dir", metavar="DIR", help="data directory (default ./data)")
     p.add_argument("--token", metavar="TOKEN", help="bearer token the API requires")
     p.add_argument("--config", metavar="FILE", help="settings TOML file")
+    p.add_argument(
+        "--viser-port", type=int, metavar="N", help="3D view port (default 8080; 0: any free)"
+    )
+    p.add_argument(
+        "--no-viser", dest="viser", action="store_const", const=False, help="no 3D view"
+    )
     p.add_argument("--rotctld-port", type=int, metavar="N", help="rotctld port (default 4533)")
     p.add_argument(
         "--no-rotctld", dest="rotctld", action="store_const", const=False, help="no rotctld"

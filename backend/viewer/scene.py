@@ -101,6 +101,9 @@ def _yield_gil() -> None:
     time.sleep(0)
 
 
+_LABEL_LIFT = _vec_mm(0.0, 0.0, 14.0)
+"""Slider labels float this far above the ball joint."""
+
 _ALONG_X = SO3.from_y_radians(math.pi / 2.0).wxyz
 """Turns a node's local z axis (a cylinder's axis) onto x."""
 
@@ -277,19 +280,6 @@ def _add_mechanism(
 
     slider_d, ball_d = slider("slider_d", s.slider_d)
     slider_a, ball_a = slider("slider_a", s.slider_a)
-    if not ghost:
-        scene.add_label(
-            f"{root}/slider_d/label",
-            "D (theta1)",
-            position=_vec_mm(0, 0, 14),
-            anchor="bottom-center",
-        )
-        scene.add_label(
-            f"{root}/slider_a/label",
-            "A (theta2)",
-            position=_vec_mm(0, 0, 14),
-            anchor="bottom-center",
-        )
     zero = np.zeros(3)
     up = np.array([0.0, 0.0, g.L_mm])
     rod_d = segment(f"{root}/rod_d", zero, up, s.rod_radius_mm, s.slider_d)
@@ -404,6 +394,12 @@ class MechanismScene:
             self.actual = _add_mechanism(scene, "/actual", self.geometry, self.style, ghost=False)
             self.ghost = _add_mechanism(scene, "/ghost", self.geometry, self.style, ghost=True)
             self.ghost.root.visible = False
+            # Top-level labels placed each frame: viser 1.1.1's browser client leaves a label
+            # where it first drew it when only its parent moves (seen in the screenshot test).
+            self.slider_labels = (
+                scene.add_label("/labels/slider_d", "D (theta1)", anchor="bottom-center"),
+                scene.add_label("/labels/slider_a", "A (theta2)", anchor="bottom-center"),
+            )
             rest = mechanism_poses(0.0, 0.0, self.geometry)
             for nodes in (self.actual, self.ghost):
                 nodes.place_fixed(rest)
@@ -421,8 +417,8 @@ class MechanismScene:
             )
         self.state = SceneState()
         camera = self.server.initial_camera
-        camera.position = (0.30, -0.40, 0.27)
-        camera.look_at = (0.0, 0.0, 0.08)
+        camera.position = (0.25, -0.33, 0.23)
+        camera.look_at = (0.0, 0.0, 0.09)
         camera.up = (0.0, 0.0, 1.0)
 
     def show(
@@ -450,6 +446,10 @@ class MechanismScene:
         with self.server.atomic():
             if actual is not None:
                 self.actual.set_poses(actual)
+                for label, slider in zip(
+                    self.slider_labels, (actual.slider_d, actual.slider_a), strict=True
+                ):
+                    label.position = slider.position + _LABEL_LIFT
                 _yield_gil()
                 if self.trail.add(actual.boresight):
                     points, colors = self.trail.segments()

@@ -12,6 +12,7 @@ import { initSessions } from "./sessions.js";
 import { initStatus } from "./status.js";
 import { Telemetry } from "./telemetry.js";
 import { initTrajectory } from "./trajectory.js";
+import { initView3d } from "./view3d.js";
 
 const telemetry = new Telemetry({ rateHz: 50 });
 const config = new Config(telemetry);
@@ -24,6 +25,7 @@ initTrajectory(telemetry);
 initController(telemetry);
 initSessions(telemetry);
 initPasses(telemetry);
+initView3d(config);
 
 // Exposed for a curious operator's devtools console; nothing depends on it.
 window.pedestal = { telemetry, config };

@@ -19,11 +19,18 @@ from typing import Any
 
 import httpx
 import pytest
+from fastapi import FastAPI
 
 from backend.server import ConsoleServer, make_server, new_event_loop
 from backend.settings import Settings, load_settings
 
-TEST_DEFAULTS: dict[str, Any] = {"host": "127.0.0.1", "port": 0, "rotctld_port": 0}
+TEST_DEFAULTS: dict[str, Any] = {
+    "host": "127.0.0.1",
+    "port": 0,
+    "rotctld_port": 0,
+    "viser": False,  # the 3D view's tests turn it on (viser=True, viser_port=0)
+    "viser_port": 0,
+}
 """Settings every test server starts with (add a line to switch a component off in tests)."""
 
 START_TIMEOUT_S = 180.0
@@ -34,6 +41,8 @@ START_TIMEOUT_S = 180.0
 class RunningConsole:
     base_url: str
     settings: Settings
+    app: FastAPI
+    """The app in this process: ``app.state.<component>`` for tests that look inside."""
 
     @property
     def api(self) -> str:
@@ -74,7 +83,7 @@ def run_console(data_dir: Path, **settings: Any) -> Iterator[RunningConsole]:
         thread.join(10)
         raise RuntimeError(f"console server did not start: {errors or 'timeout'}")
     try:
-        yield RunningConsole(base_url=server.base_url, settings=config)
+        yield RunningConsole(base_url=server.base_url, settings=config, app=server.config.app)
     finally:
         server.should_exit = True
         thread.join(30)

@@ -6,11 +6,16 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 from fastapi import APIRouter
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
-from backend.api.deps import ConsoleDep
+from backend.api.deps import ConsoleDep, ViewerDep
 
 router = APIRouter(tags=["config"])
+
+
+class ViserPublic(BaseModel):
+    enabled: bool = Field(description="false when the service runs with --no-viser")
+    port: int | None = Field(description="the port the 3D view is bound to (null when off)")
 
 
 class ConfigPublic(BaseModel):
@@ -20,6 +25,7 @@ class ConfigPublic(BaseModel):
     rates: dict[str, float]
     board: str
     versions: dict[str, str]
+    viser: ViserPublic
 
 
 def _version(package: str) -> str:
@@ -30,7 +36,7 @@ def _version(package: str) -> str:
 
 
 @router.get("/config")
-async def read_config(console: ConsoleDep) -> ConfigPublic:
+async def read_config(console: ConsoleDep, viewer: ViewerDep) -> ConfigPublic:
     g: dict[str, Any] = console.geometry.as_dict()
     limits = console.commands.limits
     s = console.settings
@@ -51,6 +57,8 @@ async def read_config(console: ConsoleDep) -> ConfigPublic:
         },
         board=s.board,
         versions={
-            name: _version(name) for name in ("pedestal", "fastapi", "numba", "numpy", "uvicorn")
+            name: _version(name)
+            for name in ("pedestal", "fastapi", "numba", "numpy", "uvicorn", "viser")
         },
+        viser=ViserPublic(enabled=viewer is not None, port=None if viewer is None else viewer.port),
     )

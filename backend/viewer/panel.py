@@ -1,0 +1,136 @@
+"""The viser GUI panel beside the 3D view: the live numbers and a go-to.
+
+The go-to and stop buttons call the same :class:`~backend.services.commands.CommandService`
+coroutines as the REST routes (``source="viser"``), scheduled onto the service's event loop
+with ``asyncio.run_coroutine_threadsafe``: viser runs button callbacks on its own thread pool,
+and the command service must only be entered from the loop it lives on. There is no other
+path from this panel to the motors. Refusals (409) and bad values (422) are shown in the
+panel with the service's own message.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Coroutine
+from typing import Any
+
+import viser
+
+from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.services.state import StatePublic
+from pedestal_core.geometry import Geometry
+
+log = logging.getLogger(__name__)
+
+COMMAND_TIMEOUT_S = 5.0
+"""How long a button waits for the command service to accept or refuse a command."""
+
+
+def state_markdown(state: StatePublic) -> str:
+    """The panel's numbers as a small markdown table (degrees, as on the dashboard)."""
+    target, goal = state.target, state.goal
+    rows = [
+        ("mode", state.mode),
+        ("pitch", f"{state.pitch_deg:.2f} deg"),
+        ("azimuth", f"{state.azimuth_deg:.2f} deg"),
+        ("theta1 (D)", f"{state.theta1_deg:.2f} deg"),
+        ("theta2 (A)", f"{state.theta2_deg:.2f} deg"),
+        (
+            "target",
+            "none" if target is None else f"{target.pitch_deg:.2f} / {target.azimuth_deg:.2f} deg",
+        ),
+        (
+            "goal",
+            "none" if goal is None else f"{goal.pitch_deg:.2f} / {goal.azimuth_deg:.2f} deg",
+        ),
+    ]
+    if state.error is not None:
+        rows.append(("error", f"{state.error.pitch_deg:+.3f} / {state.error.azimuth_deg:+.3f} deg"))
+    if state.faults:
+        rows.append(("faults", "; ".join(state.faults)))
+    body = "\n".join(f"| {name} | {value} |" for name, value in rows)
+    return "| | |\n|---|---|\n" + body
+
+
+class ViewerPanel:
+    """Numbers and go-to in viser's control panel; commands go to ``commands`` only."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        *,
+        commands: CommandService,
+        geometry: Geometry,
+        service_loop: asyncio.AbstractEventLoop,
+        allow_commands: bool,
+    ) -> None:
+        self._commands = commands
+        self._service_loop = service_loop
+        env = geometry.envelope
+        gui = server.gui
+        with gui.add_folder("Go to"):
+            self.pitch = gui.add_number(
+                "pitch (deg)",
+                45.0,
+                min=env.pitch_min_deg,
+                max=env.pitch_max_deg,
+                step=0.1,
+                disabled=not allow_commands,
+            )
+            self.azimuth = gui.add_number(
+                "azimuth (deg)",
+                0.0,
+                min=env.azimuth_min_deg,
+                max=env.azimuth_max_deg,
+                step=0.1,
+                disabled=not allow_commands,
+            )
+            self.goto_button = gui.add_button("Go to", disabled=not allow_commands)
+            self.stop_button = gui.add_button("Stop", color="red", disabled=not allow_commands)
+            self.status = gui.add_markdown(
+                ""
+                if allow_commands
+                else "Commands are off: this view is served beyond loopback without a token."
+            )
+        # Below the go-to, so that the numbers re-flowing as they change never move a button.
+        with gui.add_folder("Pedestal"):
+            self.numbers = gui.add_markdown("waiting for the control loop")
+        self._last_numbers = ""
+        if allow_commands:
+            self.goto_button.on_click(lambda _event: self.goto())
+            self.stop_button.on_click(lambda _event: self.stop())
+
+    def show(self, state: StatePublic) -> None:
+        """Refresh the numbers (sends only when the rounded text changed)."""
+        text = state_markdown(state)
+        if text != self._last_numbers:
+            self.numbers.content = text
+            self._last_numbers = text
+
+    def goto(self) -> str:
+        """Send the panel's pitch and azimuth to ``CommandService.goto``; returns the status."""
+        pitch, azimuth = float(self.pitch.value), float(self.azimuth.value)
+        return self._send(
+            self._commands.goto(pitch, azimuth, source="viser"),
+            f"goto {pitch:.2f} / {azimuth:.2f} deg accepted",
+        )
+
+    def stop(self) -> str:
+        return self._send(self._commands.stop(source="viser"), "stop accepted")
+
+    def _send(self, command: Coroutine[Any, Any, None], accepted: str) -> str:
+        future = asyncio.run_coroutine_threadsafe(command, self._service_loop)
+        try:
+            future.result(timeout=COMMAND_TIMEOUT_S)
+            status = accepted
+        except CommandRejected as exc:
+            status = f"refused (409): {exc.detail}"
+        except CommandInvalid as exc:
+            status = f"invalid (422): {exc.msg}"
+        except TimeoutError:
+            future.cancel()
+            status = f"no answer from the command service within {COMMAND_TIMEOUT_S:g} s"
+        log.info("viser panel: %s", status)
+        self.status.content = status
+        return status

@@ -1,0 +1,120 @@
+"""What the live 3D view costs the control loop: the loop's period p99 (200 Hz, a paper-exp
+trajectory running) with the view refreshing at 30 Hz and two viser clients connected, against
+the same service started with ``--no-viser`` (the baseline, measured in the same run).
+
+The service runs as its own process (``pedestal serve``); the viser clients are WebSocket
+connections from this process speaking viser's protocol (subprotocol ``viser-v<version>``) and
+receiving every scene message a browser would, without rendering it, so that a browser's
+WebGL work on this machine's two cores does not blur what the service itself pays.
+``BENCH_VIEWER_S`` sets each measured window (default 20 s).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import httpx
+import viser
+import websockets
+
+from benchmarks.timing import row
+
+WINDOW_S = float(os.environ.get("BENCH_VIEWER_S", "20"))
+VISER_CLIENTS = 2
+START_TIMEOUT_S = 90.0
+
+
+def _serve(data_dir: str, view_flags: list[str]) -> tuple[subprocess.Popen[str], str]:
+    """``pedestal serve`` on free ports; returns the process and its API base URL."""
+    cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--data-dir", data_dir]
+    proc = subprocess.Popen(
+        [*cmd, "--no-rotctld", *view_flags],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    deadline = time.monotonic() + START_TIMEOUT_S
+    assert proc.stdout is not None
+    while time.monotonic() < deadline and (line := proc.stdout.readline()):
+        if match := re.search(r"pedestal console on (http://[0-9.:]+)", line):
+            return proc, match.group(1) + "/api/v1"
+    proc.kill()
+    raise RuntimeError(f"pedestal serve {' '.join(view_flags)} did not start")
+
+
+async def _viser_client(url: str, stop: asyncio.Event, received: list[int], i: int) -> None:
+    protocol = websockets.Subprotocol(f"viser-v{viser.__version__}")
+    async with websockets.connect(url, subprotocols=[protocol], max_size=None) as ws:
+        while not stop.is_set():
+            try:
+                message = await asyncio.wait_for(ws.recv(), 0.5)
+            except TimeoutError:
+                continue
+            received[i] += len(message)
+
+
+async def _window(api: str, *, viser_clients: int) -> tuple[dict, list[int]]:
+    async with httpx.AsyncClient(base_url=api, timeout=30.0) as http:
+        spec = {"kind": "paper-exp", "duration_s": WINDOW_S + 60}
+        tid = (await http.post("/trajectories", json=spec)).json()["id"]
+        (await http.post(f"/trajectories/{tid}/start")).raise_for_status()
+        while (await http.get(f"/trajectories/{tid}")).json()["status"] != "running":
+            await asyncio.sleep(0.2)  # the approach move to Eq. 25's first pose
+        stop = asyncio.Event()
+        received = [0] * viser_clients
+        tasks = []
+        if viser_clients:
+            port = (await http.get("/config")).json()["viser"]["port"]
+            tasks = [
+                asyncio.create_task(_viser_client(f"ws://127.0.0.1:{port}", stop, received, i))
+                for i in range(viser_clients)
+            ]
+            await asyncio.sleep(2.0)  # clients connected and the scene replayed to them
+        (await http.post("/loop/stats/reset")).raise_for_status()
+        start = list(received)
+        await asyncio.sleep(WINDOW_S)
+        loop_stats = (await http.get("/state")).json()["loop"]
+        stop.set()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        return loop_stats, [r - s for r, s in zip(received, start, strict=True)]
+
+
+def _measure(view_flags: list[str], viser_clients: int) -> tuple[dict, list[int]]:
+    with tempfile.TemporaryDirectory() as data_dir:
+        proc, api = _serve(data_dir, view_flags)
+        try:
+            return asyncio.run(_window(api, viser_clients=viser_clients))
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def run() -> None:
+    base, _ = _measure(["--no-viser"], 0)
+    view, received = _measure(["--viser-port", "0"], VISER_CLIENTS)
+    print(f"   {WINDOW_S:g} s windows at 200 Hz, a paper-exp trajectory running", flush=True)
+    label = f"view at 30 Hz + {VISER_CLIENTS} viser clients"
+    for key, name in (
+        ("period_p50_ms", "loop period p50"),
+        ("period_p99_ms", "loop period p99"),
+        ("period_max_ms", "loop period max"),
+        ("period_error_p99_ms", "loop period error p99"),
+    ):
+        row(f"{name}, --no-viser (baseline)", base[key], "ms")
+        row(f"{name}, {label}", view[key], "ms", base[key])
+    row("overruns, --no-viser (baseline)", base["overruns"], "ticks")
+    row(f"overruns, {label}", view["overruns"], "ticks")
+    row("viser traffic per client", min(received) / WINDOW_S / 1e3, "kB/s")
+
+
+if __name__ == "__main__":
+    run()
