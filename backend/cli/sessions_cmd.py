@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import closing
 from pathlib import Path
 
 from backend.cli import CliError
@@ -80,11 +81,8 @@ def _fmt(value: float | None, spec: str = ".4g") -> str:
 
 def _list(args: argparse.Namespace) -> int:
     _check_page(args)
-    store = _open(args)
-    try:
+    with closing(_open(args)) as store:
         total, records = store.list_sessions(offset=args.offset, limit=args.limit)
-    finally:
-        store.close()
     if args.json:
         print(json.dumps({"total": total, "items": [session_dict(r) for r in records]}))
         return 0
@@ -104,11 +102,8 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    store = _open(args)
-    try:
+    with closing(_open(args)) as store:
         record = _get(store, args.id)
-    finally:
-        store.close()
     data = session_dict(record)
     if args.json:
         print(json.dumps(data))
@@ -145,8 +140,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    store = _open(args)
-    try:
+    with closing(_open(args)) as store:
         record = _get(store, args.id)
         chunks = iter_export(store, record, args.format)
         if args.out == "-":
@@ -164,8 +158,6 @@ def _export(args: argparse.Namespace) -> int:
         except OSError as exc:
             partial.unlink(missing_ok=True)
             raise CliError(f"argument --out: {out}: {exc.strerror or exc}") from exc
-    finally:
-        store.close()
     sys.stderr.write(
         f"wrote {record.sample_count} samples of session {record.id} to {out} "
         f"(suggested name {file_name(record, args.format)})\n"

@@ -3,23 +3,12 @@ through the queue, and a store that cannot be written is reported, never raised 
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from backend.recording.store import SessionMeta, SessionStore, StoreUnavailable
 from backend.recording.writer import SessionWriter
+from tests.backend.conftest import wait_for
 from tests.backend.test_recording_store import row
-
-
-def wait_for(predicate, timeout_s: float = 20.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError("condition not reached")
 
 
 @pytest.fixture

@@ -64,35 +64,24 @@ def test_show_prints_the_summary(data_dir):
 
 
 def test_export_csv_and_json_write_every_sample(data_dir, tmp_path):
-    csv_path, json_path = tmp_path / "out.csv", tmp_path / "out.json"
-    out = run(
-        "sessions",
-        "--data-dir",
-        str(data_dir),
-        "export",
-        "1",
-        "--format",
-        "csv",
-        "--out",
-        str(csv_path),
-    )
-    assert out.returncode == 0, out.stderr
-    with csv_path.open() as fh:
+    files = {fmt: tmp_path / f"out.{fmt}" for fmt in ("csv", "json")}
+    for fmt, path in files.items():
+        out = run(
+            "sessions",
+            "--data-dir",
+            str(data_dir),
+            "export",
+            "1",
+            "--format",
+            fmt,
+            "--out",
+            str(path),
+        )
+        assert out.returncode == 0, out.stderr
+    with files["csv"].open() as fh:
         lines = list(csv.reader(fh))
     assert lines[0] == list(COLUMN_NAMES) and len(lines) == 1 + 2001
-    out = run(
-        "sessions",
-        "--data-dir",
-        str(data_dir),
-        "export",
-        "1",
-        "--format",
-        "json",
-        "--out",
-        str(json_path),
-    )
-    assert out.returncode == 0, out.stderr
-    assert len(json.loads(json_path.read_text())["samples"]) == 2001
+    assert len(json.loads(files["json"].read_text())["samples"]) == 2001
 
 
 def test_an_unknown_session_exits_2_with_one_line_naming_it(data_dir):
