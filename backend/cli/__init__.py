@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 COMMAND_MODULES: tuple[str, ...] = (
-    "kinematics", "board_emulator", "serve", "fuzzy", "sessions", "simulate", "paper",
+    "kinematics", "board_emulator", "serve", "sessions", "ctl", "fuzzy", "simulate", "paper",
     "tune",
 )
 
