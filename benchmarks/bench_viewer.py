@@ -59,7 +59,14 @@ async def _viser_client(url: str, stop: asyncio.Event, received: list[int], i: i
             received[i] += len(message)
 
 
-async def _window(api: str, *, viser_clients: int) -> tuple[dict, list[int]]:
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far (Linux /proc)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def _window(api: str, pid: int, *, viser_clients: int) -> tuple[dict, list[int], float]:
     async with httpx.AsyncClient(base_url=api, timeout=30.0) as http:
         spec = {"kind": "paper-exp", "duration_s": WINDOW_S + 60}
         tid = (await http.post("/trajectories", json=spec)).json()["id"]
@@ -77,19 +84,20 @@ async def _window(api: str, *, viser_clients: int) -> tuple[dict, list[int]]:
             ]
             await asyncio.sleep(2.0)  # clients connected and the scene replayed to them
         (await http.post("/loop/stats/reset")).raise_for_status()
-        start = list(received)
+        start, cpu_start = list(received), _cpu_s(pid)
         await asyncio.sleep(WINDOW_S)
         loop_stats = (await http.get("/state")).json()["loop"]
+        cpu = (_cpu_s(pid) - cpu_start) / WINDOW_S
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
-        return loop_stats, [r - s for r, s in zip(received, start, strict=True)]
+        return loop_stats, [r - s for r, s in zip(received, start, strict=True)], cpu
 
 
-def _measure(view_flags: list[str], viser_clients: int) -> tuple[dict, list[int]]:
+def _measure(view_flags: list[str], viser_clients: int) -> tuple[dict, list[int], float]:
     with tempfile.TemporaryDirectory() as data_dir:
         proc, api = _serve(data_dir, view_flags)
         try:
-            return asyncio.run(_window(api, viser_clients=viser_clients))
+            return asyncio.run(_window(api, proc.pid, viser_clients=viser_clients))
         finally:
             proc.terminate()
             try:
@@ -99,8 +107,8 @@ def _measure(view_flags: list[str], viser_clients: int) -> tuple[dict, list[int]
 
 
 def run() -> None:
-    base, _ = _measure(["--no-viser"], 0)
-    view, received = _measure(["--viser-port", "0"], VISER_CLIENTS)
+    base, _, base_cpu = _measure(["--no-viser"], 0)
+    view, received, view_cpu = _measure(["--viser-port", "0"], VISER_CLIENTS)
     print(f"   {WINDOW_S:g} s windows at 200 Hz, a paper-exp trajectory running", flush=True)
     label = f"view at 30 Hz + {VISER_CLIENTS} viser clients"
     for key, name in (
@@ -113,6 +121,8 @@ def run() -> None:
         row(f"{name}, {label}", view[key], "ms", base[key])
     row("overruns, --no-viser (baseline)", base["overruns"], "ticks")
     row(f"overruns, {label}", view["overruns"], "ticks")
+    row("service CPU, --no-viser (baseline)", 100 * base_cpu, "% of a core")
+    row(f"service CPU, {label}", 100 * view_cpu, "% of a core")
     row("viser traffic per client", min(received) / WINDOW_S / 1e3, "kB/s")
 
 
