@@ -204,7 +204,7 @@ class CommandService:
         if item is None:
             raise TrajectoryNotFound(trajectory_id)
         self._refuse_in("start_trajectory", "estop", "fault", "trajectory")
-        self._log("start_trajectory", source, id=trajectory_id, name=item.info.name)
+        self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
         self._loop.start_trajectory(item.trajectory, trajectory_id)
         self.trajectories.mark(trajectory_id, "approach", 0.0)
         self._snapshots.invalidate()
