@@ -46,12 +46,18 @@ def file_name(record: SessionRecord, fmt: Format) -> str:
     return f"{slug[:60]}_{day}_session-{record.id}.{fmt}"
 
 
-def iter_csv(store: SessionStore, record: SessionRecord) -> Iterator[str]:
+BATCH_ROWS = 5000
+"""Rows read and formatted at a time: about 1 MB of CSV, a few MB of Python objects."""
+
+
+def iter_csv(
+    store: SessionStore, record: SessionRecord, batch_rows: int = BATCH_ROWS
+) -> Iterator[str]:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMN_NAMES)
     yield buf.getvalue()
-    for batch in store.iter_sample_batches(record.id):
+    for batch in store.iter_sample_batches(record.id, batch_rows):
         buf.seek(0)
         buf.truncate()
         writer.writerows(batch)  # csv writes None as an empty field
@@ -65,11 +71,13 @@ def _json_value(value: object) -> object:
     return value
 
 
-def iter_json(store: SessionStore, record: SessionRecord) -> Iterator[str]:
+def iter_json(
+    store: SessionStore, record: SessionRecord, batch_rows: int = BATCH_ROWS
+) -> Iterator[str]:
     head = {"session": session_dict(record), "columns": list(COLUMN_NAMES), "units": UNITS}
     yield json.dumps(head)[:-1] + ', "samples": ['
     first = True
-    for batch in store.iter_sample_batches(record.id):
+    for batch in store.iter_sample_batches(record.id, batch_rows):
         try:
             text = json.dumps(batch, allow_nan=False)[1:-1]
         except ValueError:  # an infinite value somewhere in the batch
@@ -79,9 +87,11 @@ def iter_json(store: SessionStore, record: SessionRecord) -> Iterator[str]:
     yield "]}"
 
 
-def iter_export(store: SessionStore, record: SessionRecord, fmt: Format) -> Iterator[str]:
+def iter_export(
+    store: SessionStore, record: SessionRecord, fmt: Format, batch_rows: int = BATCH_ROWS
+) -> Iterator[str]:
     if fmt == "csv":
-        return iter_csv(store, record)
+        return iter_csv(store, record, batch_rows)
     if fmt == "json":
-        return iter_json(store, record)
+        return iter_json(store, record, batch_rows)
     raise ValueError(f"format {fmt!r} must be 'csv' or 'json'")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import tracemalloc
 
 import pytest
 
@@ -75,3 +76,31 @@ def test_an_unknown_format_is_refused_by_name(session):
     store, record, _ = session
     with pytest.raises(ValueError, match="'xml'"):
         iter_export(store, record, "xml")
+
+
+def _export_peak_bytes(store: SessionStore, record, fmt: str) -> tuple[int, int]:
+    """(bytes exported, peak Python memory while exporting, chunks thrown away as they come)."""
+    tracemalloc.start()
+    try:
+        total = sum(len(chunk) for chunk in iter_export(store, record, fmt, batch_rows=1000))
+        return total, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_export_memory_does_not_grow_with_the_session_length(tmp_path):
+    store = SessionStore.open(tmp_path)
+    try:
+        records = []
+        for n in (3_000, 9_000):  # 3 and 9 read batches of 1,000 rows
+            sid = store.create_session(SessionMeta(name=f"{n} rows", kind="manual"))
+            store.append_samples(sid, 0, [row(i / 200) for i in range(n)])
+            records.append(store.get_session(sid))
+        for fmt in ("csv", "json"):
+            (short_bytes, short_peak), (long_bytes, long_peak) = (
+                _export_peak_bytes(store, r, fmt) for r in records
+            )
+            assert long_bytes > 2.5 * short_bytes
+            assert long_peak < 1.3 * short_peak, (fmt, short_peak, long_peak)
+    finally:
+        store.close()
