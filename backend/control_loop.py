@@ -50,6 +50,7 @@ from typing import Protocol
 import numpy as np
 
 from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, BoardLinkError
+from backend.logs import event
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward
@@ -123,12 +124,13 @@ class PeriodSummary:
 
 
 class PeriodStats:
-    """Tick period statistics in O(1) per tick: a 10 us histogram up to 40 ms (longer periods
-    land in the last bin) plus the exact maximum. :meth:`summary` is cached for
-    :data:`SUMMARY_REFRESH_S` so that many readers cost one computation."""
+    """Tick period statistics in O(1) per tick: a 10 us histogram up to 200 ms (longer periods
+    land in the last bin, so quantiles saturate there) plus the exact maximum.
+    :meth:`summary` is cached for :data:`SUMMARY_REFRESH_S` so that many readers cost one
+    computation."""
 
     BIN_S = 10e-6
-    BINS = 4_000
+    BINS = 20_000
     SUMMARY_REFRESH_S = 0.2
 
     def __init__(self, period_s: float) -> None:
@@ -214,7 +216,7 @@ class ControlLoop:
         self.stats = PeriodStats(self.period_s)
         self.ticks = 0
         self.overruns = 0
-        self.mode = "idle"
+        self._mode = "idle"
         self.faults: list[str] = []
         self.latest: TickSample | None = None
         self._controller = controller
@@ -248,6 +250,18 @@ class ControlLoop:
 
     # ---- lifecycle -------------------------------------------------------------------
 
+
+    @property
+    def mode(self) -> str:
+        """idle, jog, goto, trajectory, hold, estop or fault."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        if value != self._mode:
+            log.info("mode %s -> %s", self._mode, value,
+                     extra=event("mode", mode=value, previous=self._mode))  # fmt: skip
+            self._mode = value
     async def start(self) -> None:
         """Compile-warm the controller, open the board, read the pose, start the task."""
         warm_up(self._controller)
@@ -472,7 +486,7 @@ class ControlLoop:
                 self.faults.append(reason)
             return
         if self.mode != "fault":
-            log.error("control loop fault: %s", reason)
+            log.error("control loop fault: %s", reason, extra=event("fault", reason=reason))
         self.mode = "fault"
         self._has_reference = False
         self._goal = None
