@@ -28,14 +28,26 @@ from backend.api.security import TokenGuard
 from backend.boards import make_board
 from backend.console import Component, Console
 from backend.control_loop import ControlLoop
+from backend.logs import event
 from backend.recording.component import run_recorder
 from backend.services.commands import CommandService
-from backend.services.controller import ControllerService
+from backend.services.controller import (
+    DEFAULT_PRESET,
+    ControllerConfig,
+    ControllerService,
+    load_controller_setting,
+)
 from backend.services.limits import motion_limits
-from backend.settings import Settings, check_exposure
+from backend.settings import Settings, SettingsError, check_exposure
 from backend.sky import run_sky
 from backend.viewer.server import run_viewer
-from pedestal_core.geometry import TABLE_IV, Geometry, load_geometry
+from pedestal_core.geometry import (
+    TABLE_IV,
+    Geometry,
+    GeometryError,
+    geometry_from_mapping,
+    load_geometry,
+)
 
 log = logging.getLogger(__name__)
 
@@ -62,13 +74,52 @@ COMPONENTS: list[Component] = [
 
 
 def load_console_geometry(settings: Settings) -> Geometry:
-    return load_geometry(settings.geometry_file) if settings.geometry_file else TABLE_IV
+    """Table IV, a geometry file (``geometry_file``), or the config file's [geometry] and
+    [limits] tables; each is checked against the paper's branch (pedestal_core.geometry)."""
+    inline = settings.geometry is not None or settings.limits is not None
+    if settings.geometry_file and inline:
+        raise SettingsError(
+            "geometry_file and the [geometry]/[limits] tables both give a geometry; keep one"
+        )
+    if settings.geometry_file:
+        return load_geometry(settings.geometry_file)
+    if inline:
+        return geometry_from_mapping(
+            {"geometry": settings.geometry or {}, "limits": settings.limits or {}}
+        )
+    return TABLE_IV
+
+
+def startup_controller(settings: Settings) -> tuple[ControllerConfig, str | None]:
+    """The ``controller`` setting read; :class:`SettingsError` names what is wrong with it."""
+    try:
+        return load_controller_setting(settings.controller)
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from None
+
+
+def check_settings(settings: Settings) -> None:
+    """Everything about the settings that can be checked before start-up (``pedestal serve``
+    and ``pedestal config check``): exposure, the geometry file, the controller file."""
+    check_exposure(settings)
+    try:
+        load_console_geometry(settings)
+    except (OSError, GeometryError) as exc:
+        where = (
+            f"geometry_file = {str(settings.geometry_file)!r}"
+            if settings.geometry_file
+            else ("[geometry]/[limits]")
+        )
+        raise SettingsError(f"{where}: {exc}") from None
+    startup_controller(settings)
 
 
 def build_console(settings: Settings) -> Console:
     """Everything the service runs, wired but not started (the lifespan starts it)."""
     geometry = load_console_geometry(settings)
     controller = ControllerService(geometry=geometry, rate_hz=settings.rate_hz)
+    if settings.controller != DEFAULT_PRESET:
+        controller.replace(*startup_controller(settings))
     limits = motion_limits(settings, geometry)
     loop = ControlLoop(
         make_board(settings, geometry),
@@ -102,8 +153,12 @@ def create_app(settings: Settings, *, components: list[Component] | None = None)
                 exposed = await stack.enter_async_context(part.factory(console))
                 setattr(app.state, part.name, exposed)
                 log.info("started %s", part.name)
+            log.info("console started", extra=event(
+                "start", board=settings.board, rate_hz=settings.rate_hz,
+                components=[p.name for p in parts]))  # fmt: skip
             yield
-            log.info("stopping %s", ", ".join(p.name for p in reversed(parts)))
+            log.info("stopping %s", ", ".join(p.name for p in reversed(parts)),
+                     extra=event("stop"))  # fmt: skip
 
     app = FastAPI(
         title="pedestal console",

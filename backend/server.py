@@ -68,6 +68,7 @@ def make_server(
         port=settings.port,
         log_level=log_level or settings.log_level,
         access_log=False,
+        log_config=None,  # logging is configured by backend.logs (text or --log-json)
         ws_ping_interval=20.0,
         # telemetry frames are ~1 kB of JSON on loopback or a LAN: compressing each one for
         # each of 20 clients cost more CPU than the rest of the service (measured, bench_service)

@@ -88,6 +88,16 @@ class Settings(BaseModel):
         None, min_length=8, description="bearer token every API request must carry"
     )
     config: Path | None = Field(None, description="the TOML file these settings were read from")
+    geometry: dict[str, float] | None = Field(
+        None,
+        description="[geometry] table of the config file: R_mm, Rp_mm, d_mm, H0_mm, L_mm, d1_mm "
+        "(paper Table IV where omitted)",
+    )
+    limits: dict[str, float] | None = Field(
+        None,
+        description="[limits] table of the config file: pitch_min_deg, pitch_max_deg, "
+        "azimuth_min_deg, azimuth_max_deg (0..90 and -180..180 where omitted)",
+    )
     geometry_file: Path | None = Field(
         None, description="geometry TOML replacing paper Table IV (see README, Kinematics)"
     )
@@ -143,7 +153,13 @@ class Settings(BaseModel):
         0.5, ge=0, le=5,
         description="satellite tracking leads the target by the loop's lag (0.5 s simulated)",
     )
+    controller: str = Field(
+        "table-iii",
+        description="outer controller at start-up: a preset (table-iii, table-iii-pi, none) or "
+        "the path of a tuned parameter file written by pedestal tune",
+    )
     log_level: Literal["debug", "info", "warning", "error"] = Field("info")
+    log_json: bool = Field(False, description="logs as one JSON object per line (--log-json)")
     viser: bool = Field(True, description="serve the live 3D view (viser); off with --no-viser")
     viser_port: int = Field(
         8080,

@@ -54,6 +54,7 @@ from backend.boards.protocol import (
     encode_frame,
     status_names,
 )
+from backend.logs import event
 
 if TYPE_CHECKING:
     from backend.settings import Settings
@@ -336,7 +337,8 @@ class SerialBoard(Board):
             self._connected = False
             self._drop_port()
         if was_connected:
-            log.warning("serial board: %s", reason)
+            log.warning("serial board: %s", reason,
+                        extra=event("link_lost", board="serial", reason=reason))  # fmt: skip
 
     def _writer(self) -> None:
         while not self._stop.is_set():
@@ -457,6 +459,8 @@ class SerialBoard(Board):
             "serial board on %s: protocol %d, firmware %d.%d, watchdog %d ms",
             self.port_path, info.protocol_version, info.firmware_major, info.firmware_minor,
             info.watchdog_ms,
+            extra=event("link_recovered" if self._counts["connect_attempts"] > 1 else "link_up",
+                        board="serial", port=str(self.port_path)),
         )  # fmt: skip
         return True
 

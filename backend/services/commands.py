@@ -35,6 +35,7 @@ from typing import Any
 from pydantic import BaseModel, Field
 
 from backend.control_loop import ControlLoop
+from backend.logs import event
 from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.limits import MotionLimits
 from backend.services.snapshot import SnapshotCache
@@ -118,7 +119,8 @@ class CommandService:
         return self._loop
 
     def _log(self, command: str, source: str, **values: Any) -> None:
-        log.info("%s from %s %s", command, source, values or "")
+        log.info("%s from %s %s", command, source, values or "",
+                 extra=event("command", command=command, source=source, **values))  # fmt: skip
         if self._on_command is not None:
             self._on_command(command, source, values)
 

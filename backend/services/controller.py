@@ -10,9 +10,11 @@ preset (``{"preset": "table-iii"}``), or a Step 4 tuning file as written by ``pe
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from backend.control_loop import warm_up
 from pedestal_core.control import (
@@ -102,3 +104,59 @@ class ControllerService:
 def preset_config(name: str) -> ControllerConfig:
     """A named preset of :data:`pedestal_core.control.PRESETS`; KeyError if unknown."""
     return ControllerConfig.from_core(PRESETS[name])
+
+
+class ControllerDocumentError(ValueError):
+    """A controller document (preset, configuration or tuning file) that cannot be used."""
+
+    def __init__(self, errors: list[dict[str, Any]]) -> None:
+        self.errors = errors
+        super().__init__("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors))
+
+
+def parse_controller_document(body: dict[str, Any]) -> tuple[ControllerConfig, str | None]:
+    """What PUT /controller and the ``controller`` setting accept: ``{"preset": NAME}``, a
+    configuration as GET /controller shows it, or a ``pedestal tune`` output file (its
+    ``controller`` entry). Returns the configuration and the preset name (None otherwise);
+    raises :class:`ControllerDocumentError` with pydantic-shaped errors naming the field."""
+    if set(body) == {"preset"}:
+        name = body["preset"]
+        if name not in PRESETS:
+            known = ", ".join(sorted(PRESETS))
+            raise ControllerDocumentError(
+                [{"type": "value_error", "loc": ["preset"], "input": name,
+                  "msg": f"preset = {name!r} is unknown; known: {known}"}]
+            )
+        return preset_config(name), name
+    if isinstance(body.get("controller"), dict):
+        body = body["controller"]  # a Step 4 tuning file, accepted as is
+    try:
+        return ControllerConfig.model_validate(body), None
+    except ValidationError as exc:
+        raise ControllerDocumentError(
+            [{**e, "loc": list(e["loc"])} for e in exc.errors(include_context=False)]
+        ) from None
+
+
+def load_controller_setting(value: str) -> tuple[ControllerConfig, str | None]:
+    """The ``controller`` setting: a preset name, or the path of a JSON file that
+    :func:`parse_controller_document` accepts. ``ValueError`` says what is wrong with it."""
+    if value in PRESETS:
+        return preset_config(value), value
+    path = Path(value)
+    try:
+        body = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        known = ", ".join(sorted(PRESETS))
+        raise ValueError(
+            f"controller = {value!r} is neither a preset ({known}) nor a readable file: "
+            f"{exc.strerror or exc}"
+        ) from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"controller = {value!r}: the file is not JSON: {exc}") from None
+    if not isinstance(body, dict):
+        raise ValueError(f"controller = {value!r}: the file must hold a JSON object")
+    try:
+        return parse_controller_document(body)
+    except ControllerDocumentError as exc:
+        raise ValueError(f"controller = {value!r}: {exc}") from None

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, HTTPException
+from fastapi import APIRouter, Body
 from fastapi.exceptions import RequestValidationError
-from pydantic import ValidationError
 
 from backend.api.deps import CommandsDep
-from backend.services.controller import PRESETS, ControllerConfig, preset_config
+from backend.services.controller import (
+    ControllerConfig,
+    ControllerDocumentError,
+    parse_controller_document,
+)
 
 router = APIRouter(tags=["controller"])
 
@@ -20,22 +23,11 @@ async def read_controller(commands: CommandsDep) -> ControllerConfig:
 
 
 def _parse(body: dict[str, Any]) -> tuple[ControllerConfig, str | None]:
-    if set(body) == {"preset"}:
-        name = body["preset"]
-        if name not in PRESETS:
-            raise HTTPException(
-                422,
-                [{"type": "value_error", "loc": ["body", "preset"], "input": name,
-                  "msg": f"preset = {name!r} is unknown; known: {', '.join(sorted(PRESETS))}"}],
-            )
-        return preset_config(name), name
-    if "controller" in body and isinstance(body["controller"], dict):
-        body = body["controller"]  # a Step 4 tuning file, accepted as is
     try:
-        return ControllerConfig.model_validate(body), None
-    except ValidationError as exc:
+        return parse_controller_document(body)
+    except ControllerDocumentError as exc:
         raise RequestValidationError(
-            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_context=False)]
+            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors]
         ) from None
 
 
