@@ -48,10 +48,11 @@ class SimulatedBoard(Board):
     async def _open(self) -> None:
         from pedestal_core.drive import SpeedLoopDrive
 
-        theta1, theta2 = inverse(
+        theta1, theta2 = inverse(  # like a real pedestal, it may rest outside the envelope
             math.radians(self._start_pitch_deg),
             math.radians(self._start_azimuth_deg),
             self._geometry,
+            check_limits=False,
         )
         self._drive = SpeedLoopDrive(geometry=self._geometry, seed=self._seed)
         self._drive.reset(theta1_deg=math.degrees(theta1), theta2_deg=math.degrees(theta2))
