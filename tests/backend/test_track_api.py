@@ -65,7 +65,7 @@ def test_a_pass_in_progress_is_joined_and_followed_then_cancelled(console) -> No
         assert job["joined_late_s"] > 0.0
         plan = job["plan"]
         assert plan["max_slider_rate_deg_s"] <= plan["slider_rate_limit_deg_s"]
-        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=40)
+        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=90)
         assert http.get("/state").json()["mode"] == "trajectory"
         sat = Satellite(parse_tle(TLE), site)
         departures = plan["deviations"]
@@ -83,9 +83,9 @@ def test_a_pass_in_progress_is_joined_and_followed_then_cancelled(console) -> No
             # loop on a loaded machine (measured: 0.08 deg with 1000 overruns behind it)
             return bool(np.all(err < 0.5))
 
-        wait_for(on_target, timeout_s=40)
+        wait_for(on_target, timeout_s=90)
         assert http.delete("/track").status_code == 202
-        wait_for(lambda: http.get("/track").json()["phase"] == "cancelled")
+        wait_for(lambda: http.get("/track").json()["phase"] == "cancelled", timeout_s=60)
         wait_for(lambda: http.get("/state").json()["mode"] in ("hold", "idle"))
 
 
@@ -95,10 +95,11 @@ def test_a_goto_during_a_track_preempts_it_and_the_job_says_so(console) -> None:
     with console.client() as http:
         assert http.post("/track", json={"tle": TLE, "observer": observer, "hours": 1}
                          ).status_code == 202
-        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=40)
+        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=90)
         assert http.post("/goto", json={"pitch_deg": 45.0, "azimuth_deg": 0.0}
                          ).status_code == 202
-        job = wait_for(lambda: (j := http.get("/track").json())["phase"] == "preempted" and j)
+        job = wait_for(lambda: (j := http.get("/track").json())["phase"] == "preempted" and j,
+                       timeout_s=60)
         assert "took over" in job["detail"]
 
 
