@@ -179,6 +179,9 @@ export function initTrajectory(telemetry) {
         `check passed: ${info.name ?? kindSelect.value}, duration ${fmtDuration(info.duration_s)} (id ${info.id})`, "ok");
       preview = drawPreview(previewBox, preview, info.preview);
     } catch (err) {
+      preview?.destroy();
+      preview = null;
+      previewBox.textContent = "no preview: the check failed";
       const rest = showParamErrors(err);
       showMessage("traj-check-result", `check failed (${err.status ?? "network"}): ${rest.length ? rest.join("; ") : err.message}`, "bad");
     }
@@ -199,6 +202,21 @@ export function initTrajectory(telemetry) {
       await api("/stop", { method: "POST" });
     } catch (err) {
       showMessage("traj-check-result", `stop failed: ${err.message}`, "bad");
+    }
+  });
+
+  // A restarted server has forgotten its trajectories: after a reconnection, ask whether the
+  // checked one is still there, and if not, have it checked again before it can start.
+  telemetry.on("connected", async () => {
+    const id = checked?.id;
+    if (!id) return;
+    try {
+      await api(`/trajectories/${encodeURIComponent(id)}`);
+    } catch (err) {
+      if (checked?.id === id && err.status === 404) {
+        invalidate();
+        showMessage("traj-check-result", "the server restarted: check the trajectory again");
+      }
     }
   });
 
@@ -250,6 +268,7 @@ function renderProgress(trajectory, last, mode) {
 /** Plot the preview the server returned: pitch and azimuth against time. */
 function drawPreview(box, chart, previewData) {
   if (!previewData) {
+    chart?.destroy();
     box.textContent = "the server sent no preview";
     return null;
   }

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import Browser, ConsoleMessage, Page, sync_playwright
+from playwright.sync_api import Browser, ConsoleMessage, Page, expect, sync_playwright
 
 CHROMIUM = os.environ.get("PEDESTAL_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
@@ -26,6 +26,11 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+EXPECT_TIMEOUT_MS = 15_000
+"""How long an ``expect`` waits for the page before failing: a bound against hanging on a
+loaded machine (2 cores shared with other test runs), not a timing requirement."""
+
+expect.set_options(timeout=EXPECT_TIMEOUT_MS)
 
 
 def _chromium_or_skip() -> str:

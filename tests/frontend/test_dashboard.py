@@ -288,6 +288,7 @@ def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
     expect(page.locator("#traj-preview canvas")).to_have_count(1)
     expect(page.locator("#traj-start")).to_be_enabled()
     page.click("#traj-start")
+    expect(page.locator("#traj-check-result")).to_have_text("started sine")
     expect(page.locator("#mode-text")).to_have_text("trajectory")
     progress_text = re.compile(r"sine: \d+ %, 0:\d\d left")
     expect(page.locator("#traj-progress-text")).to_contain_text(progress_text)
@@ -374,6 +375,9 @@ def test_the_banner_shows_while_the_server_restarts_then_the_true_state(
     with run_console(tmp_path / "first", **SERVER_SETTINGS) as first:
         port = int(first.base_url.rsplit(":", 1)[1])
         page, _ = open_dashboard(browser, first)
+        page.select_option("#traj-kind", "paper-exp")
+        page.click("#traj-check")
+        expect(page.locator("#traj-check-result")).to_contain_text("check passed: paper-exp")
         goto_via_form(page, 30, 20, 19)
         wait_for_readout(page, "ro-pitch", 30, 0.2)
     # The server is gone: the banner says so and no number is left on show.
@@ -387,6 +391,11 @@ def test_the_banner_shows_while_the_server_restarts_then_the_true_state(
         truth = httpx.get(second.api + "/state", timeout=5).json()
         assert abs(truth["pitch_deg"] - 30) > 5
         wait_for_readout(page, "ro-pitch", truth["pitch_deg"], 0.05)
+        # The new server does not know the trajectory checked on the old one.
+        expect(page.locator("#traj-check-result")).to_have_text(
+            "the server restarted: check the trajectory again"
+        )
+        expect(page.locator("#traj-start")).to_be_disabled()
     page.context.close()
 
 
