@@ -1,0 +1,75 @@
+"""The control loop's tick-listener hook (what the session recorder builds on) and its
+statistics, on the real simulated board without a server."""
+
+from __future__ import annotations
+
+import asyncio
+
+from backend.app import build_console
+from backend.control_loop import TickSample
+from backend.server import new_event_loop
+from backend.settings import load_settings
+
+
+def _run(coro_fn) -> object:
+    loop = new_event_loop()
+    try:
+        return loop.run_until_complete(coro_fn())
+    finally:
+        loop.close()
+
+
+def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fatal():
+    console = build_console(load_settings({"viser": False}, env={}))
+    control = console.control_loop
+    samples: list[TickSample] = []
+    calls = {"bad": 0}
+
+    def bad(sample: TickSample) -> None:
+        calls["bad"] += 1
+        raise RuntimeError("listener bug")
+
+    async def main() -> None:
+        await control.start()
+        try:
+            control.add_tick_listener(bad)
+            remove = control.add_tick_listener(samples.append)
+            await console.commands.goto(50.0, 5.0, source="test")
+            while len(samples) < 100:
+                await asyncio.sleep(0.05)
+            remove()
+            count = len(samples)
+            await asyncio.sleep(0.1)
+            assert len(samples) == count  # removed: no more samples
+            assert control.running
+        finally:
+            await control.close()
+
+    _run(main)
+    assert calls["bad"] == 1
+    ticks = [s.tick for s in samples]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
+    assert all(s.mode in ("goto", "hold") for s in samples)
+    assert samples[-1].ref_pitch_deg > samples[0].ref_pitch_deg
+    assert all(s.period_s > 0 for s in samples[1:])
+
+
+def test_loop_statistics_count_ticks_and_can_be_restarted():
+    console = build_console(load_settings({"viser": False, "rate_hz": 100}, env={}))
+    control = console.control_loop
+
+    async def main() -> tuple[int, int]:
+        await control.start()
+        try:
+            while control.ticks < 20:
+                await asyncio.sleep(0.05)
+            console.commands.reset_loop_stats(source="test")
+            after_reset = control.stats.n
+            while control.stats.n < 10:
+                await asyncio.sleep(0.05)
+            return after_reset, control.stats.n
+        finally:
+            await control.close()
+
+    after_reset, later = _run(main)
+    assert after_reset == 0 and later >= 10
