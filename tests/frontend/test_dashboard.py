@@ -265,7 +265,7 @@ def test_the_servers_422_for_a_trajectory_appears_beside_its_field(dashboard: Da
     expect(page.locator("#traj-start")).to_be_disabled()
 
 
-def test_a_csv_with_a_bad_row_is_refused_naming_the_line(
+def test_a_csv_with_a_bad_row_is_refused_naming_the_line_and_a_good_one_passes(
     dashboard: Dashboard, tmp_path: Path
 ) -> None:
     page = dashboard.page
@@ -276,6 +276,14 @@ def test_a_csv_with_a_bad_row_is_refused_naming_the_line(
     page.click("#traj-check")
     expect(page.locator("#traj-file + .field-error")).to_contain_text("csv line 3")
     expect(page.locator("#traj-start")).to_be_disabled()
+    good = tmp_path / "good.csv"
+    good.write_text("t_s,pitch_deg,azimuth_deg\n0,45,0\n4,50,5\n8,45,10\n")
+    page.set_input_files("#traj-file", str(good))
+    page.click("#traj-check")
+    expect(page.locator("#traj-check-result")).to_contain_text("check passed")
+    expect(page.locator("#traj-check-result")).to_contain_text("duration 0:08")
+    expect(page.locator("#traj-file + .field-error")).to_be_hidden()
+    expect(page.locator("#traj-start")).to_be_enabled()
 
 
 def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
@@ -298,7 +306,10 @@ def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
     expect(page.locator("#sessions-body tr").first).to_contain_text("recording (trajectory)")
     page.wait_for_function("document.getElementById('traj-progress').value >= 0.999")
     expect(page.locator("#traj-progress-text")).to_contain_text("sine: finished after 0:05")
-    expect(page.locator("#sessions-body tr").first).to_contain_text("completed (trajectory)")
+    finished = page.locator("#sessions-body tr").first
+    expect(finished).to_contain_text("completed (trajectory)")
+    itae_cell = finished.locator("td").nth(5)  # ITAE pitch / azimuth (Eq. 23)
+    expect(itae_cell).to_have_text(re.compile(r"^\d+\.\d{3} / \d+\.\d{3}$"))
     # Run it again and stop it part way: the pedestal holds, the bar says where it ended.
     page.click("#traj-start")
     expect(page.locator("#traj-progress-text")).to_contain_text(progress_text)
