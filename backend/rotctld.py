@@ -55,7 +55,8 @@ JOG_REFRESH_S = 0.2
 DEFAULT_MOVE_SPEED = 50
 MOVING_RATE_DEG_S = 0.05
 """A reference rate above this counts as moving for ``get_status``."""
-INFO = "Parallel antenna pedestal (2-DOF, two sliders on a circular rail)"
+INFO = "Parallel antenna pedestal, 2-DOF (two sliders on a rail)"
+"""Under 64 characters: Hamlib's NET rotctl reads get_info into a 64-byte buffer."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -144,7 +144,8 @@ def test_rotctl_move_jogs_until_stop(pedestal) -> None:
 def test_rotctl_get_info_and_status(pedestal) -> None:
     _, port = pedestal
     info = _rotctl(port, "_")
-    assert info.returncode == 0 and "pedestal" in info.stdout.lower()
+    assert info.returncode == 0
+    assert info.stdout.strip() == "Parallel antenna pedestal, 2-DOF (two sliders on a rail)"
 
 
 def test_gpredict_replay_two_decimals_get_stop_quit(pedestal) -> None:
