@@ -20,7 +20,7 @@ def _run(coro_fn) -> object:
 
 
 def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fatal():
-    console = build_console(load_settings({"viser": False}, env={}))
+    console = build_console(load_settings({}, env={}))
     control = console.control_loop
     samples: list[TickSample] = []
     calls = {"bad": 0}
@@ -55,7 +55,7 @@ def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fa
 
 
 def test_loop_statistics_count_ticks_and_can_be_restarted():
-    console = build_console(load_settings({"viser": False, "rate_hz": 100}, env={}))
+    console = build_console(load_settings({"rate_hz": 100}, env={}))
     control = console.control_loop
 
     async def main() -> tuple[int, int]:
