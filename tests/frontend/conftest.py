@@ -29,8 +29,15 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 EXPECT_TIMEOUT_MS = 15_000
 """How long an ``expect`` waits for the page before failing: a bound against hanging on a
 loaded machine (2 cores shared with other test runs), not a timing requirement."""
+PLAYWRIGHT_EXPECT_DEFAULT_MS = 5_000
 
-expect.set_options(timeout=EXPECT_TIMEOUT_MS)
+
+@pytest.fixture(autouse=True)
+def _patient_expect() -> Iterator[None]:
+    """Only for the tests in this folder (the setting is global to Playwright)."""
+    expect.set_options(timeout=EXPECT_TIMEOUT_MS)
+    yield
+    expect.set_options(timeout=PLAYWRIGHT_EXPECT_DEFAULT_MS)
 
 
 def _chromium_or_skip() -> str:
