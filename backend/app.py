@@ -38,7 +38,7 @@ from backend.services.controller import (
     load_controller_setting,
 )
 from backend.services.limits import motion_limits
-from backend.settings import Settings, SettingsError, check_exposure
+from backend.settings import Settings, SettingsError, check_exposure, is_loopback
 from backend.sky import run_sky
 from backend.viewer.server import run_viewer
 from pedestal_core.geometry import (
@@ -102,6 +102,11 @@ def check_settings(settings: Settings) -> None:
     """Everything about the settings that can be checked before start-up (``pedestal serve``
     and ``pedestal config check``): exposure, the geometry file, the controller file."""
     check_exposure(settings)
+    if settings.rotctld and not is_loopback(settings.rotctld_host):
+        raise SettingsError(
+            f"rotctld_host = {settings.rotctld_host!r}: the rotctld protocol has no "
+            "authentication, so it binds to loopback only (reach it through an SSH tunnel)"
+        )
     try:
         load_console_geometry(settings)
     except (OSError, GeometryError) as exc:

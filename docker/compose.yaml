@@ -4,7 +4,9 @@
 #   1. uncomment the `devices:` lines below (the host's device on the left),
 #   2. set PEDESTAL_BOARD=serial (and PEDESTAL_SERIAL_PORT if it is not /dev/ttyUSB0).
 # The dashboard is then on http://HOST:8000 (it asks for the token), the 3D view on :8080,
-# Hamlib's rotctld on 127.0.0.1:4533 of the host only (the protocol has no token).
+# Hamlib's rotctld listens on loopback only (its protocol has no authentication), so inside
+# this bridged container it serves nobody; for Gpredict or rotctl on this host, replace
+# `ports:` with `network_mode: host` (then the console's loopback is the host's).
 name: pedestal
 
 services:
@@ -18,11 +20,9 @@ services:
       PEDESTAL_TOKEN: ${PEDESTAL_TOKEN:?set PEDESTAL_TOKEN (8 characters or more)}
       PEDESTAL_BOARD: ${PEDESTAL_BOARD:-sim}
       PEDESTAL_SERIAL_PORT: ${PEDESTAL_SERIAL_PORT:-/dev/ttyUSB0}
-      PEDESTAL_ROTCTLD_HOST: 0.0.0.0
     ports:
       - "8000:8000"
       - "8080:8080"
-      - "127.0.0.1:4533:4533"
     volumes:
       - pedestal-data:/data
     # devices:

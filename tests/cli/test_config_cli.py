@@ -123,3 +123,10 @@ def test_check_refuses_binding_everywhere_without_a_token(config, tmp_path):
     file.write_text('host = "0.0.0.0"\n')
     out = config("check", str(file))
     assert out.returncode == 2 and "token" in out.stderr
+
+
+def test_check_refuses_rotctld_beyond_loopback(config, tmp_path):
+    file = tmp_path / "rot.toml"
+    file.write_text('rotctld_host = "0.0.0.0"\n')
+    out = config("check", str(file))
+    assert out.returncode == 2 and "rotctld_host" in out.stderr
