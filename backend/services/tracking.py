@@ -2,7 +2,7 @@
 follow it through the CommandService (a waypoint trajectory on the loop's clock).
 
 A track job: plan the pass (:func:`pedestal_core.trackplan.plan_track`) from the pose the
-pedestal is in; goto the plan's first pose at once at the attitude rate limit (pre-position);
+pedestal is in; goto the plan's first pose at once at the goto rate (pre-position);
 at ``AOS - lead``, once that goto has ended, start the rest of the plan as a waypoint
 trajectory whose first row is the pose reached and which joins the plan JOIN_S later (the
 pedestal is already on its first pose, so the trajectory's clock starts within a tick and
@@ -143,7 +143,9 @@ class TrackingService:
                 lead_s=self.lead_s, start_pose_deg=here_sky)
         except OrbitError as exc:
             raise orbit_invalid(exc) from exc
-        rate = self._commands.max_rate_deg_s
+        # the configured goto rate, not the limit: a slew towards the horizon at the limit
+        # overshoots on a loaded machine, and the loop faults 3 deg outside the envelope
+        rate = self._commands.goto_rate_deg_s
         now = self._clock()
         first = self._first_command_unix_s(plan, (state.pitch_deg, state.azimuth_deg), rate, now)
         # checked now (422 at once), built again from the pose reached when the track starts
