@@ -95,8 +95,13 @@ def run() -> None:
                     worst, abs(sim.output["dkp"] - ref[0]), abs(sim.output["dki"] - ref[1])
                 )
 
-        return best_of(once, repeat=2) / N_SKFUZZY, worst
+        wall = best_of(once, repeat=2) / N_SKFUZZY  # the first round also builds its caches
+        c0 = time.process_time()
+        once()
+        cpu_skf[points] = (time.process_time() - c0) / N_SKFUZZY
+        return wall, worst
 
+    cpu_skf: dict[int, float] = {}
     t_skf, worst = skf(6001)
     t_skf601, worst601 = skf(601)
     t_exact = best_of(lambda: _loop_eval(exact, xs), repeat=3) / N_LOOP
@@ -118,8 +123,10 @@ def run() -> None:
     row("lookup table 241 x 241 bilinear, compiled loop", t_lut * 1e6, "us/call", t_skf * 1e6)
     row("fpi_step (exact inference + PI), compiled loop", t_fpi * 1e6, "us/call", t_skf * 1e6)
     row("exact centroid, one call from Python", t_py * 1e6, "us/call", t_skf * 1e6)
-    row("exact centroid, compiled loop, CPU time", cpu["exact"] * 1e6, "us/call", t_skf * 1e6)
-    row("lookup table, compiled loop, CPU time", cpu["lut"] * 1e6, "us/call", t_skf * 1e6)
+    base_cpu = cpu_skf[6001] * 1e6
+    row("CPU time: scikit-fuzzy, 6001 points (baseline)", base_cpu, "us/call")
+    row("CPU time: exact centroid, compiled loop", cpu["exact"] * 1e6, "us/call", base_cpu)
+    row("CPU time: lookup table, compiled loop", cpu["lut"] * 1e6, "us/call", base_cpu)
     print(f"   scikit-fuzzy vs exact, largest difference: {worst:.1e} (6001 points), "
           f"{worst601:.1e} (601 points)")
     print(f"   ratio exact vs scikit-fuzzy 601 points: x{t_skf601 / t_exact:,.0f}")
