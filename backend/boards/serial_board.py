@@ -35,6 +35,7 @@ import serial
 from backend.boards.base import Board, BoardCommand, BoardFeedback, BoardLinkError
 from backend.boards.protocol import (
     PROTOCOL_VERSION,
+    Capability,
     Clear,
     Disable,
     Enable,
@@ -51,6 +52,7 @@ from backend.boards.protocol import (
     ResultCode,
     Speed,
     StatusBit,
+    Zero,
     encode_frame,
     status_names,
 )
@@ -63,7 +65,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 LINK_TIMEOUT_S = 0.25
-"""No valid frame for this long after a request is a lost link (50 cycles at 200 Hz). Longer
+"""No valid frame while the reader listened this long after a request is a lost link (50
+cycles at 200 Hz). Longer
 than the board's 200 ms watchdog on purpose: a console stall shorter than the watchdog (a
 loaded machine, a garbage collection) never faults, and a longer one trips the board's
 watchdog, which the next reply reports (NOT_ENABLED) and which faults the loop anyway."""
@@ -109,6 +112,7 @@ class SerialBoard(Board):
         self._latest: Feedback | None = None
         self._latest_seq: int | None = None  # seq of the request ``_latest`` answers
         self._waiting_since: float | None = None  # first request sent since the last frame
+        self._listened_at = 0.0  # when the reader's last read returned (reader thread writes)
         self._pending: OrderedDict[int, tuple[float, str]] = OrderedDict()
         self._rtts: deque[float] = deque(maxlen=RTT_WINDOW)
         self._last_rtt_ms: float | None = None
@@ -188,7 +192,10 @@ class SerialBoard(Board):
             self._lost()
             self._send(Disable())
             raise BoardLinkError(refusal)
-        if latest is None or (waiting_since is not None and now - waiting_since > timeout):
+        # lost only if the reader thread itself listened that long in vain (a stall of this
+        # process, which delays the reader too, is not the board's silence)
+        listened_s = self._listened_at - waiting_since if waiting_since is not None else 0.0
+        if latest is None or listened_s > timeout:
             reason = f"no reply from the board for {timeout * 1e3:g} ms"
             self._declare_lost(reason)
             raise BoardLinkError(reason)
@@ -200,6 +207,11 @@ class SerialBoard(Board):
         self._send(self._request_for(command, latest))
         return self._feedback(latest)
 
+    @property
+    def supports_zero(self) -> bool:
+        """The board said ZERO in its HELLO_INFO capabilities."""
+        return bool(self.info and self.info.capabilities & Capability.ZERO)
+
     # ---- the cycle's request -------------------------------------------------------------
 
     def _request_for(self, command: BoardCommand, latest: Feedback) -> Message:
@@ -209,7 +221,13 @@ class SerialBoard(Board):
         if not command.enabled:
             self._phase = "off"
             self._armed = True
-            return Disable() if latest.status & StatusBit.ENABLED else Query()
+            if latest.status & StatusBit.ENABLED:
+                return Disable()
+            if command.zero_theta_deg is not None and self.supports_zero and self.info:
+                per_deg = self.info.counts_per_rev / 360.0
+                return Zero(round(command.zero_theta_deg[0] * per_deg),
+                            round(command.zero_theta_deg[1] * per_deg))  # fmt: skip
+            return Query()
         if not self._armed:
             raise BoardLinkError(
                 "board link was lost; motion resumes only after the operator's reset"
@@ -372,6 +390,7 @@ class SerialBoard(Board):
                 if not self._stop.is_set():
                     self._fail(f"serial port {self.port_path}: {exc}")
                 continue
+            self._listened_at = time.monotonic()  # read returns at least every READ_TIMEOUT_S
             if data:
                 self._receive(data)
 
