@@ -44,7 +44,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -217,6 +217,7 @@ class ControlLoop:
         self.ticks = 0
         self.overruns = 0
         self._mode = "idle"
+        self._zero_request: tuple[float, float] | None = None
         self.faults: list[str] = []
         self.latest: TickSample | None = None
         self._controller = controller
@@ -357,6 +358,11 @@ class ControlLoop:
         self._clear_trajectory()
         self._command = BoardCommand(False, 0.0, 0.0, estop=True)
 
+    def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> None:
+        """Have the board's encoder counters read these rail angles from the next tick on
+        (the caller checks that the motors are off)."""
+        self._zero_request = (theta1_deg, theta2_deg)
+
     def reset(self) -> None:
         """Clear a latched estop or fault: motors off, idle."""
         if self.mode in ("estop", "fault"):
@@ -437,6 +443,9 @@ class ControlLoop:
             return
         self._update_measured(fb)
         self._command = self._control(t_s, fb)
+        if self._zero_request is not None and not self._command.enabled:
+            self._command = replace(self._command, zero_theta_deg=self._zero_request)
+            self._zero_request = None
         self._publish(t_s, period_s, fb)
 
     def _forward(self, theta1_deg: float, theta2_deg: float) -> tuple[float, float, float]:

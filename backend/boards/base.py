@@ -35,6 +35,10 @@ class BoardCommand:
     speed1_ref_deg_s: float
     speed2_ref_deg_s: float
     estop: bool = False
+    zero_theta_deg: tuple[float, float] | None = None
+    """With ``enabled=False`` only: set the encoder counters so that the sliders read these
+    rail angles (theta1, theta2) from now on (commissioning: the pedestal stands at a known
+    pose). The motors stay off."""
 
 
 DISABLED = BoardCommand(enabled=False, speed1_ref_deg_s=0.0, speed2_ref_deg_s=0.0)
@@ -98,6 +102,12 @@ class Board(abc.ABC):
     @abc.abstractmethod
     async def _exchange(self, command: BoardCommand) -> BoardFeedback:
         """Backend: one command/feedback cycle; raise :class:`BoardLinkError` if lost."""
+
+    @property
+    def supports_zero(self) -> bool:
+        """Whether ``BoardCommand.zero_theta_deg`` is honoured (the board can set its
+        encoder counters)."""
+        return False
 
     async def _close(self) -> None:  # noqa: B027 - optional hook, empty by design
         """Backend: release the link (default: nothing to release)."""

@@ -43,7 +43,12 @@ class SimulatedBoard(Board):
         self._command = DISABLED
         self._last_s = 0.0
         self._drive = None
+        self._zero_offsets_deg = (0.0, 0.0)
         self.link.details["stalls"] = 0
+
+    @property
+    def supports_zero(self) -> bool:
+        return True
 
     async def _open(self) -> None:
         from pedestal_core.drive import SpeedLoopDrive
@@ -74,10 +79,17 @@ class SimulatedBoard(Board):
             enabled=previous.enabled and not previous.estop,
         )
         self._command = command
+        if command.zero_theta_deg is not None and not command.enabled:
+            # like the real board's ZERO: the counters read these angles from now on
+            self._zero_offsets_deg = (
+                command.zero_theta_deg[0] - fb.theta1_deg,
+                command.zero_theta_deg[1] - fb.theta2_deg,
+            )
+        offset1, offset2 = self._zero_offsets_deg
         return BoardFeedback(
             t_s=fb.t_s,
-            theta1_deg=fb.theta1_deg,
-            theta2_deg=fb.theta2_deg,
+            theta1_deg=fb.theta1_deg + offset1,
+            theta2_deg=fb.theta2_deg + offset2,
             speed1_deg_s=fb.speed1_deg_s,
             speed2_deg_s=fb.speed2_deg_s,
             voltage1_v=fb.voltage1_v,

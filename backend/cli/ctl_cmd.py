@@ -55,6 +55,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     jog.add_argument("--seconds", type=float, default=1.0, metavar="S")
     jog.set_defaults(func=_run(_jog))
 
+    zero = csub.add_parser("zero", help="set the encoders: the pedestal stands at this pose")
+    zero.add_argument("--pitch", type=float, required=True, metavar="DEG")
+    zero.add_argument("--azimuth", type=float, required=True, metavar="DEG")
+    zero.set_defaults(func=_run(_zero))
+
     for name, text in (
         ("stop", "decelerate and hold"),
         ("estop", "cut the motors now (latched)"),
@@ -174,4 +179,15 @@ def _jog(client: httpx.Client, args: argparse.Namespace) -> int:
 def _simple(client: httpx.Client, args: argparse.Namespace) -> int:
     result = _call(client, "POST", f"/{args.endpoint}")
     print(f"{args.endpoint}: mode {result.get('mode')}")
+    return 0
+
+
+def _zero(client: httpx.Client, args: argparse.Namespace) -> int:
+    _call(client, "POST", "/board/zero", {"pitch_deg": args.pitch, "azimuth_deg": args.azimuth})
+    time.sleep(0.2)
+    state = _call(client, "GET", "/state")
+    print(
+        f"zeroed: theta1 {state['theta1_deg']:.3f} deg, theta2 {state['theta2_deg']:.3f} deg; "
+        f"pitch {state['pitch_deg']:.3f} deg, azimuth {state['azimuth_deg']:.3f} deg"
+    )
     return 0

@@ -42,6 +42,7 @@ from backend.services.snapshot import SnapshotCache
 from backend.services.state import StatePublic
 from backend.services.telemetry import TelemetryHub
 from backend.services.trajectories import InvalidTrajectory, TrajectoryInfo, TrajectoryStore
+from pedestal_core.kinematics import inverse
 
 log = logging.getLogger(__name__)
 
@@ -190,6 +191,27 @@ class CommandService:
         """Clear a latched estop or fault; motors stay off (idle)."""
         self._log("reset", source)
         self._loop.reset()
+        self._snapshots.invalidate()
+
+    async def zero(self, pitch_deg: float, azimuth_deg: float, *, source: str) -> None:
+        """Commissioning: the pedestal stands at this known pose; set the board's encoder
+        counters to the slider angles of that pose (inverse kinematics). Only with the motors
+        off (mode idle: after start-up, or estop then reset)."""
+        env = self._loop.geometry.envelope
+        pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
+        azimuth = _within(
+            "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"
+        )
+        if self._loop.mode != "idle":
+            raise CommandRejected(
+                f"zero refused: the motors must be off (mode idle), mode is {self._loop.mode};"
+                " estop then reset first"
+            )
+        if not self._loop.board.supports_zero:
+            raise CommandRejected("zero refused: this board cannot set its encoder counters")
+        theta1, theta2 = inverse(math.radians(pitch), math.radians(azimuth), self._loop.geometry)
+        self._log("zero", source, pitch_deg=pitch, azimuth_deg=azimuth)
+        self._loop.zero_encoders(math.degrees(theta1), math.degrees(theta2))
         self._snapshots.invalidate()
 
     async def create_trajectory(self, spec: dict[str, Any]) -> TrajectoryInfo:

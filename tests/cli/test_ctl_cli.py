@@ -63,3 +63,27 @@ def test_unreachable_console_exits_1():
     )
     assert out.returncode == 1
     assert "cannot reach" in out.stderr
+
+
+def test_zero_is_refused_while_the_motors_hold_a_pose(console):
+    ctl(console, "goto", "--pitch", "45", "--azimuth", "0", "--wait")
+    out = ctl(console, "zero", "--pitch", "45", "--azimuth", "0")
+    assert out.returncode == 1
+    assert "motors must be off" in out.stderr
+
+
+def test_zero_sets_the_encoders_to_the_known_pose(console):
+    ctl(console, "goto", "--pitch", "45", "--azimuth", "0", "--wait")
+    assert ctl(console, "estop").returncode == 0
+    assert ctl(console, "reset").returncode == 0
+    # the operator declares that the pedestal stands at pitch 45, azimuth 20 (it does not:
+    # the encoders are simply redefined, as when zeroing a real board against a jig)
+    out = ctl(console, "zero", "--pitch", "45", "--azimuth", "20")
+    assert out.returncode == 0, out.stderr
+    state = json.loads(ctl(console, "state", "--json").stdout)
+    assert state["pitch_deg"] == pytest.approx(45.0, abs=0.05)
+    assert state["azimuth_deg"] == pytest.approx(20.0, abs=0.05)
+    assert state["mode"] == "idle"
+    bad = ctl(console, "zero", "--pitch", "95", "--azimuth", "0")
+    assert bad.returncode == 2 and "pitch_deg" in bad.stderr
+    ctl(console, "zero", "--pitch", "45", "--azimuth", "0")

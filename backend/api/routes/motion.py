@@ -27,6 +27,11 @@ class GotoRequest(_Body):
     )
 
 
+class ZeroRequest(_Body):
+    pitch_deg: float = Field(description="the pitch the pedestal stands at now (a known pose)")
+    azimuth_deg: float = Field(description="the azimuth the pedestal stands at now")
+
+
 class JogRequest(_Body):
     pitch_rate_deg_s: float
     azimuth_rate_deg_s: float
@@ -65,3 +70,11 @@ async def reset(commands: CommandsDep) -> CommandAccepted:
     """Clear a latched estop or fault; the motors stay off (idle)."""
     await commands.reset(source="rest")
     return CommandAccepted(command="reset", mode=commands.control_loop.mode)
+
+
+@router.post("/board/zero", status_code=status.HTTP_202_ACCEPTED)
+async def zero(body: ZeroRequest, commands: CommandsDep) -> CommandAccepted:
+    """Commissioning: the pedestal stands at this known pose; the board's encoder counters are
+    set to its slider angles on the next tick. 409 unless the motors are off (mode idle)."""
+    await commands.zero(body.pitch_deg, body.azimuth_deg, source="rest")
+    return CommandAccepted(command="zero", mode=commands.control_loop.mode)
