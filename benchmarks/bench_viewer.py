@@ -23,7 +23,7 @@ import httpx
 import viser
 import websockets
 
-from benchmarks.timing import row
+from benchmarks.timing import loop_period_rows, row
 
 WINDOW_S = float(os.environ.get("BENCH_VIEWER_S", "20"))
 VISER_CLIENTS = 2
@@ -111,14 +111,7 @@ def run() -> None:
     view, received, view_cpu = _measure(["--viser-port", "0"], VISER_CLIENTS)
     print(f"   {WINDOW_S:g} s windows at 200 Hz, a paper-exp trajectory running", flush=True)
     label = f"view at 30 Hz + {VISER_CLIENTS} viser clients"
-    for key, name in (
-        ("period_p50_ms", "loop period p50"),
-        ("period_p99_ms", "loop period p99"),
-        ("period_max_ms", "loop period max"),
-        ("period_error_p99_ms", "loop period error p99"),
-    ):
-        row(f"{name}, --no-viser (baseline)", base[key], "ms")
-        row(f"{name}, {label}", view[key], "ms", base[key])
+    loop_period_rows(base, view, "--no-viser", label)
     row("overruns, --no-viser (baseline)", base["overruns"], "ticks")
     row(f"overruns, {label}", view["overruns"], "ticks")
     row("service CPU, --no-viser (baseline)", 100 * base_cpu, "% of a core")

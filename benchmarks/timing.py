@@ -20,3 +20,21 @@ def best_of(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float
 def row(label: str, value: float, unit: str, baseline: float | None = None) -> None:
     ratio = f"  x{baseline / value:,.1f} vs baseline" if baseline else ""
     print(f"   {label:<52} {value:12.4g} {unit}{ratio}", flush=True)
+
+
+LOOP_PERIOD_KEYS: tuple[tuple[str, str], ...] = (
+    ("period_p50_ms", "loop period p50"),
+    ("period_p99_ms", "loop period p99"),
+    ("period_max_ms", "loop period max"),
+    ("period_error_p99_ms", "loop period error p99"),
+)
+"""The control loop's period statistics in ``state["loop"]``, with their row labels."""
+
+
+def loop_period_rows(
+    baseline: dict[str, float], measured: dict[str, float], baseline_label: str, label: str
+) -> None:
+    """Rows of the loop's period statistics (``state["loop"]``), each beside its baseline."""
+    for key, name in LOOP_PERIOD_KEYS:
+        row(f"{name}, {baseline_label} (baseline)", baseline[key], "ms")
+        row(f"{name}, {label}", measured[key], "ms", baseline[key])

@@ -70,28 +70,27 @@ class ViewerPanel:
         env = geometry.envelope
         gui = server.gui
         with gui.add_folder("Go to"):
-            self.pitch = gui.add_number(
-                "pitch (deg)",
-                45.0,
-                min=env.pitch_min_deg,
-                max=env.pitch_max_deg,
-                step=0.1,
-                disabled=not allow_commands,
-            )
-            self.azimuth = gui.add_number(
-                "azimuth (deg)",
-                0.0,
-                min=env.azimuth_min_deg,
-                max=env.azimuth_max_deg,
-                step=0.1,
-                disabled=not allow_commands,
+            self.pitch, self.azimuth = (
+                gui.add_number(
+                    f"{axis} (deg)",
+                    initial,
+                    min=low,
+                    max=high,
+                    step=0.1,
+                    disabled=not allow_commands,
+                )
+                for axis, initial, low, high in (
+                    ("pitch", 45.0, env.pitch_min_deg, env.pitch_max_deg),
+                    ("azimuth", 0.0, env.azimuth_min_deg, env.azimuth_max_deg),
+                )
             )
             self.goto_button = gui.add_button("Go to", disabled=not allow_commands)
             self.stop_button = gui.add_button("Stop", color="red", disabled=not allow_commands)
             self.status = gui.add_markdown(
                 ""
                 if allow_commands
-                else "Commands are off: this view is served beyond loopback without a token."
+                else "Commands are off: viser has no login and this view is served beyond "
+                "loopback. Command from the dashboard (it sends the token)."
             )
         # Below the go-to, so that the numbers re-flowing as they change never move a button.
         with gui.add_folder("Pedestal"):

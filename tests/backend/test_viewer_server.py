@@ -3,17 +3,21 @@ GET /api/v1/config, its page served over HTTP, and its scene following a goto.""
 
 from __future__ import annotations
 
+import asyncio
 import math
 import socket
 
 import httpx
 import numpy as np
 import pytest
+import viser
 from viser.transforms import SO3
 
+from backend.app import build_console
 from backend.cli import build_parser
 from backend.cli.serve_cmd import flag_values
 from backend.settings import load_settings
+from backend.viewer.panel import ViewerPanel
 from backend.viewer.poses import MM_PER_UNIT
 from pedestal_core.geometry import TABLE_IV
 from tests.backend.conftest import run_console, wait_for
@@ -122,3 +126,24 @@ def test_a_viser_port_out_of_range_is_refused_naming_the_setting():
     args = build_parser().parse_args(["serve", "--viser-port", "70000"])
     with pytest.raises(ValueError, match="viser_port = 70000"):
         load_settings(flag_values(args), env={})
+
+
+def test_beyond_loopback_the_panel_cannot_command(tmp_path):
+    """viser has no login: a view served beyond loopback gets disabled inputs and buttons."""
+    console = build_console(load_settings({"data_dir": tmp_path}, env={}))
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    loop = asyncio.new_event_loop()
+    try:
+        panel = ViewerPanel(
+            server,
+            commands=console.commands,
+            geometry=console.geometry,
+            service_loop=loop,
+            allow_commands=False,
+        )
+        for handle in (panel.goto_button, panel.stop_button, panel.pitch, panel.azimuth):
+            assert handle.disabled is True
+        assert "Commands are off" in panel.status.content
+    finally:
+        server.stop()
+        loop.close()
