@@ -333,6 +333,15 @@ class SerialBoard(Board):
         )
         if last_rtt_ms is not None:
             link.rtt_ms = last_rtt_ms
+        if self.info is not None:  # what the board said in HELLO_INFO (commissioning checks)
+            link.details.update(
+                protocol_version=self.info.protocol_version,
+                firmware=f"{self.info.firmware_major}.{self.info.firmware_minor}",
+                counts_per_rev=self.info.counts_per_rev,
+                watchdog_ms=self.info.watchdog_ms,
+                max_speed_deg_s=self.info.max_speed_deg_s,
+                can_zero=self.supports_zero,
+            )
 
     # ---- threads ----------------------------------------------------------------------
 
