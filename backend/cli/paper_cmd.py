@@ -280,7 +280,9 @@ def render(
         "- Why FPI adds little here: with Table III's k_e = 1.06 and k_ec = 0.001 (pitch), "
         "our errors (tenths of a degree) stay near the centre of the universe, where "
         "Table II's rule base gives dKp and dKi near zero, so FPI acts as the PI of Table "
-        "III's Kp0/Ki0. The paper tuned Table III on its Simulink plant, which is not "
+        "III's Kp0/Ki0. Errors large enough to move the fuzzy gains (above about 0.3 deg) "
+        "drive Kp0 e = 35 e deg/s into the outer loop's rate limit, where PI and FPI give the "
+        "same output. The paper tuned Table III on its Simulink plant, which is not "
         "published; the tuner (`pedestal tune`) can retune on ours.\n"
     )
 
