@@ -24,8 +24,15 @@ from backend.settings import Settings
 log = logging.getLogger(__name__)
 
 
+GIL_SWITCH_INTERVAL_S = 0.0005
+"""How long another Python thread (the session writer, viser) may hold the GIL before the
+event loop's thread gets it back; CPython's default, 5 ms, is a whole control period."""
+
+
 def new_event_loop() -> asyncio.AbstractEventLoop:
-    """An asyncio loop with microsecond timer resolution (see the module docstring)."""
+    """An asyncio loop with microsecond timer resolution (see the module docstring); also
+    shortens the GIL switch interval (:data:`GIL_SWITCH_INTERVAL_S`) for the process."""
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     return asyncio.SelectorEventLoop(selectors.SelectSelector())
 
 
