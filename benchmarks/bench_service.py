@@ -6,8 +6,8 @@ The service runs as its own process (``pedestal serve``, simulated board, a traj
 running); the load comes from this process. The baseline is the same service measured in the
 same run with no clients connected. ``BENCH_SERVICE_S`` shortens the loaded window (default
 60 s, as the issue asks); the baseline window is a sixth of it (at least 5 s).
-``BENCH_SERVICE_NICE=-10`` runs the service at a raised priority (needs the right to), as a
-lab machine shared with other work should.
+``BENCH_SERVICE_PREFIX="nice -n -10"`` (or ``"chrt -f 20"``) runs the service at a raised
+priority (needs the right to), as a lab machine shared with other work should.
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ def _cpu_s(pid: int) -> float:
 
 def _start_server(data_dir: str) -> tuple[subprocess.Popen[str], str]:
     env = {**os.environ, "PEDESTAL_VISER": "false", "PEDESTAL_ROTCTLD": "false"}
-    nice = os.environ.get("BENCH_SERVICE_NICE")  # e.g. -10: the service at a raised priority
-    prefix = ["nice", "-n", nice] if nice else []
+    # e.g. "nice -n -10" or "chrt -f 20": the service at a raised priority
+    prefix = os.environ.get("BENCH_SERVICE_PREFIX", "").split()
     proc = subprocess.Popen(
         [*prefix, sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--data-dir",
          data_dir],
