@@ -123,7 +123,8 @@ class SerialBoard(Board):
         self._t_wrap = (0, 0)  # (last raw t_us, wraps)
         # event-loop side only
         self._seq = 0
-        self._phase = "off"  # off -> clearing -> enabling -> on
+        self._phase = "off"  # off -> [clearing ->] enabling -> on
+        self._phase_seq: int | None = None  # seq of the phase's first CLEAR/ENABLE
         self._armed = False  # a cycle with enabled=False seen since the last loss
         self._delimit = True
         self._stale_cycles = 0  # cycles whose feedback answers an older request
@@ -204,7 +205,7 @@ class SerialBoard(Board):
             self._stale_cycles += age >= 1
             self._late_cycles += age >= 2
             self._max_age_cycles = max(self._max_age_cycles, age)
-        self._send(self._request_for(command, latest))
+        self._send(self._request_for(command, latest, latest_seq))
         return self._feedback(latest)
 
     @property
@@ -214,7 +215,9 @@ class SerialBoard(Board):
 
     # ---- the cycle's request -------------------------------------------------------------
 
-    def _request_for(self, command: BoardCommand, latest: Feedback) -> Message:
+    def _request_for(
+        self, command: BoardCommand, latest: Feedback, latest_seq: int | None
+    ) -> Message:
         if command.estop:
             self._phase = "off"
             return Estop()
@@ -242,13 +245,32 @@ class SerialBoard(Board):
                     f"{name} = {value!r} refused: the board accepts |speed| <= {limit:g} deg/s;"
                     " motors disabled"
                 )
+        # CLEAR (if a latch shows) and ENABLE are repeated until a reply to one of them shows
+        # their effect: a lost frame delays the motion by a cycle instead of faulting it
+        latches = StatusBit.ESTOP | StatusBit.WATCHDOG
         if self._phase == "off":
-            self._phase = "clearing"
-            return Clear()
+            self._phase = "clearing" if latest.status & latches else "enabling"
+            self._phase_seq = None
         if self._phase == "clearing":
+            if not (self._answered_since(latest_seq) and not latest.status & latches):
+                return self._phase_request(Clear())
+            self._phase, self._phase_seq = "enabling", None
+        if self._phase == "enabling":
+            if not (self._answered_since(latest_seq) and latest.status & StatusBit.ENABLED):
+                return self._phase_request(Enable())
             self._phase = "on"
-            return Enable()
         return Speed(command.speed1_ref_deg_s, command.speed2_ref_deg_s)
+
+    def _phase_request(self, message: Message) -> Message:
+        if self._phase_seq is None:
+            self._phase_seq = (self._seq + 1) % 256  # the seq _send gives it
+        return message
+
+    def _answered_since(self, latest_seq: int | None) -> bool:
+        """The latest feedback answers the phase's first request or a later one."""
+        if self._phase_seq is None or latest_seq is None:
+            return False
+        return (latest_seq - self._phase_seq) % 256 < 128
 
     def _send(self, message: Message) -> None:
         self._seq = (self._seq + 1) % 256

@@ -19,6 +19,8 @@ from backend.emulator.board import EmulatedBoard
 from backend.emulator.line import FaultConfig, Manipulator, Wire
 from backend.emulator.pty_port import PtyPort
 
+STALL_S = 0.05
+"""A loop iteration later than this (POLL_S is 2 ms) is a stall of the emulator process."""
 POLL_S = 0.002
 """Longest sleep between plant updates and watchdog checks (the trip itself is placed at its
 exact instant by :meth:`EmulatedBoard.advance_to`)."""
@@ -54,6 +56,7 @@ class EmulatorServer:
         self.decoder = FrameDecoder()
         self.stats = ServerStats()
         self._partial = bytearray()
+        self.stalls = 0
         self._stop = False
         self._silent = False
 
@@ -68,8 +71,15 @@ class EmulatorServer:
         """Serve until stopped or ``close_after_s``; returns why it ended."""
         start = self.clock()
         f = self.faults
+        previous = start
         while not self._stop:
             now = self.clock()
+            if now - previous > STALL_S:
+                # this process was not scheduled (a loaded machine); a board's MCU would have
+                # run: the watchdog must not count time in which the emulator read nothing
+                self.board.last_motion_s += now - previous
+                self.stalls += 1
+            previous = now
             elapsed = now - start
             if f.close_after_s is not None and elapsed >= f.close_after_s:
                 self._say(f"closing the port after {f.close_after_s:g} s (--close-after)")
