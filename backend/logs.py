@@ -25,9 +25,9 @@ from typing import Any
 _FIELDS = "pedestal_event"
 
 
-def event(name: str, **fields: Any) -> dict[str, Any]:
+def event(event_name: str, /, **fields: Any) -> dict[str, Any]:
     """The ``extra`` mapping of one event: its name and fields."""
-    return {_FIELDS: {"event": name, **fields}}
+    return {_FIELDS: {"event": event_name, **fields}}
 
 
 def _plain(value: Any) -> Any:

@@ -85,3 +85,8 @@ def test_serve_with_log_json_logs_start_commands_and_mode_changes(tmp_path):
     assert all(c["source"] == "rest" for c in commands)
     modes = [e["mode"] for e in events if e.get("event") == "mode"]
     assert "goto" in modes and "estop" in modes
+
+
+def test_event_fields_may_be_called_name_or_event_name():
+    fields = event("command", name="calibration", event_name="x")["pedestal_event"]
+    assert fields == {"event": "command", "name": "calibration", "event_name": "x"}
