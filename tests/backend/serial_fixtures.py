@@ -51,8 +51,15 @@ class Emulator:
         self.wait()
 
     def wait(self, timeout: float = 20.0) -> str:
+        """Wait for the exit and return stderr; one that does not exit in time is killed (so
+        no test leaves an emulator behind) and the test fails."""
         if self._stderr is None:
-            _, self._stderr = self.proc.communicate(timeout=timeout)
+            try:
+                _, self._stderr = self.proc.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.communicate(timeout=10)
+                raise
         return self._stderr
 
 
