@@ -14,54 +14,19 @@ from __future__ import annotations
 
 import asyncio
 import os
-import re
-import subprocess
-import sys
-import tempfile
 import time
 
 import httpx
 import numpy as np
 import websockets
 
-from benchmarks.timing import row
+from benchmarks.console_process import console_process, cpu_s
+from benchmarks.timing import loop_period_rows, row
 
 DURATION_S = float(os.environ.get("BENCH_SERVICE_S", "60"))
 WS_CLIENTS = 20
 WS_RATE_HZ = 50
 REST_RATE_HZ = 100
-START_TIMEOUT_S = 90.0
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds the process has used (Linux /proc)."""
-    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _start_server(data_dir: str) -> tuple[subprocess.Popen[str], str]:
-    env = {**os.environ, "PEDESTAL_VISER": "false", "PEDESTAL_ROTCTLD": "false"}
-    # e.g. "nice -n -10" or "chrt -f 20": the service at a raised priority
-    prefix = os.environ.get("BENCH_SERVICE_PREFIX", "").split()
-    proc = subprocess.Popen(
-        [*prefix, sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--data-dir",
-         data_dir],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env=env,
-    )
-    deadline = time.monotonic() + START_TIMEOUT_S
-    assert proc.stdout is not None
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        match = re.search(r"pedestal console on (http://[0-9.:]+)", line)
-        if match:
-            return proc, match.group(1)
-    proc.kill()
-    raise RuntimeError("pedestal serve did not start")
 
 
 async def _ws_client(url: str, stop: asyncio.Event, counts: list[int], i: int) -> None:
@@ -112,10 +77,10 @@ async def _window(
             tasks.append(asyncio.create_task(_rest_client(http, stop, latencies, paths)))
             await asyncio.sleep(1.0)  # clients connected before the window starts
             (await http.post("/loop/stats/reset")).raise_for_status()
-        cpu0, wall0 = _cpu_s(pid), time.perf_counter()
+        cpu0, wall0 = cpu_s(pid), time.perf_counter()
         await asyncio.sleep(seconds)
         loop_stats = (await http.get("/state")).json()["loop"]
-        cpu = (_cpu_s(pid) - cpu0) / (time.perf_counter() - wall0)
+        cpu = (cpu_s(pid) - cpu0) / (time.perf_counter() - wall0)
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
         return loop_stats, latencies, counts, cpu
@@ -131,15 +96,9 @@ async def _bench(api: str, pid: int) -> None:
     base, _, _, cpu_idle = await _window(api, max(5.0, DURATION_S / 6), load=False, pid=pid)
     loaded, latencies, counts, cpu_load = await _window(api, DURATION_S, load=True, pid=pid)
     print(f"   loaded window {DURATION_S:g} s, baseline {max(5.0, DURATION_S / 6):g} s; "
-          f"a paper-exp trajectory runs throughout", flush=True)
-    for key, label in (
-        ("period_p50_ms", "loop period p50"),
-        ("period_p99_ms", "loop period p99"),
-        ("period_max_ms", "loop period max"),
-        ("period_error_p99_ms", "loop period error p99 (target < 1 ms)"),
-    ):
-        row(f"{label}, idle (baseline)", base[key], "ms")
-        row(f"{label}, {WS_CLIENTS} WS + {REST_RATE_HZ} req/s", loaded[key], "ms", base[key])
+          f"a paper-exp trajectory runs throughout; target: period error p99 < 1 ms",
+          flush=True)
+    loop_period_rows(base, loaded, "idle", f"{WS_CLIENTS} WS + {REST_RATE_HZ} req/s")
     row("service CPU, idle (baseline)", cpu_idle * 100, "% of a core")
     row("service CPU under load", cpu_load * 100, "% of a core")
     row("overruns, idle (baseline)", base["overruns"], "ticks")
@@ -154,17 +113,10 @@ async def _bench(api: str, pid: int) -> None:
 
 
 def run() -> None:
-    with tempfile.TemporaryDirectory() as data_dir:
-        proc, base_url = _start_server(data_dir)
-        try:
-            asyncio.run(_bench(base_url + "/api/v1", proc.pid))
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-
+    # e.g. "nice -n -10" or "chrt -f 20": the service at a raised priority
+    prefix = os.environ.get("BENCH_SERVICE_PREFIX", "").split()
+    with console_process("--no-viser", "--no-rotctld", prefix=prefix) as (proc, api):
+        asyncio.run(_bench(api, proc.pid))
 
 if __name__ == "__main__":
     run()

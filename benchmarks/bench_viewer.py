@@ -13,39 +13,16 @@ from __future__ import annotations
 
 import asyncio
 import os
-import re
-import subprocess
-import sys
-import tempfile
-import time
 
 import httpx
 import viser
 import websockets
 
+from benchmarks.console_process import console_process, cpu_s
 from benchmarks.timing import loop_period_rows, row
 
 WINDOW_S = float(os.environ.get("BENCH_VIEWER_S", "20"))
 VISER_CLIENTS = 2
-START_TIMEOUT_S = 90.0
-
-
-def _serve(data_dir: str, view_flags: list[str]) -> tuple[subprocess.Popen[str], str]:
-    """``pedestal serve`` on free ports; returns the process and its API base URL."""
-    cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--data-dir", data_dir]
-    proc = subprocess.Popen(
-        [*cmd, "--no-rotctld", *view_flags],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    deadline = time.monotonic() + START_TIMEOUT_S
-    assert proc.stdout is not None
-    while time.monotonic() < deadline and (line := proc.stdout.readline()):
-        if match := re.search(r"pedestal console on (http://[0-9.:]+)", line):
-            return proc, match.group(1) + "/api/v1"
-    proc.kill()
-    raise RuntimeError(f"pedestal serve {' '.join(view_flags)} did not start")
 
 
 async def _viser_client(url: str, stop: asyncio.Event, received: list[int], i: int) -> None:
@@ -57,13 +34,6 @@ async def _viser_client(url: str, stop: asyncio.Event, received: list[int], i: i
             except TimeoutError:
                 continue
             received[i] += len(message)
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process so far (Linux /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 async def _window(api: str, pid: int, *, viser_clients: int) -> tuple[dict, list[int], float]:
@@ -84,26 +54,18 @@ async def _window(api: str, pid: int, *, viser_clients: int) -> tuple[dict, list
             ]
             await asyncio.sleep(2.0)  # clients connected and the scene replayed to them
         (await http.post("/loop/stats/reset")).raise_for_status()
-        start, cpu_start = list(received), _cpu_s(pid)
+        start, cpu_start = list(received), cpu_s(pid)
         await asyncio.sleep(WINDOW_S)
         loop_stats = (await http.get("/state")).json()["loop"]
-        cpu = (_cpu_s(pid) - cpu_start) / WINDOW_S
+        cpu = (cpu_s(pid) - cpu_start) / WINDOW_S
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
         return loop_stats, [r - s for r, s in zip(received, start, strict=True)], cpu
 
 
 def _measure(view_flags: list[str], viser_clients: int) -> tuple[dict, list[int], float]:
-    with tempfile.TemporaryDirectory() as data_dir:
-        proc, api = _serve(data_dir, view_flags)
-        try:
-            return asyncio.run(_window(api, proc.pid, viser_clients=viser_clients))
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+    with console_process("--no-rotctld", *view_flags) as (proc, api):
+        return asyncio.run(_window(api, proc.pid, viser_clients=viser_clients))
 
 
 def run() -> None:

@@ -108,6 +108,16 @@ def _checked_pitch(pitch_rad: ArrayLike, g: Geometry, check_limits: bool) -> NDA
     return phi
 
 
+def _checked_azimuth(
+    azimuth_rad: ArrayLike, g: Geometry, check_limits: bool
+) -> NDArray[np.float64]:
+    gamma = _as_array(azimuth_rad, "azimuth_deg")
+    if check_limits:
+        env = g.envelope
+        _check_range(np.degrees(gamma), "azimuth_deg", env.azimuth_min_deg, env.azimuth_max_deg)
+    return gamma
+
+
 def theta_rad(
     pitch_rad: ArrayLike, geometry: Geometry = TABLE_IV, *, check_limits: bool = True
 ) -> FloatOrArray:
@@ -148,10 +158,7 @@ def inverse(
     """(pitch, azimuth) -> (theta1, theta2) slider rail angles, radians (Eq. 5 solved, Eq. 10
     inverted: theta1 = gamma + theta, theta2 = gamma - theta)."""
     phi = _checked_pitch(pitch_rad, geometry, check_limits)
-    gamma = _as_array(azimuth_rad, "azimuth_deg")
-    if check_limits:
-        env = geometry.envelope
-        _check_range(np.degrees(gamma), "azimuth_deg", env.azimuth_min_deg, env.azimuth_max_deg)
+    gamma = _checked_azimuth(azimuth_rad, geometry, check_limits)
     theta = _theta_unchecked(phi, geometry)
     _refuse_unreachable_pitch(phi, theta)
     return _out(gamma + theta), _out(gamma - theta)
@@ -288,10 +295,7 @@ def joint_positions(
     """
     g = geometry
     phi = _checked_pitch(pitch_rad, g, check_limits)
-    gamma = _as_array(azimuth_rad, "azimuth_deg")
-    if check_limits:
-        env = g.envelope
-        _check_range(np.degrees(gamma), "azimuth_deg", env.azimuth_min_deg, env.azimuth_max_deg)
+    gamma = _checked_azimuth(azimuth_rad, g, check_limits)
     phi, gamma = np.broadcast_arrays(phi, gamma)
     theta = _theta_unchecked(phi, g)
     _refuse_unreachable_pitch(phi, theta)

@@ -138,6 +138,15 @@ class CommandService:
             )
         raise CommandRejected(f"{command} refused: mode is {mode}; POST /api/v1/stop first")
 
+    def _within_envelope(self, pitch_deg: float, azimuth_deg: float) -> tuple[float, float]:
+        """The pose, checked against the envelope (``CommandInvalid`` names field and limit)."""
+        env = self._loop.geometry.envelope
+        pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
+        azimuth = _within(
+            "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"
+        )
+        return pitch, azimuth
+
     async def goto(
         self,
         pitch_deg: float,
@@ -147,11 +156,7 @@ class CommandService:
         source: str,
     ) -> None:
         """Move to (pitch, azimuth); preempts any motion (see the module table)."""
-        env = self._loop.geometry.envelope
-        pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
-        azimuth = _within(
-            "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"
-        )
+        pitch, azimuth = self._within_envelope(pitch_deg, azimuth_deg)
         rate = self.goto_rate_deg_s
         if max_rate_deg_s is not None:
             rate = _finite("max_rate_deg_s", max_rate_deg_s)
@@ -197,11 +202,7 @@ class CommandService:
         """Commissioning: the pedestal stands at this known pose; set the board's encoder
         counters to the slider angles of that pose (inverse kinematics). Only with the motors
         off (mode idle: after start-up, or estop then reset)."""
-        env = self._loop.geometry.envelope
-        pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
-        azimuth = _within(
-            "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"
-        )
+        pitch, azimuth = self._within_envelope(pitch_deg, azimuth_deg)
         if self._loop.mode != "idle":
             raise CommandRejected(
                 f"zero refused: the motors must be off (mode idle), mode is {self._loop.mode};"
