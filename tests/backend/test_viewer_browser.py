@@ -102,6 +102,10 @@ def test_panel_goto_refused_in_estop_then_moves_the_pedestal_and_the_screenshot_
             assert http.post("/reset").status_code == 202
         page.get_by_label("pitch (deg)").fill("30")
         page.get_by_label("azimuth (deg)").fill("60")
+        # the browser sends each field's new value as its own message: press Go to only once
+        # the server's panel holds both (else the click can overtake the azimuth's update)
+        panel = console.app.state.viewer.panel
+        wait_for(lambda: (panel.pitch.value, panel.azimuth.value) == (30.0, 60.0), timeout_s=60)
         _press(page, "Go to")
         goal = wait_for(lambda: _state(console)["goal"], timeout_s=60)
         assert goal == {"pitch_deg": 30.0, "azimuth_deg": 60.0}
