@@ -42,6 +42,8 @@ Samples = tuple[Any, Any, Any, Any]
 _DEG = math.pi / 180.0
 _CHECK_STEP_S = 0.01
 _MAX_CHECK_SAMPLES = 200_001
+_MIN_MOVE_DEG = 1e-9
+"""A point-to-point move shorter than this (far below one encoder count) is no move."""
 
 
 class TrajectoryError(ValueError):
@@ -354,7 +356,7 @@ class PointToPoint(Trajectory):
         self.dwell_s = float(dwell_s)
         dist = max(abs(self.end[0] - self.start[0]), abs(self.end[1] - self.start[1]))
         self._dist = dist
-        if dist == 0.0:
+        if dist < _MIN_MOVE_DEG:  # no move (and 1/dist would overflow for a subnormal one)
             self._ta = self._tc = 0.0
             self._v = self._a = 0.0
         else:
@@ -370,8 +372,8 @@ class PointToPoint(Trajectory):
         self.duration_s = self.move_s + self.dwell_s
 
     def _profile(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if self._dist == 0.0:
-            return np.zeros_like(t), np.zeros_like(t)
+        if self._dist < _MIN_MOVE_DEG:  # already there: at the end pose, at rest
+            return np.ones_like(t), np.zeros_like(t)
         ta, tc, a, v = self._ta, self._tc, self._a, self._v
         w = 2.0 * math.pi / ta
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pedestal_core.geometry import TABLE_IV
@@ -236,6 +236,7 @@ def test_preview_samples_the_path_and_its_slider_speeds():
     st.floats(0.5, 30.0),
     st.floats(0.5, 50.0),
 )
+@example(start=(0.0, 0.0), end=(0.0, 2.225073858507e-311), rate=1.0, accel=1.0)  # subnormal
 @settings(max_examples=40, deadline=None)
 def test_any_point_to_point_ends_on_target_within_its_limits(start, end, rate, accel):
     move = PointToPoint(start, end, max_rate_deg_s=rate, max_accel_deg_s2=accel)
