@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+import time
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -119,7 +120,7 @@ def check_settings(settings: Settings) -> None:
     startup_controller(settings)
 
 
-def build_console(settings: Settings) -> Console:
+def build_console(settings: Settings, *, clock: Callable[[], float] = time.time) -> Console:
     """Everything the service runs, wired but not started (the lifespan starts it)."""
     geometry = load_console_geometry(settings)
     controller = ControllerService(geometry=geometry, rate_hz=settings.rate_hz)
@@ -142,13 +143,20 @@ def build_console(settings: Settings) -> Console:
         goto_rate_deg_s=settings.goto_rate_deg_s,
         limits=limits,
     )
-    return Console(settings=settings, geometry=geometry, control_loop=loop, commands=commands)
+    return Console(settings=settings, geometry=geometry, control_loop=loop, commands=commands,
+                   clock=clock)
 
 
-def create_app(settings: Settings, *, components: list[Component] | None = None) -> FastAPI:
-    """Build the app. Refuses (``SettingsError``) to serve beyond loopback without a token."""
+def create_app(
+    settings: Settings,
+    *,
+    components: list[Component] | None = None,
+    clock: Callable[[], float] = time.time,
+) -> FastAPI:
+    """Build the app. Refuses (``SettingsError``) to serve beyond loopback without a token.
+    ``clock`` is the UTC wall clock of passes and tracking (tests set it)."""
     check_exposure(settings)
-    console = build_console(settings)
+    console = build_console(settings, clock=clock)
     parts = COMPONENTS if components is None else components
 
     @asynccontextmanager

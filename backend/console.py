@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from contextlib import AbstractAsyncContextManager
 from dataclasses import dataclass
@@ -22,6 +23,9 @@ class Console:
     geometry: Geometry
     control_loop: ControlLoop
     commands: CommandService
+    clock: Callable[[], float] = time.time
+    """UTC wall clock (POSIX seconds) for what happens at a time of day: satellite passes.
+    Tests set it (``backend.clock.ClockFrom``) so that no outcome depends on the date."""
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import gc
 import logging
 import selectors
 import sys
+import time
 from collections.abc import Callable
 
 import uvicorn
@@ -65,10 +66,11 @@ def make_server(
     *,
     on_started: Callable[[str], None] | None = None,
     log_level: str | None = None,
+    clock: Callable[[], float] = time.time,
 ) -> ConsoleServer:
     """The app for ``settings`` under uvicorn (not started). Raises ``SettingsError`` if the
-    host is not loopback and no token is set."""
-    app = create_app(settings)
+    host is not loopback and no token is set. ``clock``: the UTC clock of passes (tests)."""
+    app = create_app(settings, clock=clock)
     config = uvicorn.Config(
         app,
         host=settings.host,

@@ -153,6 +153,11 @@ class Settings(BaseModel):
         0.5, ge=0, le=5,
         description="satellite tracking leads the target by the loop's lag (0.5 s simulated)",
     )
+    antenna_beamwidth_deg: float = Field(
+        10.0, gt=0, le=90,
+        description="half-power beamwidth of the antenna; sets how old an element set may be "
+        "(warn at 2.0 days, refuse at 11.3 days for 10 deg: pedestal_core/element_age.py)",
+    )
     controller: str = Field(
         "table-iii",
         description="outer controller at start-up: a preset (table-iii, table-iii-pi, none) or "

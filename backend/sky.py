@@ -14,6 +14,7 @@ from backend.console import Console
 from backend.rotctld import RotctldConfig, RotctldServer
 from backend.services.pointing import PointingCalibration
 from backend.services.tracking import TrackingService
+from pedestal_core.element_age import ElementAgeLimits
 from pedestal_core.orbits import Observer
 
 
@@ -37,7 +38,9 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
     calibration = PointingCalibration(console.geometry.envelope)
     tracking = TrackingService(console.commands, calibration, console.geometry,
                                observer=configured_observer(console),
-                               lead_s=settings.track_lead_s)
+                               lead_s=settings.track_lead_s, clock=console.clock,
+                               age_limits=ElementAgeLimits.for_beamwidth(
+                                   settings.antenna_beamwidth_deg))
     rotctld = None
     if settings.rotctld:
         rotctld = RotctldServer(console.commands, calibration, RotctldConfig(

@@ -2,9 +2,12 @@
 pass tracked offline in the closed-loop simulator, so a pass can be checked before it happens.
 
 The passes are predicted from the TLE's epoch onwards (or from ``--from UNIX_S``) over
-``--hours`` (24); ``--pass N`` picks the N-th (0 = the first). Prints the pass, the plan's
-departures (keyhole, wrap) and the pointing error (max, RMS) over AOS..LOS. The ``simulate``
-command (backend/cli/simulate_cmd.py) adds these options and calls :func:`run_track`.
+``--hours`` (24); ``--pass N`` picks the N-th (0 = the first). The element set's epoch and
+age at the pass are printed; past the age limit for ``--beamwidth``
+(pedestal_core/element_age.py) a warning, far past it a refusal unless ``--accept-stale``.
+Prints the pass, the plan's departures (keyhole, wrap) and the pointing error (max, RMS)
+over AOS..LOS. The ``simulate`` command (backend/cli/simulate_cmd.py) adds these options and
+calls :func:`run_track`.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from pathlib import Path
 
 from backend.cli import CliError
 from pedestal_core.control import OuterLoopConfig
+from pedestal_core.element_age import DEFAULT_BEAMWIDTH_DEG, ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Observer, OrbitError, Satellite, parse_tle, predict_passes
 from pedestal_core.plant import DEFAULT_PLANT, PlantParams, slider_speed_capacity_deg_s
@@ -36,6 +40,11 @@ def add_track_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --track: predict from this POSIX time (default: the TLE epoch)")
     p.add_argument("--lead", type=float, default=DEFAULT_LEAD_S, metavar="S",
                    help=f"with --track: command lead over the target ({DEFAULT_LEAD_S} s)")
+    p.add_argument("--beamwidth", type=float, default=DEFAULT_BEAMWIDTH_DEG, metavar="DEG",
+                   help="with --track: the antenna's half-power beamwidth, which sets how old "
+                        f"the element set may be ({DEFAULT_BEAMWIDTH_DEG:g} deg)")
+    p.add_argument("--accept-stale", action="store_true",
+                   help="with --track: use an element set past its age limit")
 
 
 def parse_observer(text: str | None) -> Observer:
@@ -76,16 +85,26 @@ def run_track(
     if not 0 <= args.pass_index < len(passes):
         raise CliError(f"argument --pass: {args.pass_index} is outside [0, {len(passes) - 1}] "
                        f"({len(passes)} passes in {args.hours:g} h)")
+    try:
+        limits = ElementAgeLimits.for_beamwidth(args.beamwidth)
+    except ValueError as exc:
+        raise CliError(f"argument --beamwidth: {exc}") from exc
+    chosen = passes[args.pass_index]
+    age = ElementAge(satellite.epoch_unix_s, chosen.aos_unix_s, limits)
+    if age.status == "too_stale" and not args.accept_stale:
+        raise CliError(f"argument --track: {age.message('--accept-stale')}")
+    if age.status == "stale":
+        sys.stderr.write(f"warning: {age.message()}\n")
     capacity = slider_speed_capacity_deg_s(plant or DEFAULT_PLANT, geometry)
     try:
-        result = simulate_pass(satellite, passes[args.pass_index], TrackLimits(capacity),
+        result = simulate_pass(satellite, chosen, TrackLimits(capacity),
                                controller, geometry=geometry, plant=plant, lead_s=args.lead,
                                seed=args.seed, controller_rate_hz=args.controller_rate)
     except (OrbitError, TrajectoryError) as exc:
         raise CliError(f"argument --pass: {exc}") from exc
     summary = {"satellite": satellite.tle.name, "observer": [observer.latitude_deg,
                observer.longitude_deg, observer.height_m], "controller": controller.mode,
-               **result.summary()}
+               "element_set": age.public(), **result.summary()}
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -93,6 +112,8 @@ def run_track(
     out = sys.stdout
     out.write(f"{satellite.tle.name}: pass {args.pass_index}, max elevation "
               f"{p['max_elevation_deg']:.1f} deg, {p['los_unix_s'] - p['aos_unix_s']:.0f} s\n")
+    out.write(f"  element set epoch {summary['element_set']['epoch_utc']}, "
+              f"{age.age_days:.1f} days old at AOS ({age.status})\n")
     for d in summary["plan"]["deviations"]:
         out.write(f"  planned departure ({d['cause']}): {d['duration_s']:.1f} s, up to "
                   f"{d['max_error_deg']:.2f} deg\n")

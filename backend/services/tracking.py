@@ -26,6 +26,7 @@ import numpy as np
 
 from backend.services.commands import CommandInvalid, CommandService
 from backend.services.pointing import PointingCalibration
+from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle, predict_passes
 from pedestal_core.trackplan import TrackLimits, TrackPlan, plan_track
@@ -99,6 +100,7 @@ class TrackingService:
         observer: Observer | None,
         lead_s: float,
         clock: Callable[[], float] = time.time,
+        age_limits: ElementAgeLimits | None = None,
     ) -> None:
         self._commands = commands
         self._calibration = calibration
@@ -106,6 +108,7 @@ class TrackingService:
         self.default_observer = observer
         self.lead_s = lead_s
         self._clock = clock
+        self.age_limits = age_limits or ElementAgeLimits.for_beamwidth()
         self.limits = TrackLimits(max_slider_rate_deg_s=commands.limits.max_slider_speed_deg_s)
         self.job: TrackJob | None = None
 
@@ -125,13 +128,33 @@ class TrackingService:
             raise orbit_invalid(exc) from exc
 
     def passes(
-        self, satellite: Satellite, *, hours: float, min_elevation_deg: float
+        self,
+        satellite: Satellite,
+        *,
+        hours: float,
+        min_elevation_deg: float,
+        from_unix_s: float | None = None,
     ) -> list[Pass]:
+        """The passes in ``hours`` from ``from_unix_s`` (default: now)."""
+        start = self._clock() if from_unix_s is None else from_unix_s
         try:
-            return predict_passes(satellite, self._clock(), hours * 3600.0,
+            return predict_passes(satellite, start, hours * 3600.0,
                                   min_elevation_deg=min_elevation_deg)
         except OrbitError as exc:
             raise orbit_invalid(exc) from exc
+
+    def element_age(
+        self, satellite: Satellite, at_unix_s: float, *, accept_stale: bool = False
+    ) -> ElementAge:
+        """The element set's age at ``at_unix_s`` (the pass); a 422 on ``tle`` naming the
+        epoch, the age and the limit when it is past ``age_limits.refuse_days``, unless
+        ``accept_stale``. Stale (past ``warn_days``) is logged and reported, not refused."""
+        age = ElementAge(satellite.epoch_unix_s, at_unix_s, self.age_limits)
+        if age.status == "too_stale" and not accept_stale:
+            raise CommandInvalid("tle", None, "", message="tle: " + age.message())
+        if age.status != "fresh":
+            log.warning("%s: %s", satellite.tle.name, age.message())
+        return age
 
     async def track(self, satellite: Satellite, pass_: Pass) -> TrackJob:
         """Plan ``pass_``, pre-position now, and follow it at its time (see module doc)."""

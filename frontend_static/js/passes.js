@@ -1,7 +1,10 @@
 // Satellite passes: predict from a TLE (POST /api/v1/track with start=false), list the passes,
 // track one (start=true), cancel (DELETE /api/v1/track), and a polar plot of the selected pass
 // with the satellite's position now (target), the loop's reference (command) and the dish
-// (actual), plus a countdown to AOS / LOS. The panel builds its own card in <main>.
+// (actual), plus a countdown to AOS / LOS on the server's clock (the reply's now_unix_s), and
+// the element set's epoch and age at the pass: stale sets are flagged, and one past its limit
+// is refused by the server unless "accept stale" is ticked. The panel builds its own card in
+// <main>.
 
 import { api } from "./api.js";
 import { fmt, fmtDuration, showMessage } from "./dom.js";
@@ -13,11 +16,13 @@ const HTML = `
     <label>latitude ° <input id="passes-lat" type="text" size="9"></label>
     <label>longitude ° <input id="passes-lon" type="text" size="9"></label>
     <label>height m <input id="passes-h" type="text" size="6" value="0"></label>
+    <label><input id="passes-accept-stale" type="checkbox"> accept a stale element set</label>
     <button id="passes-predict" class="btn small" type="submit">Predict</button>
     <button id="passes-track" class="btn small" type="button" disabled>Track selected</button>
     <button id="passes-cancel" class="btn small" type="button">Cancel track</button>
   </form>
   <div class="msg" id="passes-msg" aria-live="polite"></div>
+  <div class="msg" id="passes-epoch" aria-live="polite"></div>
   <div class="passes-body">
     <table class="passes">
       <thead><tr><th>#</th><th>AOS (UTC)</th><th>LOS (UTC)</th><th>duration</th><th>max el °</th></tr></thead>
@@ -31,7 +36,21 @@ const HTML = `
     </div>
   </div>`;
 
-const state = { passes: [], selected: -1, job: null, snapshot: null, body: null };
+const state = { passes: [], selected: -1, job: null, snapshot: null, body: null, clockOffsetS: 0 };
+
+/** The server's time now (its clock, not the browser's: passes are predicted on it). */
+function serverNowS() {
+  return Date.now() / 1000 + state.clockOffsetS;
+}
+
+function showElementSet(es) {
+  if (!es) { showMessage("passes-epoch", ""); return; }
+  const age = `${fmt(Math.abs(es.age_days), 1)} days ${es.age_days >= 0 ? "old" : "before its epoch"}`;
+  const limits = `warn > ${fmt(es.warn_age_days, 1)} d, refused > ${fmt(es.max_age_days, 1)} d`;
+  const text = `element set epoch ${es.epoch_utc}, ${age} at the pass (${es.status}; ${limits})`;
+  showMessage("passes-epoch", es.status === "fresh" ? text : `${text}: ${es.message}`,
+    es.status === "fresh" ? "ok" : "bad");
+}
 
 function utc(unixS) {
   return new Date(unixS * 1000).toISOString().slice(11, 19);
@@ -93,7 +112,7 @@ function draw() {
       if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
     });
     ctx.stroke();
-    const now = pathAt(p.path, Date.now() / 1000);
+    const now = pathAt(p.path, serverNowS());
     if (now) dot(ctx, size, now.azimuth, now.elevation, "#d33");
   }
   const s = state.snapshot;
@@ -105,7 +124,7 @@ function countdown() {
   const el = document.getElementById("passes-countdown");
   const p = state.job?.plan?.pass ?? state.passes[state.selected];
   if (!p) { el.textContent = "—"; return; }
-  const now = Date.now() / 1000;
+  const now = serverNowS();
   const phase = state.job ? ` · track ${state.job.phase}` : "";
   if (now < p.aos_unix_s) el.textContent = `AOS in ${fmtDuration(p.aos_unix_s - now)}${phase}`;
   else if (now < p.los_unix_s) el.textContent = `LOS in ${fmtDuration(p.los_unix_s - now)}${phase}`;
@@ -147,6 +166,7 @@ function request(start) {
     tle: document.getElementById("passes-tle").value,
     pass_index: Math.max(state.selected, 0),
     start,
+    accept_stale: document.getElementById("passes-accept-stale").checked,
   };
   const lat = document.getElementById("passes-lat").value.trim();
   const lon = document.getElementById("passes-lon").value.trim();
@@ -164,6 +184,8 @@ async function send(start) {
   try {
     const reply = await api("/track", { method: "POST", body: request(start) });
     state.passes = reply.passes;
+    state.clockOffsetS = reply.now_unix_s - Date.now() / 1000;
+    showElementSet(reply.element_set);
     if (state.selected >= state.passes.length || state.selected < 0) state.selected = 0;
     if (reply.job) state.job = reply.job;
     const deps = reply.job?.plan?.deviations ?? [];

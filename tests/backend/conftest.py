@@ -43,6 +43,8 @@ class RunningConsole:
     settings: Settings
     app: FastAPI
     """The app in this process: ``app.state.<component>`` for tests that look inside."""
+    clock: Callable[[], float] = time.time
+    """The service's UTC clock (what a test pinned, or the wall clock)."""
 
     @property
     def api(self) -> str:
@@ -57,13 +59,17 @@ class RunningConsole:
 
 
 @contextmanager
-def run_console(data_dir: Path, **settings: Any) -> Iterator[RunningConsole]:
-    """Start a console server in a thread; stop it (and wait) on exit."""
+def run_console(
+    data_dir: Path, *, clock: Callable[[], float] | None = None, **settings: Any
+) -> Iterator[RunningConsole]:
+    """Start a console server in a thread; stop it (and wait) on exit. ``clock`` is the
+    service's UTC clock (``backend.clock.ClockFrom(t)`` pins the date; default: the wall)."""
     values = {**TEST_DEFAULTS, "data_dir": data_dir, **settings}
     config = load_settings(values, env={})
     started = threading.Event()
     server: ConsoleServer = make_server(config, on_started=lambda url: started.set(),
-                                        log_level="warning")
+                                        log_level="warning",
+                                        **({} if clock is None else {"clock": clock}))
     errors: list[BaseException] = []
 
     def run() -> None:
@@ -83,7 +89,8 @@ def run_console(data_dir: Path, **settings: Any) -> Iterator[RunningConsole]:
         thread.join(10)
         raise RuntimeError(f"console server did not start: {errors or 'timeout'}")
     try:
-        yield RunningConsole(base_url=server.base_url, settings=config, app=server.config.app)
+        yield RunningConsole(base_url=server.base_url, settings=config, app=server.config.app,
+                             clock=server.config.app.state.console.clock)
     finally:
         server.should_exit = True
         thread.join(30)
@@ -101,7 +108,7 @@ def console_factory(tmp_path: Path) -> Iterator[Callable[..., RunningConsole]]:
     stack: list[Any] = []
 
     def start(**settings: Any) -> RunningConsole:
-        cm = run_console(tmp_path / f"data{len(stack)}", **settings)
+        cm = run_console(tmp_path / f"data{len(stack)}", **settings)  # clock= passes through
         running = cm.__enter__()
         stack.append(cm)
         return running

@@ -1,8 +1,10 @@
 """Satellite tracking and the pointing sync (thin: backend/services/tracking.py does it).
 
-* ``POST /track {tle, observer?, pass_index, hours, min_elevation_deg, start}``: the next
-  passes (AOS, LOS, max elevation) and, with ``start`` (default), tracks pass ``pass_index``:
-  202 with the plan (pre-position pose, departures from the target: keyhole, wrap).
+* ``POST /track {tle, observer?, pass_index, hours, min_elevation_deg, start, from_unix_s?,
+  accept_stale}``: the next passes (AOS, LOS, max elevation) and, with ``start`` (default),
+  tracks pass ``pass_index``: 202 with the plan (pre-position pose, departures from the
+  target: keyhole, wrap) and ``element_set`` (epoch, age at the selected pass, limits,
+  status fresh/stale; a set past its limit is refused with a 422 on ``tle``).
 * ``GET /track``: the job in force (phase, countdown to AOS/LOS, plan), or null.
 * ``DELETE /track``: ends the job; a motion it started decelerates and holds.
 * ``GET /rotctld``: whether the rotctld server runs, its address and client count.
@@ -43,6 +45,12 @@ class TrackRequest(_Body):
     hours: float = Field(24.0, gt=0, le=240, description="how far ahead to predict passes")
     min_elevation_deg: float = Field(0.0, ge=-10, lt=90)
     start: bool = Field(True, description="false: predict and plan only")
+    from_unix_s: float | None = Field(
+        None, ge=0, le=4102444800,
+        description="predict from this time (POSIX s, UTC; default: now); with start, the "
+                    "selected pass is still tracked at its real time")
+    accept_stale: bool = Field(
+        False, description="use an element set older than its limit (element_set.max_age_days)")
 
 
 class OffsetIn(_Body):
@@ -65,15 +73,26 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     """Predict the next passes and (``start``) track the selected one."""
     tracking = sky.tracking
     satellite = tracking.satellite(body.tle, _observer(body))
+    start_unix_s = tracking.now_unix_s() if body.from_unix_s is None else body.from_unix_s
+    # judged before predicting: a set far past its limit predicts nothing worth listing
+    tracking.element_age(satellite, start_unix_s, accept_stale=body.accept_stale)
     passes = tracking.passes(satellite, hours=body.hours,
-                             min_elevation_deg=body.min_elevation_deg)
+                             min_elevation_deg=body.min_elevation_deg, from_unix_s=start_unix_s)
     if body.pass_index >= len(passes):
         raise CommandInvalid(
             "pass_index", body.pass_index,
             f"is beyond the {len(passes)} pass(es) in the next {body.hours:g} h")
-    out: dict[str, Any] = {"satellite": satellite.tle.name,
-                           "passes": [pass_public(p, satellite) for p in passes],
-                           "pass_index": body.pass_index}
+    chosen = passes[body.pass_index]
+    age = tracking.element_age(satellite, chosen.aos_unix_s, accept_stale=body.accept_stale)
+    out: dict[str, Any] = {
+        "satellite": satellite.tle.name,
+        "element_set": age.public(),
+        "passes": [pass_public(p, satellite)
+                   | {"element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0}
+                   for p in passes],
+        "pass_index": body.pass_index,
+        "now_unix_s": tracking.now_unix_s(),
+    }
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
         out["job"] = job.public(tracking.now_unix_s())
