@@ -1,7 +1,8 @@
 """A real console server for the backend tests: uvicorn on a free 127.0.0.1 port, in a thread
 with its own event loop (the same loop the service runs on), a temporary data directory.
 
-Use the ``console`` fixture for a server with the defaults (simulated board, 200 Hz), or
+Use the ``console`` fixture for a server with the defaults (simulated board, 200 Hz),
+``shared_console`` for one server shared by a module's read-only and refused requests, or
 ``console_factory(**settings)`` for other settings (``token="..."``, ``rate_hz=100``, ...).
 Each yields a :class:`RunningConsole` with ``base_url``, ``api`` (``.../api/v1``) and
 ``ws_url``; the server is shut down (motors off) when the test ends.
@@ -99,6 +100,15 @@ def run_console(
 @pytest.fixture
 def console(tmp_path: Path) -> Iterator[RunningConsole]:
     with run_console(tmp_path / "data") as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def shared_console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningConsole]:
+    """One server with the defaults for all of a module's tests that only read, or whose
+    requests are refused: starting a server per test cost most of the suite's time. A test
+    that moves the pedestal or changes a setting takes ``console`` (its own server)."""
+    with run_console(tmp_path_factory.mktemp("shared")) as running:
         yield running
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from tests.backend.conftest import wait_for
 
 
-def test_the_service_starts_on_table_iii_fpi(console):
-    with console.client() as http:
+def test_the_service_starts_on_table_iii_fpi(shared_console):
+    with shared_console.client() as http:
         config = http.get("/controller").json()
     assert config["mode"] == "fpi"
     assert config["pitch"]["kp0"] == 35.516 and config["azimuth"]["ki0"] == 97.585
@@ -30,8 +30,8 @@ def test_a_step4_tuning_file_is_accepted_as_is(console):
         assert reply.status_code == 200 and reply.json()["pitch"]["kp0"] == 30.0
 
 
-def test_bad_gains_are_refused_with_422_naming_the_field(console):
-    with console.client() as http:
+def test_bad_gains_are_refused_with_422_naming_the_field(shared_console):
+    with shared_console.client() as http:
         current = http.get("/controller").json()
         bad = {**current, "pitch": {**current["pitch"], "rate_limit_deg_s": -1}}
         reply = http.put("/controller", json=bad)
@@ -49,8 +49,8 @@ def test_changing_the_controller_while_moving_is_refused_with_409(console):
         assert reply.status_code == 409 and "mode is goto" in reply.json()["detail"]
 
 
-def test_config_reports_geometry_limits_rates_and_versions(console):
-    with console.client() as http:
+def test_config_reports_geometry_limits_rates_and_versions(shared_console):
+    with shared_console.client() as http:
         config = http.get("/config").json()
     assert config["geometry"]["R_mm"] == 124.24
     assert config["limits"]["pitch_max_deg"] == 90
@@ -59,21 +59,21 @@ def test_config_reports_geometry_limits_rates_and_versions(console):
     assert config["versions"]["pedestal"]
 
 
-def test_health_is_ok_while_the_loop_runs(console):
-    with console.client() as http:
+def test_health_is_ok_while_the_loop_runs(shared_console):
+    with shared_console.client() as http:
         health = http.get("/health").json()
         assert health["status"] == "ok" and health["control_loop_running"]
         wait_for(lambda: http.get("/state").json()["loop"]["ticks"] > 10)
 
 
-def test_the_dashboard_is_served_at_the_root(console):
-    with console.client() as http:
-        page = http.get(console.base_url + "/")
+def test_the_dashboard_is_served_at_the_root(shared_console):
+    with shared_console.client() as http:
+        page = http.get(shared_console.base_url + "/")
     assert page.status_code == 200 and "<html" in page.text.lower()
 
 
-def test_openapi_docs_list_the_api(console):
-    with console.client() as http:
-        spec = http.get(console.base_url + "/openapi.json").json()
+def test_openapi_docs_list_the_api(shared_console):
+    with shared_console.client() as http:
+        spec = http.get(shared_console.base_url + "/openapi.json").json()
     for path in ("/api/v1/state", "/api/v1/goto", "/api/v1/trajectories", "/api/v1/controller"):
         assert path in spec["paths"]

@@ -20,8 +20,8 @@ def _state(c: RunningConsole) -> dict:
         return http.get("/state").json()
 
 
-def test_state_starts_idle_at_the_simulated_rest_pose_with_the_contract_fields(console):
-    state = _state(console)
+def test_state_starts_idle_at_the_simulated_rest_pose_with_the_contract_fields(shared_console):
+    state = _state(shared_console)
     assert state["mode"] == "idle"
     assert math.isclose(state["pitch_deg"], START_PITCH_DEG, abs_tol=0.05)
     for key in ("t_s", "azimuth_deg", "theta1_deg", "theta2_deg", "target", "error", "motors",
@@ -121,8 +121,8 @@ def test_goto_during_estop_is_refused_with_409(console):
         assert jog.status_code == 409
 
 
-def test_pitch_900_is_refused_with_422_naming_field_value_and_limit(console):
-    with console.client() as http:
+def test_pitch_900_is_refused_with_422_naming_field_value_and_limit(shared_console):
+    with shared_console.client() as http:
         reply = http.post("/goto", json={"pitch_deg": 900, "azimuth_deg": 0})
         assert reply.status_code == 422
         (error,) = reply.json()["detail"]
@@ -132,8 +132,8 @@ def test_pitch_900_is_refused_with_422_naming_field_value_and_limit(console):
         assert http.get("/state").json()["mode"] == "idle"
 
 
-def test_nan_is_refused_with_422(console):
-    with console.client() as http:
+def test_nan_is_refused_with_422(shared_console):
+    with shared_console.client() as http:
         reply = http.post(
             "/goto",
             content=b'{"pitch_deg": NaN, "azimuth_deg": 0}',
@@ -145,8 +145,8 @@ def test_nan_is_refused_with_422(console):
         assert "finite" in error["msg"]
 
 
-def test_rates_beyond_what_the_sliders_allow_are_refused_with_422(console):
-    with console.client() as http:
+def test_rates_beyond_what_the_sliders_allow_are_refused_with_422(shared_console):
+    with shared_console.client() as http:
         limit = http.get("/config").json()["limits"]["max_rate_deg_s"]
         reply = http.post("/jog", json={"pitch_rate_deg_s": limit + 1, "azimuth_rate_deg_s": 0})
         assert reply.status_code == 422
@@ -158,8 +158,8 @@ def test_rates_beyond_what_the_sliders_allow_are_refused_with_422(console):
         assert f"{limit:g}" in reply.json()["detail"][0]["msg"]
 
 
-def test_unknown_fields_are_refused_rather_than_ignored(console):
-    with console.client() as http:
+def test_unknown_fields_are_refused_rather_than_ignored(shared_console):
+    with shared_console.client() as http:
         reply = http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0, "pitch": 3})
         assert reply.status_code == 422
         assert reply.json()["detail"][0]["loc"] == ["body", "pitch"]

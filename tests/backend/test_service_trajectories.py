@@ -74,14 +74,14 @@ def test_a_client_that_closes_mid_trajectory_changes_nothing(console):
         assert http.get("/state").json()["faults"] == []
 
 
-def test_a_trajectory_too_fast_for_the_motors_is_refused_with_422(console):
+def test_a_trajectory_too_fast_for_the_motors_is_refused_with_422(shared_console):
     spec = {
         "kind": "sine",
         "duration_s": 10,
         "pitch": {"offset_deg": 45, "amplitude_deg": 30, "omega_rad_s": 3.0},
         "azimuth": {"offset_deg": 0, "amplitude_deg": 0, "omega_rad_s": 0},
     }
-    with console.client() as http:
+    with shared_console.client() as http:
         reply = http.post("/trajectories", json=spec)
     assert reply.status_code == 422
     (error,) = reply.json()["detail"]
@@ -89,8 +89,8 @@ def test_a_trajectory_too_fast_for_the_motors_is_refused_with_422(console):
     assert "at t = " in error["msg"] and "slider speed limit" in error["msg"]
 
 
-def test_a_trajectory_outside_the_envelope_is_refused_with_422(console):
-    with console.client() as http:
+def test_a_trajectory_outside_the_envelope_is_refused_with_422(shared_console):
+    with shared_console.client() as http:
         reply = http.post(
             "/trajectories", json={"kind": "waypoints", "points": [[0, 45, 0], [5, 95, 0]]}
         )
@@ -115,8 +115,8 @@ def test_a_csv_upload_is_accepted_and_a_bad_row_is_refused_naming_its_line(conso
         assert "2,fifty,3" in error["msg"]
 
 
-def test_an_unknown_kind_or_a_non_json_body_is_refused_with_422(console):
-    with console.client() as http:
+def test_an_unknown_kind_or_a_non_json_body_is_refused_with_422(shared_console):
+    with shared_console.client() as http:
         unknown = http.post("/trajectories", json={"kind": "spiral"})
         assert unknown.status_code == 422 and unknown.json()["detail"][0]["loc"] == ["body", "kind"]
         garbage = http.post(

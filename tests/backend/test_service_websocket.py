@@ -19,14 +19,14 @@ def _next(ws, kind: str) -> dict:
             return message
 
 
-def test_frames_are_state_snapshots_with_the_contract_fields(console):
-    with connect(console.ws_url) as ws:
+def test_frames_are_state_snapshots_with_the_contract_fields(shared_console):
+    with connect(shared_console.ws_url) as ws:
         frame = _next(ws, "state")
     assert frame["mode"] == "idle"
     assert {"pitch_deg", "azimuth_deg", "motors", "loop", "link"} <= set(frame)
 
 
-def test_a_lower_rate_gives_fewer_frames_than_the_default(console):
+def test_a_lower_rate_gives_fewer_frames_than_the_default(shared_console):
     def frames_in(url: str, seconds: float) -> int:
         with connect(url) as ws:
             _next(ws, "state")
@@ -37,8 +37,8 @@ def test_a_lower_rate_gives_fewer_frames_than_the_default(console):
                 n += 1
             return n
 
-    slow = frames_in(console.ws_url + "?rate_hz=5", 1.0)
-    fast = frames_in(console.ws_url + "?rate_hz=50", 1.0)
+    slow = frames_in(shared_console.ws_url + "?rate_hz=5", 1.0)
+    fast = frames_in(shared_console.ws_url + "?rate_hz=50", 1.0)
     assert slow < fast
 
 
@@ -72,8 +72,8 @@ def test_bad_commands_get_error_replies_and_the_socket_stays_open(console):
         assert _next(ws, "state")["mode"] == "estop"
 
 
-def test_a_rate_above_the_loop_rate_is_refused_at_connect(console):
-    with connect(console.ws_url + "?rate_hz=1000") as ws:
+def test_a_rate_above_the_loop_rate_is_refused_at_connect(shared_console):
+    with connect(shared_console.ws_url + "?rate_hz=1000") as ws:
         error = _next(ws, "error")
     assert error["status"] == 422 and "(0, 200] Hz" in error["detail"]
 

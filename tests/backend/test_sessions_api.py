@@ -204,18 +204,18 @@ def test_the_json_download_and_file_names_carry_the_session_name_and_date(consol
         ("get", "/sessions/1/download", {"params": {"format": "xml"}}, "format"),
     ],
 )
-def test_bad_input_is_refused_with_422_naming_the_field(console, method, path, kwargs, field):
-    with console.client() as http:
+def test_bad_input_is_refused_with_422_naming_the_field(shared_console, method, path, kwargs, field):
+    with shared_console.client() as http:
         resp = getattr(http, method)(path, **kwargs)
     assert resp.status_code == 422
     assert field in [str(part) for part in resp.json()["detail"][0]["loc"]]
 
 
-def test_health_reports_the_recorder(console):
-    with console.client() as http:
+def test_health_reports_the_recorder(shared_console):
+    with shared_console.client() as http:
         health = http.get("/health").json()
     assert health["recording"]["ok"] is True and health["recording"]["error"] is None
-    assert health["recording"]["data_dir"] == str(console.settings.data_dir)
+    assert health["recording"]["data_dir"] == str(shared_console.settings.data_dir)
 
 
 def test_a_goto_that_preempts_a_trajectory_ends_its_session(console):
