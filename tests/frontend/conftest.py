@@ -50,8 +50,11 @@ def _chromium_or_skip() -> str:
     pytest.skip(message)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
+    """One chromium per module: while Playwright's sync API runs it marks an asyncio loop as
+    running in the main thread, so a session-wide browser broke the asyncio tests that the
+    same xdist worker ran after this folder."""
     executable = _chromium_or_skip()
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
