@@ -72,13 +72,17 @@ def test_enabled_commands_move_the_sliders_and_the_link_is_counted(emulator) -> 
         async with _board(emulator.path) as board:
             start = await board.exchange(DISABLED)
             fb = await _cycles(board, BoardCommand(True, 8.0, -8.0), 100)
+            # the replies still in flight (many on a loaded machine) are counted at the next
+            # cycle: give them time, then one more cycle publishes the count
+            await asyncio.sleep(0.5)
+            await board.exchange(DISABLED)
             return start, fb, board
 
     start, fb, board = asyncio.run(main())
     assert "enabled" in fb.status
     assert fb.theta1_deg - start.theta1_deg > 2.0 and fb.theta2_deg - start.theta2_deg < -2.0
     assert fb.speed1_deg_s > 4.0 and fb.speed2_deg_s < -4.0
-    assert board.link.frames >= 95 and board.link.errors == 0
+    assert board.link.frames >= 101 and board.link.errors == 0  # of 102 sent
     assert 0.0 < board.link.details["rtt_p50_ms"] <= board.link.details["rtt_p99_ms"]
 
 
