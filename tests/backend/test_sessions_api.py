@@ -204,7 +204,9 @@ def test_the_json_download_and_file_names_carry_the_session_name_and_date(consol
         ("get", "/sessions/1/download", {"params": {"format": "xml"}}, "format"),
     ],
 )
-def test_bad_input_is_refused_with_422_naming_the_field(shared_console, method, path, kwargs, field):
+def test_bad_input_is_refused_with_422_naming_the_field(
+    shared_console, method, path, kwargs, field
+):
     with shared_console.client() as http:
         resp = getattr(http, method)(path, **kwargs)
     assert resp.status_code == 422
