@@ -35,7 +35,8 @@ def write_csv(result: SimResult, path: str | Path) -> None:
 
 
 def plot_result(result: SimResult, path: str | Path) -> None:
-    """Four panels: pitch and azimuth (desired and actual), and their errors."""
+    """Four panels: pitch and azimuth (desired, measured and true), and their errors (measured
+    solid, true dotted)."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     t = result.t_s
     for col, axis in enumerate(("pitch", "azimuth")):
@@ -52,13 +53,18 @@ def plot_result(result: SimResult, path: str | Path) -> None:
         ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
         ax = axes[1, col]
-        ax.plot(t, result.column(f"{axis}_error_deg"), color=COLOURS[result.controller_mode], lw=1)
+        colour = COLOURS[result.controller_mode]
+        ax.plot(t, result.column(f"{axis}_error_deg"), color=colour, lw=1, label="measured")
+        ax.plot(t, result.column(f"{axis}_error_true_deg"), ":", color=colour, lw=1, label="true")
+        ax.legend(loc="best", fontsize=8)
         ax.set_ylabel(f"{axis} error (deg)")
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
+    sc = result.scores
     fig.suptitle(
-        f"{result.trajectory_name}, {LABELS[result.controller_mode]}: ITAE pitch "
-        f"{result.itae_pitch:.4g}, azimuth {result.itae_azimuth:.4g} deg.s^2"
+        f"{result.trajectory_name}, {LABELS[result.controller_mode]}: ITAE measured pitch "
+        f"{sc.itae('measured', 'pitch'):.4g}, azimuth {sc.itae('measured', 'azimuth'):.4g}; "
+        f"true {sc.itae('true', 'pitch'):.4g}, {sc.itae('true', 'azimuth'):.4g} deg.s^2"
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)

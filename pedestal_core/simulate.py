@@ -13,10 +13,18 @@ are two tables on a uniform grid of theta (half the slider angle), filled from
 :mod:`pedestal_core.kinematics` (Eq. 10 forward and Eq. 12 dtheta/dpitch) and interpolated
 linearly (error below 1e-6 deg, see the tests).
 
-The error is desired minus *actual* attitude (the sliders' true positions, behind the tooth
-gap), as the paper's Figs. 17-18 and 22-23 plot it; the controller sees only the encoders.
+Every run is scored twice (:data:`POSES`), with the same names everywhere a run is scored
+(``pedestal simulate``, ``pedestal paper``, the tuner, recorded sessions):
+
+* ``measured``: desired minus the *encoder-derived* attitude (Eq. 10 on the motor encoders'
+  rail angles), the only pose the controller, a real motor board and the paper's prototype
+  can see (section 4.1: attitude by forward kinematics "assuming that there is no error in
+  the feedback of the encoder"), so the paper's Table VI and Figs. 20-23 are this score;
+* ``true``: desired minus the attitude of the sliders' true positions behind the tooth gap,
+  which no encoder sees and only a simulation knows.
+
 ITAE (Eq. 23) is the rectangle sum of ``t |e| dt`` at the controller rate, per axis, in
-deg.s^2.
+deg.s^2; the error band is (min, max) of the signed error.
 
 For the tuner: :func:`prepare` builds a picklable :class:`PreparedRun` once, and
 :func:`run_itae` evaluates a controller on it returning only the two ITAE values, with no
@@ -48,6 +56,7 @@ from pedestal_core.drive import (
     pack_gains,
 )
 from pedestal_core.geometry import TABLE_IV, Geometry
+from pedestal_core.itae import AxisScore
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward, inverse
 from pedestal_core.plant import (
     DEFAULT_PLANT,
@@ -76,6 +85,12 @@ COLUMNS: tuple[str, ...] = (
     "azimuth_error_deg",
     "theta1_deg",
     "theta2_deg",
+    "pitch_true_deg",
+    "azimuth_true_deg",
+    "pitch_error_true_deg",
+    "azimuth_error_true_deg",
+    "theta1_true_deg",
+    "theta2_true_deg",
     "speed1_ref_deg_s",
     "speed2_ref_deg_s",
     "speed1_deg_s",
@@ -85,12 +100,18 @@ COLUMNS: tuple[str, ...] = (
     "current1_a",
     "current2_a",
 )
-"""Columns of :attr:`SimResult.table`. theta1/2 are the sliders' true rail angles; speeds are
-what the board measures; errors are desired minus actual attitude."""
+"""Columns of :attr:`SimResult.table`, named as a recorded session's: ``pitch_deg``,
+``theta1_deg``, ``pitch_error_deg`` etc. are the *measured* pose (encoder-derived, what the
+board reports); the ``*_true_*`` columns are the pose behind the tooth gap. Speeds are what the
+board measures; errors are desired minus that pose."""
 N_COLUMNS = len(COLUMNS)
 
+POSES: tuple[str, ...] = ("measured", "true")
+"""The two scores of a run (module docstring); ``measured`` is the paper's."""
 A_ITAE_P, A_ITAE_A, A_MIN_P, A_MAX_P, A_MIN_A, A_MAX_A = range(6)
-N_ACC = 6
+A_POSE = 6
+"""Accumulator stride: ``acc[A_POSE * j + A_*]`` for pose ``POSES[j]``."""
+N_ACC = A_POSE * len(POSES)
 
 KIN_TABLE_POINTS = 20001
 
@@ -194,17 +215,61 @@ class PreparedRun:
 
 
 @dataclass(frozen=True, slots=True)
+class RunScores:
+    """ITAE (Eq. 23, deg.s^2) and error band (deg) per pose (:data:`POSES`) and axis."""
+
+    measured: dict[str, AxisScore]
+    true: dict[str, AxisScore]
+
+    @classmethod
+    def from_acc(cls, acc: NDArray[np.float64]) -> RunScores:
+        def pose(j: int) -> dict[str, AxisScore]:
+            a = acc[A_POSE * j : A_POSE * (j + 1)]
+            return {
+                "pitch": AxisScore(float(a[A_ITAE_P]), (float(a[A_MIN_P]), float(a[A_MAX_P]))),
+                "azimuth": AxisScore(
+                    float(a[A_ITAE_A]), (float(a[A_MIN_A]), float(a[A_MAX_A]))
+                ),
+            }
+
+        return cls(pose(0), pose(1))
+
+    def pose(self, name: str) -> dict[str, AxisScore]:
+        if name not in POSES:
+            raise SimulationError(f"score = {name!r} must be one of {', '.join(POSES)}")
+        return self.measured if name == "measured" else self.true
+
+    def itae(self, pose: str, axis: str) -> float:
+        return self.pose(pose)[axis].itae
+
+    def band_deg(self, pose: str, axis: str) -> tuple[float, float]:
+        return self.pose(pose)[axis].band_deg
+
+    def total_itae(self, pose: str) -> float:
+        """Pitch + azimuth ITAE of one pose."""
+        p = self.pose(pose)
+        return p["pitch"].itae + p["azimuth"].itae
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"measured": {"pitch": {"itae", "error_band_deg"}, "azimuth": ...}, "true": ...}``."""
+        return {
+            name: {
+                axis: {"itae": sc.itae, "error_band_deg": list(sc.band_deg)}
+                for axis, sc in self.pose(name).items()
+            }
+            for name in POSES
+        }
+
+
+@dataclass(frozen=True, slots=True)
 class SimResult:
-    """Arrays of one run (one row per controller tick, columns :data:`COLUMNS`), ITAE per axis
-    (Eq. 23, deg.s^2) and error bands (min, max) per axis in degrees."""
+    """Arrays of one run (one row per controller tick, columns :data:`COLUMNS`) and its
+    :class:`RunScores` (``measured`` and ``true``)."""
 
     trajectory_name: str
     controller_mode: str
     table: NDArray[np.float64]
-    itae_pitch: float
-    itae_azimuth: float
-    error_band_pitch_deg: tuple[float, float]
-    error_band_azimuth_deg: tuple[float, float]
+    scores: RunScores
     sim_s: float
     wall_s: float
     config: SimConfig
@@ -225,17 +290,32 @@ class SimResult:
         return {
             "trajectory": self.trajectory_name,
             "controller": self.controller_mode,
-            "itae": {"pitch": self.itae_pitch, "azimuth": self.itae_azimuth},
-            "error_band_deg": {
-                "pitch": list(self.error_band_pitch_deg),
-                "azimuth": list(self.error_band_azimuth_deg),
-            },
+            "scores": self.scores.to_dict(),
             "sim_s": self.sim_s,
             "wall_s": self.wall_s,
         }
 
 
 # ---- the compiled loop ---------------------------------------------------------------------
+
+
+@nb.njit(cache=True, inline="always")
+def _score(
+    acc: NDArray[np.float64], o: int, k: int, t: float, dt_c: float, e_p: float, e_a: float
+) -> None:
+    """Add one tick's errors to one pose's ITAE (Eq. 23) and bands at ``acc[o:o + A_POSE]``."""
+    acc[o + A_ITAE_P] += t * abs(e_p) * dt_c
+    acc[o + A_ITAE_A] += t * abs(e_a) * dt_c
+    if k == 0:
+        acc[o + A_MIN_P] = e_p
+        acc[o + A_MAX_P] = e_p
+        acc[o + A_MIN_A] = e_a
+        acc[o + A_MAX_A] = e_a
+    else:
+        acc[o + A_MIN_P] = min(acc[o + A_MIN_P], e_p)
+        acc[o + A_MAX_P] = max(acc[o + A_MAX_P], e_p)
+        acc[o + A_MIN_A] = min(acc[o + A_MIN_A], e_a)
+        acc[o + A_MAX_A] = max(acc[o + A_MAX_A], e_a)
 
 
 @nb.njit(cache=True)
@@ -285,20 +365,12 @@ def _closed_loop(
         x2 = s[1, S_X]
         pitch_a = table_lookup(kin_pitch, 0.5 * (x1 - x2)) * 57.29577951308232
         az_a = 0.5 * (x1 + x2) * 57.29577951308232
+        e_pm = refs[k, 0] - pitch_m
+        e_am = refs[k, 1] - az_m
         e_p = refs[k, 0] - pitch_a
         e_a = refs[k, 1] - az_a
-        acc[0] += t * abs(e_p) * dt_c
-        acc[1] += t * abs(e_a) * dt_c
-        if k == 0:
-            acc[2] = e_p
-            acc[3] = e_p
-            acc[4] = e_a
-            acc[5] = e_a
-        else:
-            acc[2] = min(acc[2], e_p)
-            acc[3] = max(acc[3], e_p)
-            acc[4] = min(acc[4], e_a)
-            acc[5] = max(acc[5], e_a)
+        _score(acc, 0, k, t, dt_c, e_pm, e_am)
+        _score(acc, A_POSE, k, t, dt_c, e_p, e_a)
         r1, r2 = dual_loop_step(
             mode,
             st_p,
@@ -321,20 +393,26 @@ def _closed_loop(
             row[0] = t
             row[1] = refs[k, 0]
             row[2] = refs[k, 1]
-            row[3] = pitch_a
-            row[4] = az_a
-            row[5] = e_p
-            row[6] = e_a
-            row[7] = x1 * 57.29577951308232
-            row[8] = x2 * 57.29577951308232
-            row[9] = r1
-            row[10] = r2
-            row[11] = meas[0, M_SPEED] * 57.29577951308232
-            row[12] = meas[1, M_SPEED] * 57.29577951308232
-            row[13] = s[0, S_U]
-            row[14] = s[1, S_U]
-            row[15] = s[0, S_I]
-            row[16] = s[1, S_I]
+            row[3] = pitch_m
+            row[4] = az_m
+            row[5] = e_pm
+            row[6] = e_am
+            row[7] = t1m * 57.29577951308232
+            row[8] = t2m * 57.29577951308232
+            row[9] = pitch_a
+            row[10] = az_a
+            row[11] = e_p
+            row[12] = e_a
+            row[13] = x1 * 57.29577951308232
+            row[14] = x2 * 57.29577951308232
+            row[15] = r1
+            row[16] = r2
+            row[17] = meas[0, M_SPEED] * 57.29577951308232
+            row[18] = meas[1, M_SPEED] * 57.29577951308232
+            row[19] = s[0, S_U]
+            row[20] = s[1, S_U]
+            row[21] = s[0, S_I]
+            row[22] = s[1, S_I]
         if k < n - 1:
             for _ in range(n_sub):
                 drive_step(pp, lt, s, pd, meas, gains, r1, r2, h, True)
@@ -465,13 +543,19 @@ def _execute(
     return acc, out
 
 
-def run_itae(run: PreparedRun, controller: OuterLoopConfig) -> tuple[float, float]:
-    """ITAE (Eq. 23) of pitch and azimuth for this controller on a prepared run; no recording.
-
-    The lean entry point for the tuner: picklable inputs, two floats out.
-    """
+def run_scores(run: PreparedRun, controller: OuterLoopConfig) -> RunScores:
+    """Both scores (``measured`` and ``true``) of this controller on a prepared run, no
+    recording: the lean entry point for the tuner (picklable inputs)."""
     acc, _ = _execute(run, controller, record=False)
-    return float(acc[A_ITAE_P]), float(acc[A_ITAE_A])
+    return RunScores.from_acc(acc)
+
+
+def run_itae(
+    run: PreparedRun, controller: OuterLoopConfig, pose: str = "measured"
+) -> tuple[float, float]:
+    """ITAE (Eq. 23) of pitch and azimuth of one pose (:data:`POSES`), no recording."""
+    sc = run_scores(run, controller)
+    return sc.itae(pose, "pitch"), sc.itae(pose, "azimuth")
 
 
 def run_prepared(
@@ -488,10 +572,7 @@ def run_prepared(
         trajectory_name=run.trajectory_name,
         controller_mode=controller.mode,
         table=out,
-        itae_pitch=float(acc[A_ITAE_P]),
-        itae_azimuth=float(acc[A_ITAE_A]),
-        error_band_pitch_deg=(float(acc[A_MIN_P]), float(acc[A_MAX_P])),
-        error_band_azimuth_deg=(float(acc[A_MIN_A]), float(acc[A_MAX_A])),
+        scores=RunScores.from_acc(acc),
         sim_s=run.duration_s,
         wall_s=wall,
         config=run.config,
@@ -524,7 +605,8 @@ def simulate(
 def simulate_itae(
     trajectory: Trajectory,
     controller: OuterLoopConfig,
+    pose: str = "measured",
     **kwargs: Any,
 ) -> tuple[float, float]:
     """:func:`prepare` then :func:`run_itae` (keywords as :func:`prepare`)."""
-    return run_itae(prepare(trajectory, **kwargs), controller)
+    return run_itae(prepare(trajectory, **kwargs), controller, pose)

@@ -2,7 +2,12 @@
 
 Eq. 24: find Z = (PI initial values, quantisation and scaling factors, membership-function
 parameters, rule-base parameters) of both axes minimising the ITAE (Eq. 23) of the closed-loop
-simulation (:func:`pedestal_core.simulate.run_itae`, pitch + azimuth) within bounds L <= Z <= U.
+simulation (:func:`pedestal_core.simulate.run_scores`, pitch + azimuth) within bounds
+L <= Z <= U. The objective is one of the simulator's two scores (``measured``, the
+encoder-derived pose as the paper scored it, by default; or ``true``, the pose behind the
+tooth gap), averaged over one or more prepared runs (plant seeds): a single-seed optimum
+overfits that seed's friction mismatch and encoder phase, so ``pedestal tune --seeds N`` tunes
+on the mean of N seeds and reports seeds it never saw.
 
 Codings (per axis; the vector is pitch's block, then azimuth's):
 
@@ -55,7 +60,7 @@ from pedestal_core.fuzzy_coding import (
     full_system,
     full_vector,
 )
-from pedestal_core.simulate import PreparedRun, run_itae
+from pedestal_core.simulate import POSES, PreparedRun, run_scores
 
 CODINGS: tuple[str, ...] = ("feature", "full", "pi")
 PENALTY_ITAE = 1e12
@@ -229,19 +234,41 @@ class Coding:
 ArrayLikeF = NDArray[np.float64] | list[float]
 
 
+def _as_runs(run: PreparedRun | tuple[PreparedRun, ...]) -> tuple[PreparedRun, ...]:
+    runs = (run,) if isinstance(run, PreparedRun) else tuple(run)
+    if not runs:
+        raise TuningError("runs: at least one prepared run is needed")
+    return runs
+
+
+def check_score(score: str) -> str:
+    if score not in POSES:
+        raise TuningError(f"score = {score!r} must be one of {', '.join(POSES)}")
+    return score
+
+
 @dataclass(frozen=True)
 class Objective:
-    """Picklable objective of Eq. 24: pitch + azimuth ITAE of the decoded controller."""
+    """Picklable objective of Eq. 24: pitch + azimuth ITAE of the decoded controller in one
+    score (``measured`` or ``true``), the mean over the runs (plant seeds)."""
 
     coding: Coding
-    run: PreparedRun
+    run: PreparedRun | tuple[PreparedRun, ...]
+    score: str = "measured"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "run", _as_runs(self.run))
+        check_score(self.score)
 
     def __call__(self, z: NDArray[np.float64]) -> float:
         try:
-            itae_p, itae_a = run_itae(self.run, self.coding.decode(z))
+            controller = self.coding.decode(z)
         except ValueError:
             return PENALTY_ITAE  # a decoded system the core refuses (cannot happen in bounds)
-        total = itae_p + itae_a
+        total = 0.0
+        for run in self.run:
+            total += run_scores(run, controller).total_itae(self.score)
+        total /= len(self.run)
         return total if math.isfinite(total) else PENALTY_ITAE
 
 
@@ -330,10 +357,11 @@ def initial_population(coding: Coding, size: int, seed: int) -> NDArray[np.float
 
 
 def tune(
-    run: PreparedRun,
+    run: PreparedRun | tuple[PreparedRun, ...],
     coding: Coding,
     *,
     generations: int,
+    score: str = "measured",
     popsize: int = 32,
     seed: int = 0,
     workers: int | Mapper = 1,
@@ -342,15 +370,17 @@ def tune(
 ) -> TuneResult:
     """Run differential evolution for ``generations`` (counted from the start of the run, so a
     resumed run goes on to the same total). ``workers``: a process count or a map-like callable
-    (Dask). ``on_generation(checkpoint)`` is called after every generation; returning True
-    stops the run cleanly after that generation.
+    (Dask). ``run``: one prepared run or several (plant seeds; the objective is their mean);
+    ``score``: ``measured`` or ``true`` (:data:`pedestal_core.simulate.POSES`).
+    ``on_generation(checkpoint)`` is called after every generation; returning True stops the
+    run cleanly after that generation.
     """
     if not (isinstance(generations, int) and 1 <= generations <= 100_000):
         raise TuningError(f"generations = {generations!r} must be an integer in [1, 100000]")
     from scipy.optimize import differential_evolution  # imported here, as qmc above
 
     start_time = time.perf_counter()
-    objective = Objective(coding, run)
+    objective = Objective(coding, run, score)
     rng = np.random.default_rng(seed)
     history: list[dict[str, float]] = []
     done = 0
@@ -435,10 +465,25 @@ def tune(
     )
 
 
-def itae_breakdown(run: PreparedRun, controller: OuterLoopConfig) -> dict[str, float]:
-    """ITAE per axis and total, re-evaluated (Eq. 23, deg.s^2)."""
-    p, a = run_itae(run, controller)
-    return {"pitch": p, "azimuth": a, "total": p + a}
+def itae_breakdown(
+    run: PreparedRun | tuple[PreparedRun, ...], controller: OuterLoopConfig
+) -> dict[str, dict[str, float]]:
+    """ITAE per axis and total of both scores, re-evaluated (Eq. 23, deg.s^2):
+    ``{"measured": {"pitch", "azimuth", "total"}, "true": {...}}``; over several runs the mean,
+    with the spread of the total (``total_min``, ``total_max``)."""
+    runs = _as_runs(run)
+    per_run = [run_scores(r, controller) for r in runs]
+    out: dict[str, dict[str, float]] = {}
+    for pose in POSES:
+        totals = [sc.total_itae(pose) for sc in per_run]
+        out[pose] = {
+            "pitch": float(np.mean([sc.itae(pose, "pitch") for sc in per_run])),
+            "azimuth": float(np.mean([sc.itae(pose, "azimuth") for sc in per_run])),
+            "total": float(np.mean(totals)),
+            "total_min": float(min(totals)),
+            "total_max": float(max(totals)),
+        }
+    return out
 
 
 def coding_to_dict(coding: Coding) -> dict[str, Any]:

@@ -97,8 +97,17 @@ def variants() -> dict[str, PlantParams]:
     }
 
 
-def _total(r: SimResult) -> float:
-    return r.itae_pitch + r.itae_azimuth
+def _total(r: SimResult, pose: str = "measured") -> float:
+    """Pitch + azimuth ITAE of one score (``measured``: the paper's, Table VI)."""
+    return r.scores.total_itae(pose)
+
+
+def _mitae(r: SimResult, axis: str) -> float:
+    return r.scores.itae("measured", axis)
+
+
+def _mband(r: SimResult, axis: str) -> str:
+    return _band(r.scores.band_deg("measured", axis))
 
 
 def _growth(r: SimResult) -> float:
@@ -189,8 +198,11 @@ def render(
         f"defaults (JGA25 gear motors after Table V, ratio 1:78, 8 mm pinion, slider capacity "
         f"{slider_speed_capacity_deg_s():.1f} deg/s, friction, 0.2 deg backlash, weight load, "
         "12 V, 72-count motor-shaft encoder). Controllers: nPCtrl = speed loops only; PI = "
-        "Table III's Kp0/Ki0; FPI = Table III with the Table II rule base. Error = desired - "
-        "actual attitude (the sliders' true positions). ITAE (Eq. 23) in deg.s^2.\n"
+        "Table III's Kp0/Ki0; FPI = Table III with the Table II rule base. Two scores: "
+        "`measured` = desired - encoder-derived attitude (Eq. 10 on the motor encoders, what "
+        "the prototype could see, section 4.1), `true` = desired - the attitude behind the "
+        "tooth gap (simulation only). Table VI and the quoted error ranges are compared with "
+        "`measured`, as the paper measured them. ITAE (Eq. 23) in deg.s^2.\n"
     )
 
     add(f"## Eq. 25 (prototype experiment, {exp_s:g} s) against Table VI\n")
@@ -199,23 +211,24 @@ def render(
         "only ratios can be compared; ours is pitch + azimuth.\n"
     )
     add(
-        "| controller | paper ITAE | paper / PI | ours pitch | ours azimuth | ours total "
-        "| ours / PI |"
+        "| controller | paper ITAE | paper / PI | measured pitch | measured azimuth "
+        "| measured total | measured / PI | true total | true / PI |"
     )
-    add("|---|---:|---:|---:|---:|---:|---:|")
+    add("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for m in ("none", "pi", "fpi"):
         r = exp[m]
         add(
             f"| {LABEL[m]} | {TABLE_VI[m]:,.0f} | {TABLE_VI[m] / TABLE_VI['pi']:.2f} | "
-            f"{r.itae_pitch:.1f} | {r.itae_azimuth:.1f} | {_total(r):.1f} | "
-            f"{_total(r) / _total(exp['pi']):.2f} |"
+            f"{_mitae(r, 'pitch'):.1f} | {_mitae(r, 'azimuth'):.1f} | {_total(r):.1f} | "
+            f"{_total(r) / _total(exp['pi']):.2f} | {_total(r, 'true'):.1f} | "
+            f"{_total(r, 'true') / _total(exp['pi'], 'true'):.2f} |"
         )
     add("")
     add("| controller | axis | paper's range (deg) | ours (deg) |")
     add("|---|---|---|---|")
     for m in ("none", "pi", "fpi"):
         for axis in ("pitch", "azimuth"):
-            band = getattr(exp[m], f"error_band_{axis}_deg")
+            band = exp[m].scores.band_deg("measured", axis)
             quoted = _band(QUOTED_BANDS[m][axis]) if m in QUOTED_BANDS else "not quoted"
             add(f"| {LABEL[m]} | {axis} | {quoted} | {_band(band)} |")
     add("")
@@ -226,8 +239,8 @@ def render(
     for m in ("none", "pi", "fpi"):
         r = sim[m]
         add(
-            f"| {LABEL[m]} | {r.itae_pitch:.1f} | {r.itae_azimuth:.1f} | "
-            f"{_band(r.error_band_pitch_deg)} | {_band(r.error_band_azimuth_deg)} |"
+            f"| {LABEL[m]} | {_mitae(r, 'pitch'):.1f} | {_mitae(r, 'azimuth'):.1f} | "
+            f"{_mband(r, 'pitch')} | {_mband(r, 'azimuth')} |"
         )
     add("")
 
@@ -262,7 +275,7 @@ def render(
         f"{100 * gain_sim:+.1f} %: "
         f"{'agrees' if gain_sim > 0.05 else 'does not agree (FPI and PI are practically equal)'}."
     )
-    pi_width = np.ptp(exp["pi"].error_band_pitch_deg)
+    pi_width = np.ptp(exp["pi"].scores.band_deg("measured", "pitch"))
     paper_width = QUOTED_BANDS["pi"]["pitch"][1] - QUOTED_BANDS["pi"]["pitch"][0]
     add(
         f"- Error ranges on Eq. 25: the paper's PI pitch range is {paper_width:.1f} deg wide, "
@@ -271,7 +284,7 @@ def render(
         "the prototype evidently had more (coarser feedback, more backlash, or compliance "
         "we do not model)."
     )
-    az_same = abs(sim["fpi"].itae_azimuth / sim["pi"].itae_azimuth - 1.0)
+    az_same = abs(_mitae(sim["fpi"], "azimuth") / _mitae(sim["pi"], "azimuth") - 1.0)
     add(
         f"- Azimuth under FPI and PI is almost the same in simulation (paper, section 5.1): "
         f"ours differ by {100 * az_same:.1f} %: {'agrees' if az_same < 0.05 else 'differs'}."
@@ -292,13 +305,13 @@ def render(
     for name, runs in sens.items():
         for m, r in runs.items():
             add(
-                f"| {name} | {LABEL[m]} | {_total(r):.1f} | {_band(r.error_band_pitch_deg)} | "
-                f"{_band(r.error_band_azimuth_deg)} |"
+                f"| {name} | {LABEL[m]} | {_total(r):.1f} | {_mband(r, 'pitch')} | "
+                f"{_mband(r, 'azimuth')} |"
             )
     add("")
     quoted = QUOTED_BANDS["pi"]["pitch"][1] - QUOTED_BANDS["pi"]["pitch"][0]
     for name, runs in sens.items():
-        width = float(np.ptp(runs["pi"].error_band_pitch_deg))
+        width = float(np.ptp(runs["pi"].scores.band_deg("measured", "pitch")))
         add(
             f"- {name}: PI pitch error range {width:.2f} deg wide, {width / quoted:.0%} of the "
             f"paper's {quoted:.1f} deg."

@@ -240,9 +240,12 @@ def _print_text(result: SimResult) -> None:
         f"trajectory {s['trajectory']}, controller {s['controller']}, "
         f"{s['sim_s']:g} s simulated in {s['wall_s']:.3f} s"
     )
-    for axis in ("pitch", "azimuth"):
-        lo, hi = s["error_band_deg"][axis]
-        print(
-            f"{axis:8s} ITAE {s['itae'][axis]:12.4f} deg.s^2   error band "
-            f"[{lo:+.4f}, {hi:+.4f}] deg"
-        )
+    for pose, scores in s["scores"].items():
+        for axis in ("pitch", "azimuth"):
+            lo, hi = scores[axis]["error_band_deg"]
+            print(
+                f"{pose:8s} {axis:8s} ITAE {scores[axis]['itae']:12.4f} deg.s^2   error band "
+                f"[{lo:+.4f}, {hi:+.4f}] deg"
+            )
+    print("measured: encoder-derived pose (the paper's and a real board's); "
+          "true: the pose behind the tooth gap (simulation only)")

@@ -23,7 +23,7 @@ from typing import Any
 
 from backend.cli import CliError
 from backend.cli.simulate_cmd import load_trajectory
-from pedestal_core.simulate import PreparedRun, SimConfig, SimulationError, prepare
+from pedestal_core.simulate import POSES, PreparedRun, SimConfig, SimulationError, prepare
 from pedestal_core.trajectory import TrajectoryError
 from pedestal_core.tuning import (
     CODINGS,
@@ -61,6 +61,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="scheduler address of a Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the optimiser")
+    p.add_argument("--score", choices=POSES, default="measured",
+                   help="objective: measured (encoder-derived pose, as the paper scored; "
+                   "default) or true (the pose behind the tooth gap)")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="plant seeds 0..N-1 tuned on (objective: their mean; default 1)")
+    p.add_argument("--held-out-seeds", type=int, default=4, metavar="M",
+                   help="plant seeds N..N+M-1 never tuned on, scored after (default 4)")
     p.add_argument("--inference", choices=("exact", "lut"), default="lut",
                    help="fuzzy inference of the candidates (default lut)")
     p.add_argument("--lut-size", type=int, default=TUNING_LUT_SIZE, metavar="N")
@@ -88,10 +95,16 @@ def _check_positive_int(name: str, value: int, low: int, high: int) -> None:
         raise CliError(f"argument {name}: {value} must be within [{low}, {high}]")
 
 
-def _prepare(name: str, duration: float | None, arg: str) -> PreparedRun:
+def _prepare(
+    name: str, duration: float | None, arg: str, seeds: Iterable[int] = (0,)
+) -> tuple[PreparedRun, ...]:
+    """One prepared run per plant seed."""
     trajectory = load_trajectory(name)
     try:
-        return prepare(trajectory, config=SimConfig(duration_s=duration))
+        return tuple(
+            prepare(trajectory, config=SimConfig(duration_s=duration, seed=seed))
+            for seed in seeds
+        )
     except SimulationError as exc:
         raise CliError(f"argument {arg}: {exc}") from exc
     except TrajectoryError as exc:
@@ -195,6 +208,8 @@ def _settings(args: argparse.Namespace, coding: Coding) -> dict[str, Any]:
         "duration_s": args.duration,
         "seed": args.seed,
         "popsize": args.popsize,
+        "score": args.score,
+        "seeds": args.seeds,
     }
 
 
@@ -216,9 +231,10 @@ def _load_checkpoint(path: Path, settings: dict[str, Any]) -> Checkpoint:
 def _output(
     args: argparse.Namespace,
     result: TuneResult,
-    tuned_run: PreparedRun,
+    tuned_run: tuple[PreparedRun, ...],
     validation_name: str,
-    validation_run: PreparedRun,
+    validation_run: tuple[PreparedRun, ...],
+    held_out: tuple[PreparedRun, ...],
 ) -> dict[str, Any]:
     start = result.coding.decode(result.coding.start())
     return {
@@ -226,17 +242,20 @@ def _output(
         "status": result.status,
         "coding": coding_to_dict(result.coding),
         "trajectory": args.trajectory,
-        "duration_s": tuned_run.duration_s,
+        "duration_s": tuned_run[0].duration_s,
         "validation_trajectory": validation_name,
-        "validation_duration_s": validation_run.duration_s,
+        "validation_duration_s": validation_run[0].duration_s,
         "seed": args.seed,
+        "score": args.score,
+        "plant_seeds": [r.config.seed for r in tuned_run],
+        "held_out_plant_seeds": [r.config.seed for r in held_out],
         "popsize": args.popsize,
         "generations_requested": args.generations,
         "generations_done": result.checkpoint.generation,
         "sim": {
-            "controller_rate_hz": tuned_run.config.controller_rate_hz,
-            "plant_rate_hz": tuned_run.config.plant_rate_hz,
-            "plant_seed": tuned_run.config.seed,
+            "controller_rate_hz": tuned_run[0].config.controller_rate_hz,
+            "plant_rate_hz": tuned_run[0].config.plant_rate_hz,
+            "plant_seed": tuned_run[0].config.seed,
         },
         "labels": result.coding.labels(),
         "z": result.z.tolist(),
@@ -249,6 +268,14 @@ def _output(
             "best_during_tuning": result.itae,
             "validation_start": itae_breakdown(validation_run, start),
             "validation": itae_breakdown(validation_run, result.controller),
+            **(
+                {
+                    "held_out_start": itae_breakdown(held_out, start),
+                    "held_out": itae_breakdown(held_out, result.controller),
+                }
+                if held_out
+                else {}
+            ),
         },
         "wall_s": result.wall_s,
     }
@@ -267,8 +294,16 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError("argument --dask: use either --dask or --workers, not both")
     coding = Coding(args.coding, _bounds(args.bounds), args.inference, args.lut_size)
     validation = args.validate or DEFAULT_VALIDATION.get(args.trajectory, "paper-exp")
-    tuned_run = _prepare(args.trajectory, args.duration, "--duration")
-    validation_run = _prepare(validation, args.validate_duration, "--validate-duration")
+    _check_positive_int("--seeds", args.seeds, 1, 64)
+    _check_positive_int("--held-out-seeds", args.held_out_seeds, 0, 64)
+    tuned_run = _prepare(args.trajectory, args.duration, "--duration", range(args.seeds))
+    held_out = _prepare(
+        args.trajectory, args.duration, "--duration",
+        range(args.seeds, args.seeds + args.held_out_seeds),
+    )
+    validation_run = _prepare(
+        validation, args.validate_duration, "--validate-duration", range(args.seeds)
+    )
     out = Path(args.out)
     if not out.parent.exists():
         raise CliError(f"argument --out: directory {out.parent} does not exist")
@@ -297,6 +332,7 @@ def _run(args: argparse.Namespace) -> int:
         result = tune(
             tuned_run, coding, generations=args.generations, popsize=args.popsize,
             seed=args.seed, workers=workers, resume=resume, on_generation=progress,
+            score=args.score,
         )
     except KeyboardInterrupt:
         result = None
@@ -318,14 +354,19 @@ def _run(args: argparse.Namespace) -> int:
         cp = _load_checkpoint(cp_path, settings)
         result = TuneResult(coding, cp.best, coding.decode(cp.best), float(cp.energies.min()),
                             cp.start_itae, cp.history, cp, "stopped", 0.0)
-    data = _output(args, result, tuned_run, validation, validation_run)
+    data = _output(args, result, tuned_run, validation, validation_run, held_out)
     _write_json(out, data)
     it = data["itae"]
+    sc = args.score
+    held = (
+        f", held-out seeds {it['held_out_start'][sc]['total']:.6g} -> "
+        f"{it['held_out'][sc]['total']:.6g}" if held_out else ""
+    )
     print(
-        f"{result.status}: {result.checkpoint.generation} generations, ITAE on "
-        f"{args.trajectory} {it['start']['total']:.6g} -> {it['tuned']['total']:.6g}, on "
-        f"{validation} {it['validation_start']['total']:.6g} -> "
-        f"{it['validation']['total']:.6g}; wrote {out}"
+        f"{result.status}: {result.checkpoint.generation} generations, {sc} ITAE on "
+        f"{args.trajectory} {it['start'][sc]['total']:.6g} -> {it['tuned'][sc]['total']:.6g}"
+        f"{held}, on {validation} {it['validation_start'][sc]['total']:.6g} -> "
+        f"{it['validation'][sc]['total']:.6g}; wrote {out}"
     )
     return 0
 
@@ -387,11 +428,12 @@ def paper_tune_section(args: argparse.Namespace, out: Path) -> tuple[str, dict[s
         "untuned_fpi": itae_breakdown(validation, untuned),
         **{n: itae_breakdown(validation, r.controller) for n, r in results.items()},
     }
-    figure = _plot_fig12(results, scores["untuned_fpi"]["total"], out / "fig12_tuning.png")
-    pi = scores["pi"]["total"]
-    pi_v = scores_validation["pi"]["total"]
-    reduction = {k: (pi - v["total"]) / pi for k, v in scores.items() if k != "pi"}
-    reduction_v = {k: (pi_v - v["total"]) / pi_v for k, v in scores_validation.items()
+    m = "measured"
+    figure = _plot_fig12(results, scores["untuned_fpi"][m]["total"], out / "fig12_tuning.png")
+    pi = scores["pi"][m]["total"]
+    pi_v = scores_validation["pi"][m]["total"]
+    reduction = {k: (pi - v[m]["total"]) / pi for k, v in scores.items() if k != "pi"}
+    reduction_v = {k: (pi_v - v[m]["total"]) / pi_v for k, v in scores_validation.items()
                    if k != "pi"}
     numbers = {
         "generations": args.tune_generations,
@@ -410,9 +452,8 @@ def paper_tune_section(args: argparse.Namespace, out: Path) -> tuple[str, dict[s
         f"individuals per coding (the paper ran 150), seed {args.seed}, on Eq. 22 for "
         f"{run.duration_s:g} s; candidates use a {TUNING_LUT_SIZE} x {TUNING_LUT_SIZE} "
         "inference table. Every coding starts from Table III's gains (full coding: with the "
-        "Table II system, the untuned FPI). ITAE is pitch + azimuth, deg.s^2; the azimuth "
-        "part is mostly the 0.1 deg the 0.2 deg backlash leaves, which no outer-loop gain "
-        "can see (the encoders sit before the tooth gap).\n",
+        "Table II system, the untuned FPI). ITAE is the `measured` score (encoder-derived "
+        "pose, as the paper scored), pitch + azimuth, deg.s^2.\n",
         f"![Fig. 12 on our plant]({figure})\n",
         "| controller | ITAE Eq. 22 | vs tuned PI | ITAE Eq. 25 (not tuned on) | vs tuned PI |",
         "|---|---:|---:|---:|---:|",
@@ -422,8 +463,8 @@ def paper_tune_section(args: argparse.Namespace, out: Path) -> tuple[str, dict[s
     for key in ("pi", "untuned_fpi", "feature", "full"):
         r = f"{-reduction[key] * 100:+.2f} %" if key != "pi" else "-"
         rv = f"{-reduction_v[key] * 100:+.2f} %" if key != "pi" else "-"
-        lines.append(f"| {label[key]} | {scores[key]['total']:.6g} | {r} | "
-                     f"{scores_validation[key]['total']:.6g} | {rv} |")
+        lines.append(f"| {label[key]} | {scores[key][m]['total']:.6g} | {r} | "
+                     f"{scores_validation[key][m]['total']:.6g} | {rv} |")
     lines.append(
         f"\nThe paper: FPI {-FIG12_FPI_GAIN * 100:+.2f} % against PI. Here untuned FPI "
         f"is {-reduction['untuned_fpi'] * 100:+.2f} %, feature coding "

@@ -3,7 +3,13 @@
 Per axis (pitch, azimuth): ITAE, ``J = integral of t |e(t)| dt`` (paper Eq. 23, computed by
 ``pedestal_core.itae`` with the simulator's discretisation) with ``t`` counted from the
 session's first sample, and the error band ``[min, max]`` of the signed tracking error
-(desired minus actual), as ``pedestal simulate`` reports it, plus the RMS error. Only samples
+(desired minus actual), as ``pedestal simulate`` reports it, plus the RMS error.
+
+What "actual" is: the pose the control loop computed from the board's encoder readings
+(Eq. 10), i.e. the ``measured`` score of ``pedestal_core.simulate`` (the paper's, Table VI).
+The board cannot see behind the tooth gap, so a recording has no ``true`` score; the
+summary says so by name: ``scores = {"measured": {axis: ...}}`` (``axes`` holds the same
+numbers, kept for readers of earlier summaries). Only samples
 that have a target (a non-NULL error) count; a stretch without a target breaks the ITAE sum
 rather than bridging it. Also: duration, sample count, the modes seen and every distinct fault
 with the loop time it first appeared.
@@ -135,10 +141,12 @@ class SummaryAccumulator:
 
     def result(self) -> dict[str, Any]:
         duration = 0.0 if self._t0 is None else float(self._t_last - self._t0)
+        axes = {axis: acc.result() for axis, acc in self._axes.items()}
         return {
             "duration_s": duration,
             "samples": self.samples,
-            "axes": {axis: acc.result() for axis, acc in self._axes.items()},
+            "scores": {"measured": axes},
+            "axes": axes,
             "modes": list(self._modes),
             "faults": [{"fault": f, "first_t_s": t} for f, t in self._faults.items()],
         }

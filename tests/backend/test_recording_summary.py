@@ -42,6 +42,16 @@ def test_constant_error_gives_the_rectangle_sum_of_e_t():
     assert s["axes"]["pitch"]["rms_error_deg"] == pytest.approx(0.2)
 
 
+def test_a_recording_is_scored_as_the_simulators_measured_pose_and_has_no_true_score():
+    rows = [row(i / 200, 0.05 * math.sin(i / 30), -0.02) for i in range(801)]
+    s = SummaryAccumulator().add_all([rows]).result()
+    assert set(s["scores"]) == {"measured"}  # a board cannot see behind the tooth gap
+    assert s["scores"]["measured"] == s["axes"]
+    t = np.arange(801) / 200
+    e = 0.05 * np.sin(np.arange(801) / 30)
+    assert s["scores"]["measured"]["pitch"]["itae"] == pytest.approx(itae(t, e), rel=1e-12)
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     errors=st.lists(st.one_of(st.none(), st.floats(-5, 5)), min_size=2, max_size=120),

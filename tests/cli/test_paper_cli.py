@@ -27,7 +27,9 @@ def test_report_has_table_vi_the_quoted_ranges_the_verdicts_and_the_plots(tmp_pa
     data = json.loads((tmp_path / "results.json").read_text())
     assert set(data["eq25"]) == {"none", "pi", "fpi"}
     none, pi = data["eq25"]["none"], data["eq25"]["pi"]
-    assert none["itae"]["pitch"] > pi["itae"]["pitch"]
+    for pose in ("measured", "true"):
+        assert none["scores"][pose]["pitch"]["itae"] > pi["scores"][pose]["pitch"]["itae"]
+    assert "Table VI and the quoted error ranges are compared with `measured`" in report
     assert none["pitch_error_growth_deg"] > pi["pitch_error_growth_deg"]
 
 

@@ -28,12 +28,14 @@ def test_json_has_itae_bands_and_times():
     out = run("--trajectory", "paper-exp", "--controller", "pi", "--duration", "4", "--json")
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
-    assert {"itae", "error_band_deg", "sim_s", "wall_s"} <= set(data)
-    assert set(data["itae"]) == {"pitch", "azimuth"}
-    assert set(data["error_band_deg"]) == {"pitch", "azimuth"}
-    lo, hi = data["error_band_deg"]["pitch"]
-    assert lo <= hi and abs(lo) < 1 and abs(hi) < 1
-    assert data["itae"]["pitch"] > 0 and data["sim_s"] == pytest.approx(4.0)
+    assert {"scores", "sim_s", "wall_s"} <= set(data)
+    assert set(data["scores"]) == {"measured", "true"}
+    for pose in ("measured", "true"):
+        assert set(data["scores"][pose]) == {"pitch", "azimuth"}
+        lo, hi = data["scores"][pose]["pitch"]["error_band_deg"]
+        assert lo <= hi and abs(lo) < 1 and abs(hi) < 1
+        assert data["scores"][pose]["pitch"]["itae"] > 0
+    assert data["sim_s"] == pytest.approx(4.0)
 
 
 def test_csv_and_png_are_written(tmp_path):
@@ -53,7 +55,7 @@ def test_csv_and_png_are_written(tmp_path):
         str(plot),
     )
     assert out.returncode == 0, out.stderr
-    assert "ITAE" in out.stdout
+    assert "ITAE" in out.stdout and "measured" in out.stdout and "true" in out.stdout
     rows = list(csv.reader(table.open()))
     assert tuple(rows[0]) == COLUMNS
     assert len(rows) == 1 + 2 * 200 + 1
@@ -82,7 +84,8 @@ def test_params_file_changes_the_controller(tmp_path):
             "--json",
         ).stdout
     )
-    assert weak["itae"]["pitch"] > 1.5 * base["itae"]["pitch"]
+    m = "measured"
+    assert weak["scores"][m]["pitch"]["itae"] > 1.5 * base["scores"][m]["pitch"]["itae"]
 
 
 def test_waypoint_csv_and_a_start_pose(tmp_path):
@@ -101,7 +104,8 @@ def test_waypoint_csv_and_a_start_pose(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
-    assert data["error_band_deg"]["pitch"][1] == pytest.approx(2.0, abs=0.02)  # the start error
+    band = data["scores"]["measured"]["pitch"]["error_band_deg"]
+    assert band[1] == pytest.approx(2.0, abs=0.02)  # the start error
 
 
 @pytest.mark.parametrize(

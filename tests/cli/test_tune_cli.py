@@ -35,14 +35,19 @@ def test_tune_writes_a_result_that_simulate_reproduces_exactly(tmp_path: Path) -
     assert data["coding"]["name"] == "feature" and data["trajectory"] == "paper-sim"
     assert data["validation_trajectory"] == "paper-exp" and data["seed"] == 1
     assert [h["generation"] for h in data["history"]] == [1, 2]
+    assert data["score"] == "measured" and data["plant_seeds"] == [0]
+    assert data["held_out_plant_seeds"] == [1, 2, 3, 4]
     itae = data["itae"]
-    assert itae["tuned"]["total"] <= itae["start"]["total"]
-    assert set(itae["validation"]) == {"pitch", "azimuth", "total"}
+    assert itae["tuned"]["measured"]["total"] <= itae["start"]["measured"]["total"]
+    assert set(itae["validation"]) == {"measured", "true"}
+    assert {"pitch", "azimuth", "total"} <= set(itae["held_out"]["true"])
     sim = run("simulate", "--params", str(out), "--trajectory", "paper-sim", "--duration", "2",
               "--json")
     assert sim.returncode == 0, sim.stderr
-    got = json.loads(sim.stdout)["itae"]
-    assert got["pitch"] == itae["tuned"]["pitch"] and got["azimuth"] == itae["tuned"]["azimuth"]
+    got = json.loads(sim.stdout)["scores"]
+    for pose in ("measured", "true"):
+        for axis in ("pitch", "azimuth"):
+            assert got[pose][axis]["itae"] == itae["tuned"][pose][axis]
 
 
 PI_ARGS = ("tune", "--coding", "pi", "--generations", "2", "--seed", "4", *SHORT)

@@ -12,14 +12,16 @@ from hypothesis import strategies as st
 from pedestal_core.control import TABLE_III
 from pedestal_core.fuzzy import table_ii_system
 from pedestal_core.fuzzy_coding import feature_rules
-from pedestal_core.simulate import SimConfig, prepare, run_itae
+from pedestal_core.simulate import SimConfig, prepare, run_itae, run_scores
 from pedestal_core.trajectory import paper_sim
 from pedestal_core.tuning import (
     Bounds,
     Checkpoint,
     Coding,
+    Objective,
     TuningError,
     initial_population,
+    itae_breakdown,
     tune,
 )
 
@@ -97,6 +99,28 @@ def test_a_short_tune_lowers_itae_below_its_start_and_keeps_l_j_binary(short_run
     assert [h["generation"] for h in result.history] == [1, 2, 3]
     best = [h["best_itae"] for h in result.history]
     assert best == sorted(best, reverse=True)  # elitist: never worse from one to the next
+
+
+def test_the_objective_is_one_named_score_averaged_over_the_plant_seeds(short_run) -> None:
+    coding = Coding("pi")
+    z = coding.start()
+    controller = coding.decode(z)
+    seeds = tuple(
+        prepare(paper_sim(), config=SimConfig(duration_s=3.0, seed=s)) for s in (0, 1, 2)
+    )
+    per_seed = [run_scores(r, controller) for r in seeds]
+    for pose in ("measured", "true"):
+        mean = sum(sc.total_itae(pose) for sc in per_seed) / 3
+        assert Objective(coding, seeds, pose)(z) == pytest.approx(mean, rel=1e-12)
+        b = itae_breakdown(seeds, controller)[pose]
+        assert b["total"] == pytest.approx(mean, rel=1e-12)
+        assert b["total_min"] <= b["total"] <= b["total_max"]
+    assert Objective(coding, short_run)(z) == sum(run_itae(short_run, controller, "measured"))
+    assert Objective(coding, short_run, "true")(z) > Objective(coding, short_run)(z)
+    with pytest.raises(TuningError, match="score = 'both'"):
+        Objective(coding, short_run, "both")
+    result = tune(seeds, coding, generations=2, popsize=6, seed=1, score="true")
+    assert result.itae == pytest.approx(Objective(coding, seeds, "true")(result.z), rel=1e-12)
 
 
 def test_pi_tune_is_deterministic_for_a_seed(short_run) -> None:
