@@ -4,8 +4,11 @@ The baseline is scikit-fuzzy's ControlSystemSimulation computing the same Table 
 (same Gaussian input sets, same triangles, min/min/max, centroid) in the same run, on
 6001-point universes (then within about 1e-6 of the exact centroid, like ours; 601 points is
 shown too, within about 1e-4); our
-figures are measured inside a compiled loop, as the simulator calls them. Targets (issue 3):
-exact at least 1000 x faster than scikit-fuzzy, under 5 us per call.
+figures are measured inside a compiled loop, as the simulator calls them, on random inputs
+over the universe (the worst case for branch prediction) and on a smooth sweep (what the
+simulator's slowly varying errors give). Targets: issue 3, exact at least 1000 x faster than
+scikit-fuzzy and under 5 us per call; issue 18, the exact centroid (one call, both outputs)
+at most 0.3 us.
 """
 
 from __future__ import annotations
@@ -105,28 +108,36 @@ def run() -> None:
     t_skf, worst = skf(6001)
     t_skf601, worst601 = skf(601)
     t_exact = best_of(lambda: _loop_eval(exact, xs), repeat=3) / N_LOOP
+    sweep = np.stack([np.sin(np.arange(N_LOOP) * 1e-3) * 2.5,
+                      np.cos(np.arange(N_LOOP) * 7e-4) * 2.5], axis=1)
+    t_sweep = best_of(lambda: _loop_eval(exact, sweep), repeat=3) / N_LOOP
     t_lut = best_of(lambda: _loop_eval(lut, xs), repeat=3) / N_LOOP
     errors = np.sin(np.arange(N_LOOP) * 1e-3) * 2.0
     p = TABLE_III.pitch
     _loop_fpi(exact, errors[:10], p.k_e, p.k_ec)
     t_fpi = best_of(lambda: _loop_fpi(exact, errors, p.k_e, p.k_ec), repeat=3) / N_LOOP
     cpu = {}
-    for name, fis in (("exact", exact), ("lut", lut)):
+    for name, fis, inputs in (("exact", exact, xs), ("exact_sweep", exact, sweep),
+                              ("lut", lut, xs)):
         c0 = time.process_time()
-        _loop_eval(fis, xs)
+        _loop_eval(fis, inputs)
         cpu[name] = (time.process_time() - c0) / N_LOOP
     t_py = best_of(lambda: [fis_eval(exact, a, b) for a, b in xs[:2000]], repeat=3) / 2000
 
     row("scikit-fuzzy, 6001-point universes (baseline)", t_skf * 1e6, "us/call")
     row("scikit-fuzzy, 601-point universes", t_skf601 * 1e6, "us/call", t_skf * 1e6)
     row("exact centroid, compiled loop", t_exact * 1e6, "us/call", t_skf * 1e6)
+    row("exact centroid, compiled loop, smooth sweep", t_sweep * 1e6, "us/call", t_skf * 1e6)
     row("lookup table 241 x 241 bilinear, compiled loop", t_lut * 1e6, "us/call", t_skf * 1e6)
     row("fpi_step (exact inference + PI), compiled loop", t_fpi * 1e6, "us/call", t_skf * 1e6)
     row("exact centroid, one call from Python", t_py * 1e6, "us/call", t_skf * 1e6)
     base_cpu = cpu_skf[6001] * 1e6
     row("CPU time: scikit-fuzzy, 6001 points (baseline)", base_cpu, "us/call")
     row("CPU time: exact centroid, compiled loop", cpu["exact"] * 1e6, "us/call", base_cpu)
+    row("CPU time: exact centroid, smooth sweep", cpu["exact_sweep"] * 1e6, "us/call", base_cpu)
     row("CPU time: lookup table, compiled loop", cpu["lut"] * 1e6, "us/call", base_cpu)
     print(f"   scikit-fuzzy vs exact, largest difference: {worst:.1e} (6001 points), "
           f"{worst601:.1e} (601 points)")
     print(f"   ratio exact vs scikit-fuzzy 601 points: x{t_skf601 / t_exact:,.0f}")
+    print(f"   exact centroid, CPU: {cpu['exact'] * 1e6:.3f} us random, "
+          f"{cpu['exact_sweep'] * 1e6:.3f} us sweep (target 0.3 us)")

@@ -174,8 +174,10 @@ class FuzzySystem:
                     self.input_sets.ravel(),
                     self.output_sets.ravel(),
                     self.rules.astype(np.float64).ravel(),
+                    np.zeros(2 * fk.interval_size(k)),
                 ]
             )
+            fk.fill_intervals(body, body[len(body) - 2 * fk.interval_size(k) :])
             if m == fk.METHOD_LUT:
                 table = np.empty((2, n, n))
                 fk.fill_lut(body, n, table)

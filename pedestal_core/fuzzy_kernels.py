@@ -15,14 +15,23 @@ slice                        content
 ``[.. : +6k]``               output sets, triangle (a, b, c): dKp sets 0..k-1, then dKi
 ``[.. : +2k^2]``             rules: output set index (``-1`` = no rule) for dKp then dKi,
                              each row-major ``[i_ec, i_e]`` (Table II: rows ec, columns e)
+``[.. : +2 I(k)]``           the exact centroid's interval tables, dKp then dKi
+                             (:func:`fill_intervals`, ``I(k)`` = :func:`interval_size`)
 ``[.. : +2n^2]``             method 2 only: dKp then dKi on the n x n grid, ``[i_e, i_ec]``
 ===========================  =========================================================
 
 Inference: AND and implication are ``min``, aggregation ``max``, defuzzification the centroid
-(paper section 4.2). The exact centroid integrates the piecewise-linear aggregated output
-analytically: between the breakpoints of every clipped triangle (vertices and cut points)
-each clipped set is linear, and the upper envelope of those lines is walked crossing by
-crossing, so the integral has no sampling error. Inputs outside the universe are clipped to
+(paper section 4.2). The exact centroid is the closed form of the piecewise-linear aggregated
+output ``mu(y) = max_s min(w_s, tri_s(y))``. The triangles' vertices do not depend on the
+inputs, so they are sorted once, when the system is packed, into static intervals on which
+every set is one fixed line ``L_s(y) = p_s y + r_s`` (the *interval table*, at most 3k + 1
+intervals, each listing only the sets whose support covers it: two per interval for evenly
+spaced sets). Per call, on each static interval, the cut points ``L_s(y) = w_s`` of its few
+lines split it further; on each piece every clipped set is a single line (edge or plateau)
+and the upper envelope of those lines is walked crossing by crossing, each linear piece
+adding its exact area ``(m0 + m1) h / 2`` and moment ``h (x0 (2 m0 + m1) + x1 (m0 + 2 m1)) / 6``.
+No sorting of breakpoints and no sampling happens per call, and the result has no
+discretisation error. Inputs outside the universe are clipped to
 it, as the paper's quantisation does. If no rule fires, the output is the universe's middle.
 """
 
@@ -35,7 +44,7 @@ HEADER = 5
 METHOD_EXACT = 0
 METHOD_SAMPLED = 1
 METHOD_LUT = 2
-SCRATCH_PER_SET = 13
+SCRATCH_PER_SET = 6
 """Scratch floats per set that :func:`_centroid_exact` needs (plus 2)."""
 W_EPS = 1e-13
 """Output sets firing below this are left out of the exact centroid (they would shift it by
@@ -43,13 +52,99 @@ less than about 1e-11); with Gaussian inputs every set fires a little, and skipp
 negligible ones halves the breakpoints."""
 
 
+IV_X0, IV_X1, IV_COUNT, IV_PAIR, IV_LINES = range(5)
+"""Offsets in one static interval's row: its ends, its line count, the pair flag (1: two
+complementary edges, see :func:`_pair_integrals`), then (slope, intercept, set) per line."""
+
+
+@numba.njit(cache=True)
+def interval_stride(k: int) -> int:
+    """Floats per static interval: x0, x1, line count, pair flag, (slope, intercept, set) each."""
+    return IV_LINES + 3 * k
+
+
+@numba.njit(cache=True)
+def interval_size(k: int) -> int:
+    """Floats of one output's interval table: its count, then 3k + 1 intervals."""
+    return 1 + (3 * k + 1) * interval_stride(k)
+
+
 @numba.njit(cache=True)
 def packed_size(k: int, method: int, n: int) -> int:
     """Length of the packed array for k sets (and an n x n table for method 2)."""
-    size = HEADER + 4 * k + 6 * k + 2 * k * k
+    size = HEADER + 4 * k + 6 * k + 2 * k * k + 2 * interval_size(k)
     if method == METHOD_LUT:
         size += 2 * n * n
     return size
+
+
+@numba.njit(cache=True)
+def fill_intervals(fis: np.ndarray, out: np.ndarray) -> None:
+    """The exact centroid's interval tables of both outputs into ``out[2 * interval_size(k)]``.
+
+    Per output: the sorted distinct vertices a, b, c of its triangles, clipped to the
+    universe, cut it into static intervals; each interval lists the sets whose support
+    covers it with the line the set follows there (rising edge ``(y - a) / (b - a)`` or
+    falling edge ``(c - y) / (c - b)``) as (slope, intercept, set index).
+    """
+    k = int(fis[0])
+    lo = fis[1]
+    hi = fis[2]
+    size = interval_size(k)
+    stride = interval_stride(k)
+    pts = np.empty(3 * k + 2)
+    for o in range(2):
+        base_out = HEADER + 4 * k + o * 3 * k
+        t = out[o * size : (o + 1) * size]
+        t[:] = 0.0
+        pts[0] = lo
+        pts[1] = hi
+        for s in range(k):
+            for v in range(3):
+                pts[2 + 3 * s + v] = _clip(fis[base_out + 3 * s + v], lo, hi)
+        pts.sort()
+        n_int = 0
+        for i in range(3 * k + 1):
+            x0 = pts[i]
+            x1 = pts[i + 1]
+            if x1 <= x0:
+                continue
+            xm = 0.5 * (x0 + x1)
+            row = 1 + n_int * stride
+            t[row + IV_X0] = x0
+            t[row + IV_X1] = x1
+            n_l = 0
+            for s in range(k):
+                a = fis[base_out + 3 * s]
+                b = fis[base_out + 3 * s + 1]
+                c = fis[base_out + 3 * s + 2]
+                if xm <= a or xm >= c:
+                    continue  # outside the support: the set is zero here
+                if xm < b:
+                    slope = 1.0 / (b - a)
+                    icpt = -a * slope
+                else:
+                    slope = -1.0 / (c - b)
+                    icpt = -c * slope
+                q = row + IV_LINES + 3 * n_l
+                t[q] = slope
+                t[q + 1] = icpt
+                t[q + 2] = s
+                n_l += 1
+            t[row + IV_COUNT] = n_l
+            q = row + IV_LINES
+            if n_l == 2 and t[q] > 0.0:  # rising first: store the falling edge first
+                for v in range(3):
+                    t[q + v], t[q + 3 + v] = t[q + 3 + v], t[q + v]
+            if n_l == 2 and t[q] < 0.0 < t[q + 3]:
+                # falling 1 -> 0 and rising 0 -> 1 across the whole interval (to rounding)?
+                f0, f1 = t[q] * x0 + t[q + 1], t[q] * x1 + t[q + 1]
+                r0, r1 = t[q + 3] * x0 + t[q + 4], t[q + 3] * x1 + t[q + 4]
+                tol = 1e-12
+                if abs(f0 - 1.0) < tol and abs(f1) < tol and abs(r0) < tol and abs(r1 - 1.0) < tol:
+                    t[row + IV_PAIR] = 1.0
+            n_int += 1
+        t[0] = n_int
 
 
 @numba.njit(cache=True)
@@ -65,9 +160,10 @@ def _clip(x: float, lo: float, hi: float) -> float:
 def gauss_mf(x: float, centre: float, sigma: float) -> float:
     """Gaussian membership ``exp(-(x - c)^2 / (2 sigma^2))`` (MATLAB gaussmf)."""
     d = (x - centre) / sigma
-    if d > 9.0 or d < -9.0:
-        return 0.0  # below 2.6e-18, far under W_EPS
-    return np.exp(-0.5 * d * d)
+    dd = d * d
+    if dd > 60.0:
+        return 0.0  # below exp(-30) = 9.4e-14: under W_EPS, a rule firing this low is skipped
+    return np.exp(-0.5 * dd)
 
 
 @numba.njit(cache=True)
@@ -94,147 +190,239 @@ def _memberships(
 
 
 @numba.njit(cache=True)
-def _firing(
-    fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, out: int, w: np.ndarray
-) -> None:
-    """Firing strength of each set of output ``out``: max over its rules of min(mu_e, mu_ec)."""
+def _firing(fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, w: np.ndarray) -> None:
+    """Firing strength of each output set, max over its rules of min(mu_e, mu_ec): dKp's sets
+    in ``w[0:k]``, dKi's in ``w[k:2k]`` (one pass over the rules for both outputs)."""
     k = int(fis[0])
-    base_rules = HEADER + 10 * k + out * k * k
-    for s in range(k):
+    base = HEADER + 10 * k
+    kk = k * k
+    for s in range(2 * k):
         w[s] = 0.0
     for i_ec in range(k):
         m_ec = mu_ec[i_ec]
         if m_ec <= W_EPS:
             continue  # every rule of this row fires below W_EPS
+        row = base + i_ec * k
         for i_e in range(k):
-            if mu_e[i_e] <= W_EPS:
+            m = mu_e[i_e]
+            if m <= W_EPS:
                 continue
-            s = int(fis[base_rules + i_ec * k + i_e])
-            if s < 0:
+            v = m if m < m_ec else m_ec
+            s0 = int(fis[row + i_e])
+            s1 = int(fis[row + kk + i_e])
+            if s0 >= 0:
+                w[s0] = max(w[s0], v)
+            if s1 >= 0:
+                w[k + s1] = max(w[k + s1], v)
+
+
+@numba.njit(cache=True, inline="always")
+def _envelope(
+    x0: float, x1: float, lv: np.ndarray, lg: np.ndarray, n_l: int
+) -> tuple[float, float]:
+    """Area and moment (exact) of the upper envelope of ``n_l`` lines on ``[x0, x1]``; line q
+    is ``lv[q] + lg[q] (y - x0)``, all >= 0 there. Walks the envelope crossing by crossing:
+    the envelope of lines is convex, so after the line that is highest at x0 (steepest on a
+    tie) only steeper lines can take over, each at most once."""
+    cur = 0
+    for q in range(1, n_l):
+        if lv[q] > lv[cur] + 1e-15 or (abs(lv[q] - lv[cur]) <= 1e-15 and lg[q] > lg[cur]):
+            cur = q
+    area = 0.0
+    moment = 0.0
+    x = x0
+    m0 = lv[cur]
+    while True:
+        x_next = x1
+        nxt = cur
+        g_cur = lg[cur]
+        v_cur = lv[cur]
+        for q in range(n_l):
+            g = lg[q]
+            if g <= g_cur:
                 continue
-            v = mu_e[i_e] if mu_e[i_e] < m_ec else m_ec
-            if v > w[s]:
-                w[s] = v
+            t = x0 + (v_cur - lv[q]) / (g - g_cur)  # where line q overtakes the current one
+            if t > x and (t < x_next or (t == x_next and g > lg[nxt])):
+                x_next = t
+                nxt = q
+        m1 = v_cur + g_cur * (x_next - x0)
+        h = x_next - x
+        area += 0.5 * (m0 + m1) * h
+        moment += h * (x * (2.0 * m0 + m1) + x_next * (m0 + 2.0 * m1)) / 6.0
+        if nxt == cur or x_next >= x1:
+            break
+        x = x_next
+        cur = nxt
+        m0 = m1
+    return area, moment
+
+
+_THIRD = 1.0 / 3.0
+
+
+@numba.njit(cache=True, inline="always")
+def _pair_integrals(a: float, b: float) -> tuple[float, float]:
+    """Area and moment on u in [0, 1] of ``max(min(a, 1 - u), min(b, u))``: a falling and a
+    rising edge across the whole interval (neighbouring sets of a partition) clipped at their
+    firing strengths a and b, in closed form.
+
+    For a >= b, with m = min(b, 1/2), the envelope is: a on [0, 1 - a], 1 - u on
+    [1 - a, 1 - m], u on [1 - m, max(b, 1 - m)], b on [max(b, 1 - m), 1]. For a < b mirror it
+    (u -> 1 - u swaps a and b; the moment becomes area - moment)."""
+    mirror = a < b
+    if mirror:
+        a, b = b, a
+    m = b if b < 0.5 else 0.5
+    p1 = 1.0 - a
+    p2 = 1.0 - m
+    p3 = b if b > p2 else p2
+    # a on [0, p1]
+    area = a * p1
+    moment = 0.5 * a * p1 * p1
+    # 1 - u on [p1, p2]
+    s2 = p2 * p2 - p1 * p1
+    area += (p2 - p1) - 0.5 * s2
+    moment += 0.5 * s2 - (p2 * p2 * p2 - p1 * p1 * p1) * _THIRD
+    # u on [p2, p3]
+    s3 = p3 * p3 - p2 * p2
+    area += 0.5 * s3
+    moment += (p3 * p3 * p3 - p2 * p2 * p2) * _THIRD
+    # b on [p3, 1]
+    area += b * (1.0 - p3)
+    moment += 0.5 * b * (1.0 - p3 * p3)
+    if mirror:
+        moment = area - moment
+    return area, moment
 
 
 @numba.njit(cache=True)
 def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarray) -> float:
-    """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe.
-
-    ``scratch`` holds at least SCRATCH_PER_SET k + 2 floats: breakpoints, the lines of one
-    interval, and per active set its triangle, reciprocal edge widths and firing strength.
-    """
+    """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe (module docstring):
+    the sum of every static interval's exact area and moment, closed form for a pair of
+    complementary edges (:func:`_pair_integrals`), else :func:`_interval_integrals`."""
     k = int(fis[0])
-    lo = fis[1]
-    hi = fis[2]
-    base_out = HEADER + 4 * k + out * 3 * k
-    pts = scratch
-    lv = scratch[5 * k + 2 : 6 * k + 2]
-    lg = scratch[6 * k + 2 : 7 * k + 2]
-    ta = scratch[7 * k + 2 : 8 * k + 2]
-    tb = scratch[8 * k + 2 : 9 * k + 2]
-    tc = scratch[9 * k + 2 : 10 * k + 2]
-    rise = scratch[10 * k + 2 : 11 * k + 2]
-    fall = scratch[11 * k + 2 : 12 * k + 2]
-    wa = scratch[12 * k + 2 : 13 * k + 2]
-    npts = 2
-    pts[0] = lo
-    pts[1] = hi
-    n_act = 0
-    for s in range(k):
-        ws = w[s]
-        if ws <= W_EPS:
-            continue
-        a = fis[base_out + 3 * s]
-        b = fis[base_out + 3 * s + 1]
-        c = fis[base_out + 3 * s + 2]
-        ta[n_act] = a
-        tb[n_act] = b
-        tc[n_act] = c
-        rise[n_act] = 1.0 / (b - a) if b > a else 0.0  # unused when b == a: xm < b never holds
-        fall[n_act] = 1.0 / (c - b) if c > b else 0.0
-        wa[n_act] = ws
-        n_act += 1
-        pts[npts] = _clip(a, lo, hi)
-        pts[npts + 1] = _clip(b, lo, hi)
-        pts[npts + 2] = _clip(c, lo, hi)
-        pts[npts + 3] = _clip(a + ws * (b - a), lo, hi)
-        pts[npts + 4] = _clip(c - ws * (c - b), lo, hi)
-        npts += 5
-    for i in range(1, npts):  # insertion sort, at most 5k + 2 points
-        v = pts[i]
-        j = i - 1
-        while j >= 0 and pts[j] > v:
-            pts[j + 1] = pts[j]
-            j -= 1
-        pts[j + 1] = v
+    stride = IV_LINES + 3 * k
+    t = HEADER + 10 * k + 2 * k * k + out * (1 + (3 * k + 1) * stride)
     area = 0.0
     moment = 0.0
-    for i in range(npts - 1):
-        x0 = pts[i]
-        x1 = pts[i + 1]
-        if x1 <= x0:
-            continue
-        xm = 0.5 * (x0 + x1)
-        # every active clipped set is one line on [x0, x1]; walk their upper envelope
-        cur = -1
-        cur_v = 0.0  # the zero line: mu >= 0 everywhere
-        cur_g = 0.0
-        best = 0.0
-        n_l = 0
-        for q in range(n_act):
-            a = ta[q]
-            c = tc[q]
-            if xm <= a or xm >= c:
-                continue  # outside this set's support: the zero line
-            b = tb[q]
-            if xm < b:
-                v = (xm - a) * rise[q]
-                g = rise[q]
-            elif xm > b:
-                v = (c - xm) * fall[q]
-                g = -fall[q]
-            else:
-                v = 1.0
-                g = 0.0
-            if v >= wa[q]:  # on the plateau of the clipped set
-                v = wa[q]
-                g = 0.0
-            lv[n_l] = v
-            lg[n_l] = g
-            vx = v + g * (x0 - xm)
-            if vx > best + 1e-15 or (abs(vx - best) <= 1e-15 and g > cur_g):
-                best = vx
-                cur = n_l
-                cur_v = v
-                cur_g = g
-            n_l += 1
-        x = x0
-        while True:
-            x_next = x1
-            nxt = cur
-            for q in range(n_l):
-                g = lg[q]
-                if g <= cur_g:
-                    continue
-                t = xm + (cur_v - lv[q]) / (g - cur_g)  # where line q overtakes the current one
-                if t > x and (t < x_next or (t == x_next and nxt >= 0 and g > lg[nxt])):
-                    x_next = t
-                    nxt = q
-            m0 = cur_v + cur_g * (x - xm)
-            m1 = cur_v + cur_g * (x_next - xm)
-            h = x_next - x
-            area += 0.5 * (m0 + m1) * h
-            moment += h * (x * (2.0 * m0 + m1) + x_next * (m0 + 2.0 * m1)) / 6.0
-            if x_next >= x1 or nxt == cur:
-                break
-            x = x_next
-            cur = nxt
-            cur_v = lv[cur]
-            cur_g = lg[cur]
+    n_int = int(fis[t])
+    for i in range(n_int):
+        row = t + 1 + i * stride
+        x0 = fis[row + IV_X0]
+        x1 = fis[row + IV_X1]
+        if fis[row + IV_PAIR] != 0.0:
+            q = row + IV_LINES
+            wf = w[int(fis[q + 2])]
+            wr = w[int(fis[q + 5])]
+            if wf == 0.0 and wr == 0.0:
+                continue  # neither set fires: nothing on this interval
+            a_u, m_u = _pair_integrals(wf, wr)
+            length = x1 - x0
+            area += length * a_u
+            moment += length * (x0 * a_u + length * m_u)
+        else:
+            a_i, m_i = _interval_integrals(fis, row, w, scratch)
+            area += a_i
+            moment += m_i
     if area <= 0.0:
-        return 0.5 * (lo + hi)
+        return 0.5 * (fis[1] + fis[2])
     return moment / area
+
+
+@numba.njit(cache=True)
+def _interval_integrals(
+    fis: np.ndarray, row: int, w: np.ndarray, scratch: np.ndarray
+) -> tuple[float, float]:
+    """Exact area and moment of the aggregate on one static interval of any shape.
+
+    The cut points ``L_s(y) = w_s`` of its lines split it into pieces on which every clipped
+    set is one line; the upper envelope of those is integrated piece by piece. ``scratch``
+    holds at least SCRATCH_PER_SET k + 2 floats.
+    """
+    k = int(fis[0])
+    sl = scratch[0:k]
+    ic = scratch[k : 2 * k]
+    wa = scratch[2 * k : 3 * k]
+    lv = scratch[3 * k : 4 * k]
+    lg = scratch[4 * k : 5 * k]
+    cuts = scratch[5 * k : 6 * k + 2]
+    area = 0.0
+    moment = 0.0
+    x0 = fis[row + IV_X0]
+    x1 = fis[row + IV_X1]
+    n_all = int(fis[row + IV_COUNT])
+    n_l = 0
+    n_c = 1
+    cuts[0] = x0
+    for j in range(n_all):
+        q = row + IV_LINES + 3 * j
+        ws = w[int(fis[q + 2])]
+        if ws <= W_EPS:
+            continue
+        p = fis[q]
+        r = fis[q + 1]
+        sl[n_l] = p
+        ic[n_l] = r
+        wa[n_l] = ws
+        n_l += 1
+        y = (ws - r) / p  # where the line reaches its firing strength
+        if x0 < y < x1:
+            c = n_c  # insertion into the sorted cut points
+            while c > 1 and cuts[c - 1] > y:
+                cuts[c] = cuts[c - 1]
+                c -= 1
+            cuts[c] = y
+            n_c += 1
+    if n_l == 0:
+        return 0.0, 0.0
+    cuts[n_c] = x1
+    for c in range(n_c):
+        u0 = cuts[c]
+        u1 = cuts[c + 1]
+        if u1 <= u0:
+            continue
+        um = 0.5 * (u0 + u1)
+        for q in range(n_l):  # each clipped set is one line on [u0, u1]
+            if sl[q] * um + ic[q] >= wa[q]:
+                lv[q] = wa[q]
+                lg[q] = 0.0
+            else:
+                lv[q] = sl[q] * u0 + ic[q]
+                lg[q] = sl[q]
+        h = u1 - u0
+        if n_l <= 2:
+            # one or two lines (every interval of evenly spaced sets): closed form
+            a0 = lv[0]
+            a1 = lv[0] + lg[0] * h
+            if n_l == 1:
+                b0 = a0
+                b1 = a1
+            else:
+                b0 = lv[1]
+                b1 = lv[1] + lg[1] * h
+            d0 = a0 - b0
+            d1 = a1 - b1
+            if d0 * d1 < 0.0:  # the lines cross inside: two trapezoids
+                x = u0 + h * d0 / (d0 - d1)
+                m0 = a0 if d0 > 0.0 else b0
+                m1 = a1 if d1 > 0.0 else b1
+                mx = a0 + lg[0] * (x - u0)
+                hx = x - u0
+                area += 0.5 * (m0 + mx) * hx
+                moment += hx * (u0 * (2.0 * m0 + mx) + x * (m0 + 2.0 * mx)) / 6.0
+                hx = u1 - x
+                area += 0.5 * (mx + m1) * hx
+                moment += hx * (x * (2.0 * mx + m1) + u1 * (mx + 2.0 * m1)) / 6.0
+            else:
+                m0 = a0 if a0 > b0 else b0
+                m1 = a1 if a1 > b1 else b1
+                area += 0.5 * (m0 + m1) * h
+                moment += h * (u0 * (2.0 * m0 + m1) + u1 * (m0 + 2.0 * m1)) / 6.0
+        else:
+            a_c, m_c = _envelope(u0, u1, lv, lg, n_l)
+            area += a_c
+            moment += m_c
+    return area, moment
 
 
 @numba.njit(cache=True)
@@ -273,25 +461,16 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     hi = fis[2]
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
-    buf = np.empty((3 + SCRATCH_PER_SET) * k + 2)
+    buf = np.empty((4 + SCRATCH_PER_SET) * k + 2)
     mu_e = buf[0:k]
     mu_ec = buf[k : 2 * k]
-    w = buf[2 * k : 3 * k]
-    scratch = buf[3 * k :]
+    w = buf[2 * k : 4 * k]
+    scratch = buf[4 * k :]
     _memberships(fis, x_e, x_ec, mu_e, mu_ec)
-    r0 = 0.0
-    r1 = 0.0
-    for out in range(2):
-        _firing(fis, mu_e, mu_ec, out, w)
-        if method == METHOD_SAMPLED:
-            r = _centroid_sampled(fis, out, w, n)
-        else:
-            r = _centroid_exact(fis, out, w, scratch)
-        if out == 0:
-            r0 = r
-        else:
-            r1 = r
-    return r0, r1
+    _firing(fis, mu_e, mu_ec, w)
+    if method == METHOD_SAMPLED:
+        return _centroid_sampled(fis, 0, w[:k], n), _centroid_sampled(fis, 1, w[k:], n)
+    return _centroid_exact(fis, 0, w[:k], scratch), _centroid_exact(fis, 1, w[k:], scratch)
 
 
 @numba.njit(cache=True)
@@ -301,7 +480,7 @@ def _lut_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     lo = fis[1]
     hi = fis[2]
     n = int(fis[4])
-    base = HEADER + 10 * k + 2 * k * k
+    base = HEADER + 10 * k + 2 * k * k + 2 * interval_size(k)
     step = (hi - lo) / (n - 1)
     fe = (_clip(x_e, lo, hi) - lo) / step
     fc = (_clip(x_ec, lo, hi) - lo) / step
@@ -348,11 +527,11 @@ def fill_lut(fis: np.ndarray, n: int, out: np.ndarray) -> None:
     for i in range(n):
         x = lo + (hi - lo) * i / (n - 1)
         _memberships(fis, x, x, mu[i, :k], mu[i, k:])
-    buf = np.empty((1 + SCRATCH_PER_SET) * k + 2)  # w, then _centroid_exact's scratch
-    w = buf[:k]
-    scratch = buf[k:]
+    buf = np.empty((2 + SCRATCH_PER_SET) * k + 2)  # w, then _centroid_exact's scratch
+    w = buf[: 2 * k]
+    scratch = buf[2 * k :]
     for i in range(n):
         for j in range(n):
-            for o in range(2):
-                _firing(fis, mu[i, :k], mu[j, k:], o, w)
-                out[o, i, j] = _centroid_exact(fis, o, w, scratch)
+            _firing(fis, mu[i, :k], mu[j, k:], w)
+            out[0, i, j] = _centroid_exact(fis, 0, w[:k], scratch)
+            out[1, i, j] = _centroid_exact(fis, 1, w[k:], scratch)

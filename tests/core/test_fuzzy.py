@@ -58,6 +58,33 @@ def test_exact_centroid_matches_dense_integration_to_1e_6(e: float, ec: float) -
 
 
 @settings(max_examples=15, deadline=None)
+@given(inputs, inputs)
+def test_exact_centroid_equals_a_600001_point_integration_to_1e_9(e: float, ec: float) -> None:
+    dkp, dki = SYSTEM.evaluate(e, ec)
+    assert dkp == pytest.approx(dense_centroid(SYSTEM, e, ec, 0, 600_001), abs=1e-9)
+    assert dki == pytest.approx(dense_centroid(SYSTEM, e, ec, 1, 600_001), abs=1e-9)
+
+
+triangles = st.lists(
+    st.tuples(st.floats(-3.5, 2.5), st.floats(0.4, 2.0), st.floats(0.4, 2.0)),
+    min_size=7, max_size=7,
+)
+
+
+@settings(max_examples=15, deadline=None)
+@given(triangles, triangles, inputs, inputs)
+def test_exact_centroid_of_overlapping_unordered_triangles_equals_dense_integration(
+    tri_p: list, tri_i: list, e: float, ec: float
+) -> None:
+    # sets that are no partition: up to 7 lines per interval, the general path of the kernel
+    outs = np.array([[(a, a + w1, a + w1 + w2) for a, w1, w2 in t] for t in (tri_p, tri_i)])
+    fs = FuzzySystem(SYSTEM.input_sets, outs, SYSTEM.rules)
+    dkp, dki = fs.evaluate(e, ec)
+    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-9)
+    assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
 @given(
     st.floats(0.1, 1.0), st.sampled_from([-1, 1]), st.floats(0.1, 1.0), st.sampled_from([-1, 1]),
     st.floats(0.0, 179.0), inputs, inputs,
