@@ -13,9 +13,11 @@ from typing import Any
 
 from backend.cli import CliError
 from backend.cli.track_sim import add_track_arguments, run_track
+from pedestal_core.calibration import CalibrationError, PlantSetup, setup_from_mapping
 from pedestal_core.control import PRESETS, TABLE_III, TABLE_III_PI, OuterLoopConfig
+from pedestal_core.drive import DriveError
 from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError, load_geometry
-from pedestal_core.plant import PlantError, PlantParams, plant_params_from_mapping
+from pedestal_core.plant import PlantError, PlantParams
 from pedestal_core.simulate import SimConfig, SimResult, SimulationError, simulate
 from pedestal_core.trajectory import (
     PAPER_TRAJECTORIES,
@@ -26,6 +28,18 @@ from pedestal_core.trajectory import (
 )
 
 CONTROLLERS = {"none": PRESETS["none"], "pi": TABLE_III_PI, "fpi": TABLE_III}
+PLANT_DIR = Path(__file__).resolve().parent.parent / "plants"
+PLANT_PRESETS: dict[str, Path | None] = {
+    "default": None,
+    "prototype": PLANT_DIR / "prototype.toml",
+}
+"""``--plant NAME``: ``default`` is pedestal_core.plant's defaults (what the console's simulated
+board runs); ``prototype`` the plant fitted to the paper's prototype by ``pedestal calibrate``
+(written to backend/plants/prototype.toml)."""
+PLANT_HELP = (
+    "plant: default (our JGA25 drive, the console's simulated board), prototype (fitted to "
+    "the paper's prototype by `pedestal calibrate`), or a .toml/.json file"
+)
 PROGRESS_MIN_SIM_S = 20.0
 
 
@@ -47,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="controller JSON (OuterLoopConfig, or a tune result with 'controller')",
     )
-    p.add_argument("--plant", metavar="FILE", help="plant parameters (.toml or .json)")
+    p.add_argument("--plant", metavar="NAME|FILE", help=PLANT_HELP)
     p.add_argument("--geometry", metavar="FILE", help="geometry TOML (default: Table IV)")
     p.add_argument(
         "--inference",
@@ -57,7 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds")
     p.add_argument("--seed", type=int, default=0, metavar="N")
-    p.add_argument("--controller-rate", type=float, default=200.0, metavar="HZ")
+    p.add_argument("--controller-rate", type=float, default=None, metavar="HZ",
+                   help="outer-loop rate (default: the plant file's, else 200)")
     p.add_argument("--plant-rate", type=float, default=1000.0, metavar="HZ")
     p.add_argument(
         "--start-pitch",
@@ -122,20 +137,38 @@ def load_controller(mode: str, params: str | None, inference: str | None) -> Out
     return config
 
 
-def load_plant(path: str | None) -> PlantParams | None:
-    if not path:
-        return None
+def load_setup(name: str | None) -> PlantSetup:
+    """A plant preset (:data:`PLANT_PRESETS`) or file as a :class:`PlantSetup`."""
+    if not name:
+        return PlantSetup()
+    if name in PLANT_PRESETS:
+        preset = PLANT_PRESETS[name]
+        if preset is None:
+            return PlantSetup()
+        path = str(preset)
+    elif Path(name).suffix in (".toml", ".json"):
+        path = name
+    else:
+        raise CliError(
+            f"argument --plant: {name!r} is neither {' nor '.join(PLANT_PRESETS)} nor a "
+            ".toml/.json file"
+        )
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise CliError(f"argument --plant: cannot read {path}: {exc.strerror}") from exc
     try:
         data = tomllib.loads(text) if path.endswith(".toml") else json.loads(text)
-        return plant_params_from_mapping(data)
+        return setup_from_mapping(data)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
         raise CliError(f"argument --plant: {path} does not parse: {exc}") from exc
-    except (PlantError, TypeError) as exc:
+    except (PlantError, CalibrationError, DriveError, TypeError) as exc:
         raise CliError(f"argument --plant: {path}: {exc}") from exc
+
+
+def load_plant(name: str | None) -> PlantParams | None:
+    """The plant alone of :func:`load_setup` (``None``: the default)."""
+    return load_setup(name).plant if name else None
 
 
 def load_geometry_arg(path: str | None) -> Geometry:
@@ -147,7 +180,7 @@ def load_geometry_arg(path: str | None) -> Geometry:
         raise CliError(f"argument --geometry {path}: {exc}") from exc
 
 
-def _config(args: argparse.Namespace) -> SimConfig:
+def _config(args: argparse.Namespace, setup: PlantSetup | None = None) -> SimConfig:
     start = None
     if (args.start_pitch is None) != (args.start_azimuth is None):
         raise CliError("arguments --start-pitch and --start-azimuth go together")
@@ -160,8 +193,11 @@ def _config(args: argparse.Namespace) -> SimConfig:
                 raise CliError(f"argument {flag}: {value} is not a finite number")
         start = (args.start_pitch, args.start_azimuth)
     try:
+        rate = args.controller_rate
+        if rate is None:
+            rate = setup.controller_rate_hz if setup and setup.controller_rate_hz else 200.0
         return SimConfig(
-            controller_rate_hz=args.controller_rate,
+            controller_rate_hz=rate,
             plant_rate_hz=args.plant_rate,
             duration_s=args.duration,
             start_pose_deg=start,
@@ -202,16 +238,17 @@ def _run(args: argparse.Namespace) -> int:
                          load_plant(args.plant), load_geometry_arg(args.geometry))
     trajectory = load_trajectory(args.trajectory)
     controller = load_controller(args.controller, args.params, args.inference)
-    plant = load_plant(args.plant)
+    setup = load_setup(args.plant)
     geometry = load_geometry_arg(args.geometry)
-    config = _config(args)
+    config = _config(args, setup)
     duration = config.duration_s or trajectory.duration_s
     progress = None
     if sys.stderr.isatty() and duration >= PROGRESS_MIN_SIM_S:
         progress = ProgressBar(f"simulating {duration:g} s")
     try:
         result = simulate(
-            trajectory, controller, plant=plant, geometry=geometry, config=config, progress=progress
+            trajectory, controller, plant=setup.plant, speed_gains=setup.speed_gains,
+            geometry=geometry, config=config, progress=progress,
         )
     except TrajectoryError as exc:
         raise CliError(f"trajectory {trajectory.name} refused: {exc}") from exc

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from backend.cli import CliError
-from backend.cli.simulate_cmd import load_trajectory
-from pedestal_core.simulate import POSES, PreparedRun, SimConfig, SimulationError, prepare
+from backend.cli.simulate_cmd import PLANT_HELP, load_setup, load_trajectory
+from pedestal_core.calibration import PlantSetup
+from pedestal_core.simulate import POSES, PreparedRun, SimulationError, prepare
 from pedestal_core.trajectory import TrajectoryError
 from pedestal_core.tuning import (
     CODINGS,
@@ -64,6 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--score", choices=POSES, default="measured",
                    help="objective: measured (encoder-derived pose, as the paper scored; "
                    "default) or true (the pose behind the tooth gap)")
+    p.add_argument("--plant", default="default", metavar="NAME|FILE", help=PLANT_HELP)
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="plant seeds 0..N-1 tuned on (objective: their mean; default 1)")
     p.add_argument("--held-out-seeds", type=int, default=4, metavar="M",
@@ -96,13 +98,21 @@ def _check_positive_int(name: str, value: int, low: int, high: int) -> None:
 
 
 def _prepare(
-    name: str, duration: float | None, arg: str, seeds: Iterable[int] = (0,)
+    name: str,
+    duration: float | None,
+    arg: str,
+    seeds: Iterable[int] = (0,),
+    setup: PlantSetup | None = None,
 ) -> tuple[PreparedRun, ...]:
     """One prepared run per plant seed."""
     trajectory = load_trajectory(name)
+    setup = setup or PlantSetup()
     try:
         return tuple(
-            prepare(trajectory, config=SimConfig(duration_s=duration, seed=seed))
+            prepare(
+                trajectory, plant=setup.plant, speed_gains=setup.speed_gains,
+                config=setup.sim_config(duration_s=duration, seed=seed),
+            )
             for seed in seeds
         )
     except SimulationError as exc:
@@ -210,6 +220,7 @@ def _settings(args: argparse.Namespace, coding: Coding) -> dict[str, Any]:
         "popsize": args.popsize,
         "score": args.score,
         "seeds": args.seeds,
+        "plant": args.plant,
     }
 
 
@@ -247,6 +258,7 @@ def _output(
         "validation_duration_s": validation_run[0].duration_s,
         "seed": args.seed,
         "score": args.score,
+        "plant": args.plant,
         "plant_seeds": [r.config.seed for r in tuned_run],
         "held_out_plant_seeds": [r.config.seed for r in held_out],
         "popsize": args.popsize,
@@ -296,13 +308,14 @@ def _run(args: argparse.Namespace) -> int:
     validation = args.validate or DEFAULT_VALIDATION.get(args.trajectory, "paper-exp")
     _check_positive_int("--seeds", args.seeds, 1, 64)
     _check_positive_int("--held-out-seeds", args.held_out_seeds, 0, 64)
-    tuned_run = _prepare(args.trajectory, args.duration, "--duration", range(args.seeds))
+    setup = load_setup(args.plant)
+    tuned_run = _prepare(args.trajectory, args.duration, "--duration", range(args.seeds), setup)
     held_out = _prepare(
         args.trajectory, args.duration, "--duration",
-        range(args.seeds, args.seeds + args.held_out_seeds),
+        range(args.seeds, args.seeds + args.held_out_seeds), setup,
     )
     validation_run = _prepare(
-        validation, args.validate_duration, "--validate-duration", range(args.seeds)
+        validation, args.validate_duration, "--validate-duration", range(args.seeds), setup
     )
     out = Path(args.out)
     if not out.parent.exists():
