@@ -11,9 +11,13 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
         (tau_d_s = 0: plain difference); no derivative on the first step. u clipped to
         [-u_limit, u_limit].
     pi_step(state, error, kp, ki, dt_s, u_limit) -> u                         # PI
-    fpi_step(state, error, fis, kp0, ki0, k_e, k_ec, ku1, ku2, dt_s, u_limit) -> u  # Eqs. 16-17
+    fpi_step(state, error, fis, kp0, ki0, k_e, k_ec, ku1, ku2, dt_s, u_limit, tau_ec_s=0)
+        -> u                                                                  # Eqs. 16-17
         state float64[PI_STATE_SIZE] (same layout for PI and FPI): integral of Ki e dt,
-        previous error, primed flag. ec = (e - e_prev) / dt_s (0 on the first step).
+        previous error, primed flag, filtered ec. ec = (e - e_prev) / dt_s (0 on the first
+        step), low-passed with time constant tau_ec_s when tau_ec_s > 0 (backward Euler,
+        ec_f = (tau ec_f + dt ec) / (tau + dt)): raw differencing at 200 Hz puts the
+        encoder's counts into ec, the filter keeps the trend.
         dKp, dKi = F[clip(k_e e), clip(k_ec ec)] (fis: a packed fuzzy system, see
         pedestal_core.fuzzy_kernels); Kp = max(kp0 + ku1 dKp, 0), Ki = max(ki0 + ku2 dKi, 0)
         (the paper does not say; a negative gain would make the feedback positive, and
@@ -23,16 +27,24 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
         With dKp = dKi = 0 fpi_step is pi_step exactly (same arithmetic).
     outer_step(mode, state, error, fis, params, dt_s) -> rate correction
         one axis of the outer attitude loop; mode OUTER_NONE | OUTER_PI | OUTER_FPI;
-        params float64[OUTER_PARAM_SIZE] = (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit);
+        params float64[OUTER_PARAM_SIZE] = (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit, tau_ec_s);
         PI uses kp0, ki0 only. OUTER_NONE returns 0 and leaves the state alone (nPCtrl).
     dual_loop_step(mode, state_pitch, state_azimuth, fis_pitch, fis_azimuth, params_pitch,
-                   params_azimuth, pitch_ref_deg, azimuth_ref_deg, pitch_rate_ref_deg_s,
-                   azimuth_rate_ref_deg_s, pitch_deg, azimuth_deg, dtheta_dphi, dt_s)
+                   params_azimuth, comp, comp_state, pitch_ref_deg, azimuth_ref_deg,
+                   pitch_rate_ref_deg_s, azimuth_rate_ref_deg_s, pitch_deg, azimuth_deg,
+                   dtheta_dphi, dt_s)
         -> (speed1_ref_deg_s, speed2_ref_deg_s)                               # Fig. 6, Eq. 14
         outer loop on both axes: rate = trajectory rate + correction, mapped through Eq. 14,
         theta1' = dtheta/dphi pitch' + azimuth', theta2' = -dtheta/dphi pitch' + azimuth'.
         dtheta_dphi is the caller's (pedestal_core.kinematics.dtheta_dpitch at the measured
-        pitch, or a compiled equivalent).
+        pitch, or a compiled equivalent). Backlash compensation (comp float64[COMP_SIZE] =
+        (gap1_deg, gap2_deg, speed_scale_deg_s); gaps 0 = off, bit-identical to no
+        compensation): the encoders see the pinions, a slider trails its pinion by half the
+        gap in the direction it is driven, so the loop closes on the estimated slider angles
+        theta_i - (gap_i / 2) tanh(v_i / speed_scale), v_i the slider speed commanded on the
+        previous tick (comp_state float64[COMP_STATE_SIZE]); the estimate goes to attitude
+        through Eq. 14's inverse, pitch += (d1 - d2) / (2 dtheta/dphi), azimuth += (d1 + d2) / 2.
+        The tanh switches the side smoothly through a reversal instead of stepping by the gap.
 
 Units: the outer loop works on attitude in degrees and outputs deg/s (Table III's gains are
 in those units); the inner loop takes slider speeds in deg/s of rail angle and outputs volts.
@@ -64,8 +76,10 @@ from pedestal_core.fuzzy import (
 from pedestal_core.fuzzy_kernels import fis_eval
 
 PD_STATE_SIZE = 3
-PI_STATE_SIZE = 3
-OUTER_PARAM_SIZE = 7
+PI_STATE_SIZE = 4
+OUTER_PARAM_SIZE = 8
+COMP_SIZE = 3
+COMP_STATE_SIZE = 2
 OUTER_NONE = 0
 OUTER_PI = 1
 OUTER_FPI = 2
@@ -126,10 +140,14 @@ def pi_step(
 @numba.njit(cache=True)
 def fpi_step(
     state: np.ndarray, error: float, fis: np.ndarray, kp0: float, ki0: float, k_e: float,
-    k_ec: float, ku1: float, ku2: float, dt_s: float, u_limit: float,
+    k_ec: float, ku1: float, ku2: float, dt_s: float, u_limit: float, tau_ec_s: float = 0.0,
 ) -> float:
-    """Fuzzy PI, Eqs. 16-17: gains kp0 + ku1 dKp, ki0 + ku2 dKi from F[k_e e, k_ec ec]."""
+    """Fuzzy PI, Eqs. 16-17: gains kp0 + ku1 dKp, ki0 + ku2 dKi from F[k_e e, k_ec ec];
+    ec low-passed with time constant ``tau_ec_s`` (0: raw differencing)."""
     ec = (error - state[1]) / dt_s if state[2] != 0.0 else 0.0
+    if tau_ec_s > 0.0:
+        ec = (tau_ec_s * state[3] + dt_s * ec) / (tau_ec_s + dt_s)
+        state[3] = ec
     dkp, dki = fis_eval(fis, k_e * error, k_ec * ec)
     kp = kp0 + ku1 * dkp
     ki = ki0 + ku2 * dki
@@ -147,7 +165,7 @@ def outer_step(
     if mode == OUTER_FPI:
         return fpi_step(
             state, error, fis, params[0], params[1], params[2], params[3], params[4],
-            params[5], dt_s, params[6],
+            params[5], dt_s, params[6], params[7],
         )
     return 0.0
 
@@ -156,21 +174,29 @@ def outer_step(
 def dual_loop_step(
     mode: int, state_pitch: np.ndarray, state_azimuth: np.ndarray, fis_pitch: np.ndarray,
     fis_azimuth: np.ndarray, params_pitch: np.ndarray, params_azimuth: np.ndarray,
-    pitch_ref_deg: float, azimuth_ref_deg: float, pitch_rate_ref_deg_s: float,
-    azimuth_rate_ref_deg_s: float, pitch_deg: float, azimuth_deg: float, dtheta_dphi: float,
-    dt_s: float,
+    comp: np.ndarray, comp_state: np.ndarray, pitch_ref_deg: float, azimuth_ref_deg: float,
+    pitch_rate_ref_deg_s: float, azimuth_rate_ref_deg_s: float, pitch_deg: float,
+    azimuth_deg: float, dtheta_dphi: float, dt_s: float,
 ) -> tuple[float, float]:
-    """Fig. 6's outer loop and Eq. 14: slider speed references (deg/s) for the inner loops."""
+    """Fig. 6's outer loop and Eq. 14: slider speed references (deg/s) for the inner loops,
+    closed on the measured attitude, or on the backlash-compensated estimate (module doc)."""
+    if comp[0] != 0.0 or comp[1] != 0.0:
+        scale = comp[2]
+        d1 = -0.5 * comp[0] * np.tanh(comp_state[0] / scale)
+        d2 = -0.5 * comp[1] * np.tanh(comp_state[1] / scale)
+        pitch_deg += (d1 - d2) / (2.0 * dtheta_dphi)
+        azimuth_deg += 0.5 * (d1 + d2)
     pitch_rate = pitch_rate_ref_deg_s + outer_step(
         mode, state_pitch, pitch_ref_deg - pitch_deg, fis_pitch, params_pitch, dt_s
     )
     azimuth_rate = azimuth_rate_ref_deg_s + outer_step(
         mode, state_azimuth, azimuth_ref_deg - azimuth_deg, fis_azimuth, params_azimuth, dt_s
     )
-    return (
-        dtheta_dphi * pitch_rate + azimuth_rate,
-        -dtheta_dphi * pitch_rate + azimuth_rate,
-    )
+    s1 = dtheta_dphi * pitch_rate + azimuth_rate
+    s2 = -dtheta_dphi * pitch_rate + azimuth_rate
+    comp_state[0] = s1
+    comp_state[1] = s2
+    return s1, s2
 
 
 # --------------------------------------------------------------------------------------------
@@ -224,12 +250,13 @@ class FPIController:
     ku1: float
     ku2: float
     u_limit: float
+    tau_ec_s: float = 0.0
     state: np.ndarray = field(default_factory=lambda: np.zeros(PI_STATE_SIZE))
 
     def step(self, error: float, dt_s: float) -> float:
         return fpi_step(
             self.state, error, self.fis, self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1,
-            self.ku2, dt_s, self.u_limit,
+            self.ku2, dt_s, self.u_limit, self.tau_ec_s,
         )
 
     def reset(self) -> None:
@@ -251,7 +278,8 @@ class AxisGains:
 
     ``kp0`` (1/s), ``ki0`` (1/s^2): the PI initial values; ``k_e`` (1/deg), ``k_ec`` (s/deg):
     quantisation factors of e and ec; ``ku1``, ``ku2``: scaling factors of dKp and dKi;
-    ``rate_limit_deg_s``: output and integrator limit.
+    ``rate_limit_deg_s``: output and integrator limit; ``tau_ec_s``: time constant of the
+    error-rate filter of the fuzzy input (0: raw differencing, as the paper).
     """
 
     kp0: float
@@ -261,20 +289,62 @@ class AxisGains:
     ku1: float = 1.0
     ku2: float = 1.0
     rate_limit_deg_s: float = DEFAULT_RATE_LIMIT_DEG_S
+    tau_ec_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("kp0", "ki0", "k_e", "k_ec", "ku1", "ku2", "rate_limit_deg_s"):
+        for name in ("kp0", "ki0", "k_e", "k_ec", "ku1", "ku2", "rate_limit_deg_s", "tau_ec_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value)):
                 raise ValueError(f"{name} = {value!r} must be a finite number")
         if self.rate_limit_deg_s <= 0:
             raise ValueError(f"rate_limit_deg_s = {self.rate_limit_deg_s} must be > 0")
+        if not 0.0 <= self.tau_ec_s <= 10.0:
+            raise ValueError(f"tau_ec_s = {self.tau_ec_s} must lie in [0, 10] s")
 
     def params(self) -> np.ndarray:
-        """The kernels' ``params`` array (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit)."""
+        """The kernels' ``params`` array (kp0, ki0, k_e, k_ec, ku1, ku2, u_limit, tau_ec_s)."""
         return np.array(
-            [self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1, self.ku2, self.rate_limit_deg_s]
+            [self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1, self.ku2,
+             self.rate_limit_deg_s, self.tau_ec_s]
         )
+
+
+@dataclass(frozen=True)
+class BacklashCompensation:
+    """Tooth-gap compensation of the outer loop (see :func:`dual_loop_step`): the gap of each
+    slider on the rail (deg; measure it on the real pedestal, docs/hardware.md) and the
+    slider speed over which the tanh switches sides (deg/s)."""
+
+    gap1_deg: float = 0.0
+    gap2_deg: float = 0.0
+    speed_scale_deg_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("gap1_deg", "gap2_deg", "speed_scale_deg_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value)):
+                raise ValueError(f"backlash.{name} = {value!r} must be a finite number")
+        if not (0.0 <= self.gap1_deg <= 10.0 and 0.0 <= self.gap2_deg <= 10.0):
+            raise ValueError(f"backlash gaps ({self.gap1_deg}, {self.gap2_deg}) deg must lie "
+                             "in [0, 10]")
+        if not self.speed_scale_deg_s > 0.0:
+            raise ValueError(f"backlash.speed_scale_deg_s = {self.speed_scale_deg_s} must be > 0")
+
+    def params(self) -> np.ndarray:
+        """The kernels' ``comp`` array (gap1_deg, gap2_deg, speed_scale_deg_s)."""
+        return np.array([self.gap1_deg, self.gap2_deg, self.speed_scale_deg_s])
+
+
+NO_COMPENSATION = BacklashCompensation()
+
+
+def _axis_dict(gains: AxisGains) -> dict[str, float]:
+    """``asdict`` of one axis; ``tau_ec_s`` only when the filter is on, so that readers from
+    before the filter (the API's axis model) still take every unfiltered configuration."""
+    data = asdict(gains)
+    if data["tau_ec_s"] == 0.0:
+        del data["tau_ec_s"]
+    return data
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,7 +352,8 @@ class OuterLoopConfig:
     """The outer attitude loop of Fig. 6 for both axes.
 
     ``mode``: "none" (nPCtrl: speed loops only), "pi" or "fpi"; ``inference``: "exact"
-    (analytic centroid every step) or "lut" (bilinear lookup table, for long simulations).
+    (analytic centroid every step) or "lut" (bilinear lookup table, for long simulations);
+    ``backlash``: tooth-gap compensation (gaps 0: off).
     """
 
     mode: str
@@ -292,6 +363,7 @@ class OuterLoopConfig:
     fis_azimuth: FuzzySystem = field(default_factory=table_ii_system)
     inference: str = "exact"
     lut_size: int = DEFAULT_LUT_SIZE
+    backlash: BacklashCompensation = field(default_factory=BacklashCompensation)
 
     def __post_init__(self) -> None:
         if self.mode not in OUTER_MODES:
@@ -315,10 +387,11 @@ class OuterLoopConfig:
             "mode": self.mode,
             "inference": self.inference,
             "lut_size": self.lut_size,
-            "pitch": asdict(self.pitch),
-            "azimuth": asdict(self.azimuth),
+            "pitch": _axis_dict(self.pitch),
+            "azimuth": _axis_dict(self.azimuth),
             "fis_pitch": system_to_dict(self.fis_pitch),
             "fis_azimuth": system_to_dict(self.fis_azimuth),
+            "backlash": asdict(self.backlash),
         }
 
     @classmethod
@@ -331,6 +404,7 @@ class OuterLoopConfig:
                 "azimuth": AxisGains(**data["azimuth"]),
                 "inference": data.get("inference", "exact"),
                 "lut_size": data.get("lut_size", DEFAULT_LUT_SIZE),
+                "backlash": BacklashCompensation(**data.get("backlash", {})),
             }
         except KeyError as exc:
             raise ValueError(f"controller: missing field {exc.args[0]!r}") from exc
@@ -380,12 +454,15 @@ class DualLoopController:
         self._fis_pitch, self._fis_azimuth = config.packed()
         self._params_pitch = config.pitch.params()
         self._params_azimuth = config.azimuth.params()
+        self._comp = config.backlash.params()
         self.state_pitch = np.zeros(PI_STATE_SIZE)
         self.state_azimuth = np.zeros(PI_STATE_SIZE)
+        self.state_comp = np.zeros(COMP_STATE_SIZE)
 
     def reset(self) -> None:
         self.state_pitch[:] = 0.0
         self.state_azimuth[:] = 0.0
+        self.state_comp[:] = 0.0
 
     def step(
         self,
@@ -407,6 +484,8 @@ class DualLoopController:
             self._fis_azimuth,
             self._params_pitch,
             self._params_azimuth,
+            self._comp,
+            self.state_comp,
             pitch_ref_deg,
             azimuth_ref_deg,
             pitch_rate_ref_deg_s,

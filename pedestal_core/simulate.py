@@ -43,7 +43,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core.control import PI_STATE_SIZE, OuterLoopConfig, dual_loop_step
+from pedestal_core.control import (
+    COMP_STATE_SIZE,
+    PI_STATE_SIZE,
+    OuterLoopConfig,
+    dual_loop_step,
+)
 from pedestal_core.drive import (
     DEFAULT_GAINS,
     G_WINDOW,
@@ -333,6 +338,8 @@ def _closed_loop(
     fis_a: NDArray[np.float64],
     par_p: NDArray[np.float64],
     par_a: NDArray[np.float64],
+    comp: NDArray[np.float64],
+    st_c: NDArray[np.float64],
     dt_c: float,
     h: float,
     n_sub: int,
@@ -379,6 +386,8 @@ def _closed_loop(
             fis_a,
             par_p,
             par_a,
+            comp,
+            st_c,
             refs[k, 0],
             refs[k, 1],
             refs[k, 2],
@@ -489,6 +498,7 @@ def _controller_arrays(controller: OuterLoopConfig) -> tuple[Any, ...]:
         fis_a,
         controller.pitch.params(),
         controller.azimuth.params(),
+        controller.backlash.params(),
     )
 
 
@@ -500,13 +510,14 @@ def _execute(
     progress: Callable[[float], None] | None = None,
     chunk_ticks: int = 2000,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    mode, fis_p, fis_a, par_p, par_a = _controller_arrays(controller)
+    mode, fis_p, fis_a, par_p, par_a, comp = _controller_arrays(controller)
     s = np.zeros((2, N_STATE))
     pd = np.zeros((2, _PD_SIZE))
     meas = np.zeros((2, M_RING + MAX_WINDOW_STEPS))
     drive_reset(run.plant_params, s, pd, meas, run.window_steps, *run.start_theta_rad)
     st_p = np.zeros(PI_STATE_SIZE)
     st_a = np.zeros(PI_STATE_SIZE)
+    st_c = np.zeros(COMP_STATE_SIZE)
     acc = np.zeros(N_ACC)
     n = run.n_ticks
     out = np.zeros((n if record else 0, N_COLUMNS))
@@ -527,6 +538,8 @@ def _execute(
             fis_a,
             par_p,
             par_a,
+            comp,
+            st_c,
             run.controller_dt_s,
             run.plant_step_s,
             run.config.substeps,

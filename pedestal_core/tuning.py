@@ -20,6 +20,11 @@ Codings (per axis; the vector is pitch's block, then azimuth's):
   (:func:`pedestal_core.fuzzy_coding.full_system`; the 98 rules per axis are integers).
 * ``pi``: plain PI (kp, ki per axis), tuned the same way so that comparisons are fair.
 
+Switchable additions (issue 18), tuned by the same DE: ``ec_filter`` appends the error-rate
+filter's time constant ``tau_ec_s`` to each FPI axis block; ``compensation`` appends the
+tooth-gap compensation (gap of slider 1, gap of slider 2, switching speed; see
+:func:`pedestal_core.control.dual_loop_step`) after both blocks.
+
 The optimiser is :func:`scipy.optimize.differential_evolution` with ``polish=False``,
 ``updating="deferred"`` (a whole generation is evaluated at once, serially, on local processes
 or on a Dask cluster, with the same result), ``integrality`` and a seeded generator. The
@@ -36,7 +41,9 @@ neither reports nor accepts, and it reports integer variables rounded.
 
 Bounds (:class:`Bounds`) default to ranges that hold Table III's values with room around
 them; the paper's k_e = 3 and k_ec = 0.001 suggest it used [0.001, 3] for the quantisation
-factors, which is our default too.
+factors, which is our default too. kp0 and ki0 were [1, 60] and [0, 150] until issue 18 found
+them binding (ki0 pinned near 150, the optimum with wide bounds near 1,700-2,300): they are
+[1, 150] and [0, 3000] now.
 """
 
 from __future__ import annotations
@@ -50,7 +57,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core.control import TABLE_III, AxisGains, OuterLoopConfig
+from pedestal_core.control import (
+    NO_COMPENSATION,
+    TABLE_III,
+    AxisGains,
+    BacklashCompensation,
+    OuterLoopConfig,
+)
 from pedestal_core.fuzzy import FuzzySystem, table_ii_system
 from pedestal_core.fuzzy_coding import (
     feature_system,
@@ -83,14 +96,17 @@ class TuningError(ValueError):
 class Bounds:
     """Lower and upper limits of Eq. 24 (per axis, the same for pitch and azimuth)."""
 
-    kp0: tuple[float, float] = (1.0, 60.0)
-    ki0: tuple[float, float] = (0.0, 150.0)
+    kp0: tuple[float, float] = (1.0, 150.0)
+    ki0: tuple[float, float] = (0.0, 3000.0)
     k_e: tuple[float, float] = (0.001, 3.0)
     k_ec: tuple[float, float] = (0.001, 3.0)
     ku1: tuple[float, float] = (0.0, 15.0)
     ku2: tuple[float, float] = (0.0, 15.0)
     m: tuple[float, float] = (0.1, 1.0)
     theta_deg: tuple[float, float] = (0.0, 179.9)
+    tau_ec_s: tuple[float, float] = (0.0, 0.2)
+    gap_deg: tuple[float, float] = (0.0, 2.0)
+    comp_speed_deg_s: tuple[float, float] = (0.05, 5.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -108,6 +124,9 @@ class Bounds:
             raise TuningError(f"bounds.theta_deg = {self.theta_deg} must lie in [0, 180)")
         if self.k_e[0] <= 0 or self.k_ec[0] <= 0:
             raise TuningError("bounds.k_e and bounds.k_ec must stay above 0")
+        if self.tau_ec_s[0] < 0 or self.gap_deg[0] < 0 or self.comp_speed_deg_s[0] <= 0:
+            raise TuningError("bounds.tau_ec_s and bounds.gap_deg must stay >= 0, "
+                              "bounds.comp_speed_deg_s above 0")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Bounds:
@@ -129,60 +148,89 @@ class Coding:
     bounds: Bounds = field(default_factory=Bounds)
     inference: str = "lut"
     lut_size: int = TUNING_LUT_SIZE
+    ec_filter: bool = False
+    compensation: bool = False
 
     def __post_init__(self) -> None:
         if self.name not in CODINGS:
             raise TuningError(f"coding = {self.name!r} must be one of {', '.join(CODINGS)}")
         if self.inference not in ("exact", "lut"):
             raise TuningError(f"inference = {self.inference!r} must be 'exact' or 'lut'")
+        if self.ec_filter and self.name == "pi":
+            raise TuningError("ec_filter: the pi coding has no fuzzy input to filter")
 
     # -- layout ------------------------------------------------------------------------------
 
     def axis_labels(self) -> list[str]:
         if self.name == "pi":
             return ["kp", "ki"]
+        tail = ["tau_ec_s"] if self.ec_filter else []
         if self.name == "feature":
-            return list(FEATURE_LABELS)
+            return list(FEATURE_LABELS) + tail
         return ["kp0", "ki0", "k_e", "k_ec", "ku1", "ku2"] + [
             f"fis_{i}" for i in range(full_size())
-        ]
+        ] + tail
+
+    def tail_labels(self) -> list[str]:
+        """The variables after both axis blocks (tooth-gap compensation)."""
+        if not self.compensation:
+            return []
+        return ["backlash.gap1_deg", "backlash.gap2_deg", "backlash.speed_scale_deg_s"]
+
+    def tail_bounds(self) -> list[tuple[float, float]]:
+        b = self.bounds
+        return [b.gap_deg, b.gap_deg, b.comp_speed_deg_s] if self.compensation else []
 
     def labels(self) -> list[str]:
         a = self.axis_labels()
-        return [f"pitch.{x}" for x in a] + [f"azimuth.{x}" for x in a]
+        return [f"pitch.{x}" for x in a] + [f"azimuth.{x}" for x in a] + self.tail_labels()
 
     def axis_bounds(self) -> list[tuple[float, float]]:
         b = self.bounds
         if self.name == "pi":
             return [b.kp0, b.ki0]
+        tail = [b.tau_ec_s] if self.ec_filter else []
         if self.name == "feature":
             bit = (0.0, 1.0)
-            return b.gains() + [b.m, bit, b.m, bit, b.m, bit, b.theta_deg, bit, b.theta_deg, bit]
-        return b.gains() + full_bounds()
+            return b.gains() + [
+                b.m, bit, b.m, bit, b.m, bit, b.theta_deg, bit, b.theta_deg, bit
+            ] + tail
+        return b.gains() + full_bounds() + tail
 
     def axis_integrality(self) -> NDArray[np.bool_]:
         if self.name == "pi":
             return np.zeros(2, bool)
+        tail = np.zeros(1 if self.ec_filter else 0, bool)
         if self.name == "feature":
-            return np.array([lbl.startswith("b_") for lbl in FEATURE_LABELS])
-        return np.concatenate([np.zeros(6, bool), full_integrality()])
+            return np.concatenate([np.array([lbl.startswith("b_") for lbl in FEATURE_LABELS]),
+                                   tail])
+        return np.concatenate([np.zeros(6, bool), full_integrality(), tail])
 
     def all_bounds(self) -> list[tuple[float, float]]:
-        return self.axis_bounds() * 2
+        return self.axis_bounds() * 2 + self.tail_bounds()
 
     def integrality(self) -> NDArray[np.bool_]:
-        return np.concatenate([self.axis_integrality()] * 2)
+        return np.concatenate(
+            [self.axis_integrality()] * 2 + [np.zeros(len(self.tail_bounds()), bool)]
+        )
+
+    @property
+    def axis_size(self) -> int:
+        return len(self.axis_bounds())
 
     @property
     def size(self) -> int:
-        return 2 * len(self.axis_bounds())
+        return 2 * self.axis_size + len(self.tail_bounds())
 
     # -- decoding and encoding ---------------------------------------------------------------
 
     def _axis(self, x: NDArray[np.float64]) -> tuple[AxisGains, FuzzySystem | None]:
         if self.name == "pi":
             return AxisGains(kp0=float(x[0]), ki0=float(x[1])), None
-        gains = AxisGains(*(float(v) for v in x[:6]))
+        tau = 0.0
+        if self.ec_filter:
+            tau, x = float(x[-1]), x[:-1]
+        gains = AxisGains(*(float(v) for v in x[:6]), tau_ec_s=tau)
         if self.name == "full":
             return gains, full_system(x[6:])
 
@@ -201,21 +249,27 @@ class Coding:
         z = np.asarray(z, dtype=np.float64)
         if z.shape != (self.size,):
             raise TuningError(f"Z has {z.size} values; coding {self.name!r} needs {self.size}")
-        n = self.size // 2
+        n = self.axis_size
         gp, fp = self._axis(z[:n])
-        ga, fa = self._axis(z[n:])
+        ga, fa = self._axis(z[n : 2 * n])
+        comp = NO_COMPENSATION
+        if self.compensation:
+            gap1, gap2, speed = (float(v) for v in z[2 * n : 2 * n + 3])
+            comp = BacklashCompensation(gap1, gap2, speed)
         if self.name == "pi":
-            return OuterLoopConfig(mode="pi", pitch=gp, azimuth=ga)
+            return OuterLoopConfig(mode="pi", pitch=gp, azimuth=ga, backlash=comp)
         assert fp is not None and fa is not None
         return OuterLoopConfig(
             mode="fpi", pitch=gp, azimuth=ga, fis_pitch=fp, fis_azimuth=fa,
-            inference=self.inference, lut_size=self.lut_size,
+            inference=self.inference, lut_size=self.lut_size, backlash=comp,
         )
 
     def start(self) -> NDArray[np.float64]:
         """The starting point: Table III's gains and the untuned Table II system, clipped into
-        the bounds (feature coding: P = 1, theta = 45 deg, j = +1 for dKp and -1 for dKi)."""
+        the bounds (feature coding: P = 1, theta = 45 deg, j = +1 for dKp and -1 for dKi;
+        ec filter: off; compensation: gaps 0, i.e. off)."""
         parts = []
+        filt = [0.0] if self.ec_filter else []
         for g in (TABLE_III.pitch, TABLE_III.azimuth):
             if self.name == "pi":
                 parts.append(np.array([g.kp0, g.ki0]))
@@ -223,9 +277,11 @@ class Coding:
             head = [g.kp0, g.ki0, g.k_e, g.k_ec, g.ku1, g.ku2]
             if self.name == "feature":
                 tail = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 45.0, 1.0, 45.0, 0.0]
-                parts.append(np.array(head + tail))
+                parts.append(np.array(head + tail + filt))
             else:
-                parts.append(np.concatenate([head, full_vector(table_ii_system())]))
+                parts.append(np.concatenate([head, full_vector(table_ii_system()), filt]))
+        if self.compensation:
+            parts.append(np.array([0.0, 0.0, NO_COMPENSATION.speed_scale_deg_s]))
         z = np.concatenate(parts)
         b = np.array(self.all_bounds())
         return np.clip(z, b[:, 0], b[:, 1])
@@ -491,6 +547,8 @@ def coding_to_dict(coding: Coding) -> dict[str, Any]:
         "name": coding.name,
         "inference": coding.inference,
         "lut_size": coding.lut_size,
+        "ec_filter": coding.ec_filter,
+        "compensation": coding.compensation,
         "bounds": {k: list(v) for k, v in asdict(coding.bounds).items()},
     }
 
@@ -502,6 +560,8 @@ def coding_from_dict(data: dict[str, Any]) -> Coding:
             bounds=Bounds.from_dict(data.get("bounds", {})),
             inference=data.get("inference", "lut"),
             lut_size=int(data.get("lut_size", TUNING_LUT_SIZE)),
+            ec_filter=bool(data.get("ec_filter", False)),
+            compensation=bool(data.get("compensation", False)),
         )
     except KeyError as exc:
         raise TuningError(f"coding: missing field {exc.args[0]!r}") from exc

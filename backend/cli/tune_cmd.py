@@ -74,6 +74,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fuzzy inference of the candidates (default lut)")
     p.add_argument("--lut-size", type=int, default=TUNING_LUT_SIZE, metavar="N")
     p.add_argument("--bounds", metavar="FILE", help="JSON of bounds, e.g. {\"kp0\": [1, 80]}")
+    p.add_argument("--ec-filter", action="store_true",
+                   help="also tune a low-pass filter of the fuzzy input's error rate (FPI)")
+    p.add_argument("--compensation", action="store_true",
+                   help="also tune tooth-gap compensation (gap per slider, switching speed)")
     p.add_argument("--out", required=True, metavar="FILE.json")
     p.add_argument("--resume", action="store_true",
                    help="continue from OUT.checkpoint.json with the same settings")
@@ -304,7 +308,11 @@ def _run(args: argparse.Namespace) -> int:
             raise CliError(f"argument --{name.replace('_', '-')}: {value} must be > 0 s")
     if args.dask and args.workers != 1:
         raise CliError("argument --dask: use either --dask or --workers, not both")
-    coding = Coding(args.coding, _bounds(args.bounds), args.inference, args.lut_size)
+    try:
+        coding = Coding(args.coding, _bounds(args.bounds), args.inference, args.lut_size,
+                        ec_filter=args.ec_filter, compensation=args.compensation)
+    except TuningError as exc:
+        raise CliError(f"argument --coding: {exc}") from exc
     validation = args.validate or DEFAULT_VALIDATION.get(args.trajectory, "paper-exp")
     _check_positive_int("--seeds", args.seeds, 1, 64)
     _check_positive_int("--held-out-seeds", args.held_out_seeds, 0, 64)

@@ -46,6 +46,9 @@ class AxisGainsModel(BaseModel):
         default=DEFAULT_RATE_LIMIT_DEG_S,
         description="output and integrator limit of the correction",
     )
+    tau_ec_s: float = Field(
+        0.0, ge=0, le=10, description="time constant of the fuzzy input's error-rate filter, s"
+    )
 
 
 class ControllerConfig(BaseModel):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,13 +11,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pedestal_core.control import (
+    COMP_STATE_SIZE,
+    NO_COMPENSATION,
     OUTER_FPI,
     OUTER_NONE,
     OUTER_PI,
     PI_STATE_SIZE,
     PRESETS,
     TABLE_III,
+    TABLE_III_PI,
     AxisGains,
+    BacklashCompensation,
     DualLoopController,
     FPIController,
     OuterLoopConfig,
@@ -30,6 +35,7 @@ from pedestal_core.control import (
 from pedestal_core.fuzzy import FuzzySystem, table_ii_system
 
 DT = 0.001
+NO_COMP = NO_COMPENSATION.params()
 
 
 def zero_output_system() -> FuzzySystem:
@@ -74,7 +80,7 @@ def test_fpi_gains_follow_eq_17() -> None:
     fs = table_ii_system()
     e, k_e, ku1, ku2 = 0.4, 2.0, 3.0, 5.0
     dkp, dki = fs.evaluate(k_e * e, 0.0)
-    u = fpi_step(np.zeros(3), e, fs.pack(), 10.0, 20.0, k_e, 0.1, ku1, ku2, DT, 100.0)
+    u = fpi_step(np.zeros(PI_STATE_SIZE), e, fs.pack(), 10.0, 20.0, k_e, 0.1, ku1, ku2, DT, 100.0)
     assert u == pytest.approx((10 + ku1 * dkp) * e + (20 + ku2 * dki) * e * DT, rel=1e-12)
 
 
@@ -82,7 +88,7 @@ def test_fpi_gains_stop_at_zero_instead_of_turning_negative() -> None:
     fs = table_ii_system()
     assert fs.evaluate(3.0, 0.0)[0] < -1.0  # large positive e: dKp strongly negative
     # kp0 + ku1 dKp < 0 and Ki = 0: a negative Kp would push the error further; u stays 0
-    u = fpi_step(np.zeros(3), 0.5, fs.pack(), 1.0, 0.0, 6.0, 0.0, 10.0, 0.0, DT, 100.0)
+    u = fpi_step(np.zeros(PI_STATE_SIZE), 0.5, fs.pack(), 1.0, 0.0, 6.0, 0.0, 10.0, 0.0, DT, 100.0)
     assert u == 0.0
 
 
@@ -127,7 +133,7 @@ def test_pd_output_is_clipped_to_the_supply() -> None:
 
 def test_outer_none_is_npctrl_speed_loop_only() -> None:
     params = TABLE_III.pitch.params()
-    state = np.zeros(3)
+    state = np.zeros(PI_STATE_SIZE)
     assert outer_step(OUTER_NONE, state, 5.0, TABLE_III.fis_pitch.pack(), params, DT) == 0.0
     assert not state.any()
 
@@ -136,7 +142,8 @@ def test_dual_loop_maps_rates_through_eq_14() -> None:
     fis = TABLE_III.fis_pitch.pack()
     p = TABLE_III.pitch.params()
     s1, s2 = dual_loop_step(
-        OUTER_NONE, np.zeros(3), np.zeros(3), fis, fis, p, p, 10, 20, 2.0, 3.0, 10, 20, 0.5, DT
+        OUTER_NONE, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis, p, p, NO_COMP,
+        np.zeros(COMP_STATE_SIZE), 10, 20, 2.0, 3.0, 10, 20, 0.5, DT,
     )
     assert (s1, s2) == (0.5 * 2 + 3, -0.5 * 2 + 3)
 
@@ -145,9 +152,10 @@ def test_dual_loop_adds_the_outer_correction_to_the_trajectory_rate() -> None:
     fis = TABLE_III.fis_pitch.pack()
     pp, pa = TABLE_III.pitch.params(), TABLE_III.azimuth.params()
     for mode in (OUTER_PI, OUTER_FPI):
-        sp, sa = np.zeros(3), np.zeros(3)
-        s1, s2 = dual_loop_step(mode, sp, sa, fis, fis, pp, pa, 10.2, 20, 0, 0, 10, 20, 0.6, DT)
-        corr = outer_step(mode, np.zeros(3), 0.2, fis, pp, DT)
+        sp, sa = np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE)
+        s1, s2 = dual_loop_step(mode, sp, sa, fis, fis, pp, pa, NO_COMP,
+                                np.zeros(COMP_STATE_SIZE), 10.2, 20, 0, 0, 10, 20, 0.6, DT)
+        corr = outer_step(mode, np.zeros(PI_STATE_SIZE), 0.2, fis, pp, DT)
         assert corr > 0  # pitch below target -> positive pitch-rate correction
         assert (s1, s2) == pytest.approx((0.6 * corr, -0.6 * corr), rel=1e-12)
 
@@ -156,7 +164,7 @@ def test_python_wrappers_compute_what_the_kernels_compute() -> None:
     errors = np.sin(np.arange(200) * 0.05)
     fpi = FPIController(TABLE_III.fis_pitch.pack(), 35.5, 87.1, 1.06, 0.001, 11.49, 11.46, 20.0)
     pi = PIController(35.5, 87.1, 20.0)
-    s_f, s_p = np.zeros(3), np.zeros(3)
+    s_f, s_p = np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE)
     for e in errors:
         assert fpi.step(e, DT) == fpi_step(
             s_f, e, TABLE_III.fis_pitch.pack(), 35.5, 87.1, 1.06, 0.001, 11.49, 11.46, DT, 20.0
@@ -167,7 +175,8 @@ def test_python_wrappers_compute_what_the_kernels_compute() -> None:
 def test_dual_loop_controller_matches_the_kernel_step_by_step() -> None:
     ctrl = DualLoopController(TABLE_III)
     fp, fa = TABLE_III.packed()
-    sp, sa = np.zeros(3), np.zeros(3)
+    sp, sa = np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE)
+    sc = np.zeros(COMP_STATE_SIZE)
     for t in range(100):
         meas = 10 + 0.01 * t
         args = dict(pitch_ref_deg=10.5, azimuth_ref_deg=-5.0, pitch_rate_ref_deg_s=1.0,
@@ -175,8 +184,53 @@ def test_dual_loop_controller_matches_the_kernel_step_by_step() -> None:
                     dtheta_dphi=0.49, dt_s=DT)
         got = ctrl.step(**args)
         want = dual_loop_step(OUTER_FPI, sp, sa, fp, fa, TABLE_III.pitch.params(),
-                              TABLE_III.azimuth.params(), *args.values())
+                              TABLE_III.azimuth.params(), NO_COMP, sc, *args.values())
         assert got == want
+
+
+def test_filtered_error_rate_is_a_first_order_low_pass_and_zero_tau_is_raw() -> None:
+    fis = TABLE_III.fis_pitch.pack()
+    rng = np.random.default_rng(4)
+    errors = np.cumsum(rng.normal(0, 0.01, 300))
+    raw, off, filt = (np.zeros(PI_STATE_SIZE) for _ in range(3))
+    ec_f = 0.0
+    tau = 0.05
+    for j, e in enumerate(errors):
+        u_raw = fpi_step(raw, e, fis, 10.0, 20.0, 1.0, 0.5, 5.0, 5.0, DT, 20.0)
+        assert fpi_step(off, e, fis, 10.0, 20.0, 1.0, 0.5, 5.0, 5.0, DT, 20.0, 0.0) == u_raw
+        ec = (e - errors[j - 1]) / DT if j else 0.0
+        ec_f = (tau * ec_f + DT * ec) / (tau + DT)
+        fpi_step(filt, e, fis, 10.0, 20.0, 1.0, 0.5, 5.0, 5.0, DT, 20.0, tau)
+        assert filt[3] == pytest.approx(ec_f, rel=1e-12, abs=1e-15)
+    assert raw[3] == 0.0  # tau 0: the paper's raw differencing, no filter state
+
+
+def test_backlash_compensation_closes_the_loop_on_the_slider_estimate() -> None:
+    fis = TABLE_III.fis_pitch.pack()
+    pp, pa = TABLE_III_PI.pitch.params(), TABLE_III_PI.azimuth.params()
+    comp = BacklashCompensation(0.4, 0.2, 0.5).params()
+    k = 0.6
+    # both sliders were driven forward on the last tick: each trails its pinion by tanh * gap/2
+    sc = np.array([30.0, 30.0])
+    sp, sa = np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE)
+    s1, s2 = dual_loop_step(OUTER_PI, sp, sa, fis, fis, pp, pa, comp, sc,
+                            10.0, 20.0, 0.0, 0.0, 10.0, 20.0, k, DT)
+    d1, d2 = -0.2 * np.tanh(60.0), -0.1 * np.tanh(60.0)
+    e_pitch, e_az = -(d1 - d2) / (2 * k), -(d1 + d2) / 2  # the estimate lags: positive error
+    want_p = outer_step(OUTER_PI, np.zeros(PI_STATE_SIZE), e_pitch, fis, pp, DT)
+    want_a = outer_step(OUTER_PI, np.zeros(PI_STATE_SIZE), e_az, fis, pa, DT)
+    assert (s1, s2) == pytest.approx((k * want_p + want_a, -k * want_p + want_a), rel=1e-12)
+    assert (sc[0], sc[1]) == (s1, s2)  # remembered for the next tick's side
+    # zero gaps: bit-identical to no compensation
+    a = dual_loop_step(OUTER_PI, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis,
+                       pp, pa, NO_COMP, np.array([30.0, -30.0]), 10.1, 20, 0, 0, 10, 20, k, DT)
+    b = dual_loop_step(OUTER_PI, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis,
+                       pp, pa, NO_COMP, np.zeros(2), 10.1, 20, 0, 0, 10, 20, k, DT)
+    assert a == b
+    with pytest.raises(ValueError, match="speed_scale_deg_s = 0.0 must be > 0"):
+        BacklashCompensation(0.2, 0.2, 0.0)
+    cfg = replace(TABLE_III, backlash=BacklashCompensation(0.3, 0.25, 1.0))
+    assert OuterLoopConfig.from_dict(cfg.to_dict()).backlash == cfg.backlash
 
 
 def test_table_iii_preset_holds_the_papers_values() -> None:

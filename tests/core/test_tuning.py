@@ -181,3 +181,28 @@ def test_resume_with_another_coding_is_refused(short_run) -> None:
     first = tune(short_run, Coding("pi"), generations=1, popsize=6, seed=1)
     with pytest.raises(TuningError, match="checkpoint has 4 variables"):
         tune(short_run, Coding("feature"), generations=2, popsize=6, resume=first.checkpoint)
+
+
+def test_ec_filter_and_compensation_extend_the_vector_and_decode_to_the_controller() -> None:
+    coding = Coding("feature", ec_filter=True, compensation=True)
+    assert coding.size == 2 * 17 + 3
+    assert coding.labels()[16] == "pitch.tau_ec_s" and coding.labels()[-3:] == [
+        "backlash.gap1_deg", "backlash.gap2_deg", "backlash.speed_scale_deg_s"]
+    assert len(coding.all_bounds()) == len(coding.integrality()) == coding.size
+    start = coding.decode(coding.start())  # the start: filter and compensation off
+    assert start.pitch.tau_ec_s == 0.0 and start.backlash.gap1_deg == 0.0
+    z = coding.start().copy()
+    z[16], z[33], z[34:] = 0.03, 0.05, (0.4, 0.3, 1.5)
+    c = coding.decode(z)
+    assert (c.pitch.tau_ec_s, c.azimuth.tau_ec_s) == (0.03, 0.05)
+    assert (c.backlash.gap1_deg, c.backlash.gap2_deg, c.backlash.speed_scale_deg_s) == (
+        0.4, 0.3, 1.5)
+    pi = Coding("pi", compensation=True)
+    assert pi.size == 7 and pi.decode(pi.start()).mode == "pi"
+    with pytest.raises(TuningError, match="no fuzzy input"):
+        Coding("pi", ec_filter=True)
+
+
+def test_default_bounds_hold_the_wide_optimum_of_ki0() -> None:
+    b = Bounds()
+    assert b.ki0[1] >= 2300 and b.kp0[1] >= 100  # issue 18: the optimum near 1,700-2,300
