@@ -161,3 +161,34 @@ def plot_figures(
         )
         names.append(name)
     return names
+
+
+def plot_windows(
+    results: Mapping[str, SimResult],
+    windows: Mapping[str, tuple[float, float]],
+    path: str | Path,
+    *,
+    title: str,
+    column: str = "pitch_error_deg",
+) -> None:
+    """One panel per time window (start-up, a reversal, a step ...), one line per run: where
+    controllers differ, enlarged. ``results`` keys are labels; a window may name its own runs
+    as ``{window: (t0, t1)}`` with results keyed ``"label|window"`` (e.g. a step run)."""
+    fig, axes = plt.subplots(1, len(windows), figsize=(4.6 * len(windows), 3.8), squeeze=False)
+    palette = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:gray")
+    for ax, (name, (lo, hi)) in zip(axes[0], windows.items(), strict=True):
+        own = {k.split("|")[0]: r for k, r in results.items() if k.endswith(f"|{name}")}
+        runs = own or {k: r for k, r in results.items() if "|" not in k}
+        for j, (label, r) in enumerate(runs.items()):
+            mask = (r.t_s >= lo) & (r.t_s <= hi)
+            ax.plot(r.t_s[mask], r.column(column)[mask], "--" if j % 2 else "-",
+                    color=palette[j % len(palette)], lw=1, label=label)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel(f"{column.removesuffix('_deg').replace('_', ' ')} (deg)")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

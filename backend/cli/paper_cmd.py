@@ -3,6 +3,8 @@
 Runs nPCtrl, PI and FPI on Eq. 22 (the paper's simulation, Figs. 15-18) and on Eq. 25 (its
 prototype experiment, Figs. 20-23, Table VI), plus two plant variants that probe what the
 prototype may have had, and writes ``report.md`` with PNG plots next to the paper's numbers.
+Then the honest comparison of :mod:`backend.cli.paper_compare`: on the calibrated plant
+(``--plant prototype``), over ``--seeds`` plant seeds, with tuned controllers (``--compare``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from backend.cli import CliError
+from backend.cli.paper_compare import add_compare_arguments, compare_section
 from backend.cli.simulate_cmd import CONTROLLERS
 from backend.cli.tune_cmd import add_paper_arguments, paper_tune_section
 from pedestal_core.control import OuterLoopConfig
@@ -67,6 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the numbers as JSON too")
     add_paper_arguments(p)  # --tune: Fig. 12 and Table III (backend/cli/tune_cmd.py)
+    add_compare_arguments(p)  # --plant, --seeds, --compare (backend/cli/paper_compare.py)
     p.set_defaults(func=_run)
 
 
@@ -147,9 +151,12 @@ def _run(args: argparse.Namespace) -> int:
     }
     figures = plot_figures({m: sim[m] for m in ("pi", "fpi")}, SIM_FIGURES, out)
     figures += plot_figures(exp, EXP_FIGURES, out)
+    compare_md, compare_numbers, compare_figures = compare_section(args, out, args.inference)
     wall = time.perf_counter() - start
-    report = render(sim, exp, sens, figures, args, wall)
+    report = render(sim, exp, sens, figures, args, wall) + compare_md
+    figures += compare_figures
     numbers = summary(sim, exp, sens)
+    numbers["comparison"] = compare_numbers
     if args.tune:
         tune_md, numbers["tune"] = paper_tune_section(args, out)
         report += tune_md

@@ -6,6 +6,8 @@ import shutil
 import subprocess
 import sys
 
+from pedestal_core.control import TABLE_III_PI
+
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
     exe = shutil.which("pedestal") or os.path.join(os.path.dirname(sys.executable), "pedestal")
@@ -13,7 +15,8 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_report_has_table_vi_the_quoted_ranges_the_verdicts_and_the_plots(tmp_path):
-    out = run("--out", str(tmp_path), "--exp-duration", "12", "--sim-duration", "12")
+    out = run("--out", str(tmp_path), "--exp-duration", "12", "--sim-duration", "12",
+              "--seeds", "2")
     assert out.returncode == 0, out.stderr
     report = (tmp_path / "report.md").read_text()
     assert "33,339" in report and "13,665" in report and "10,783" in report  # Table VI
@@ -30,7 +33,37 @@ def test_report_has_table_vi_the_quoted_ranges_the_verdicts_and_the_plots(tmp_pa
     for pose in ("measured", "true"):
         assert none["scores"][pose]["pitch"]["itae"] > pi["scores"][pose]["pitch"]["itae"]
     assert "Table VI and the quoted error ranges are compared with `measured`" in report
+    # the honest comparison: calibrated plant, 2 seeds with spread, where FPI and PI differ
+    assert "## Controllers compared over 2 plant seeds (prototype plant)" in report
+    assert "| paper, prototype: FPI | 10,783 | 0.789 | 2.50 | 1.40 |" in report
+    assert "FPI (Table III) against PI, measured ITAE: paper 21.1 % lower" in report
+    assert "| start-up |" in report and "| pitch reversal |" in report and "| step |" in report
+    assert (tmp_path / "fpi_vs_pi_windows.png").read_bytes()[:4] == b"\x89PNG"
+    cmp = data["comparison"]
+    assert cmp["plant"] == "prototype" and cmp["seeds"] == [0, 1]
+    fpi = cmp["controllers"]["FPI (Table III)"]
+    for pose in ("measured", "true"):
+        s = fpi[pose]["itae_total"]
+        assert s["min"] <= s["mean"] <= s["max"]
+    assert set(cmp["targets"]) == {
+        "measured pitch width <= 1/3 of the paper's FPI band",
+        "measured azimuth width <= 1/3 of the paper's FPI band",
+        "true ITAE <= 10 % of Table III PI's",
+    }
     assert none["pitch_error_growth_deg"] > pi["pitch_error_growth_deg"]
+
+
+def test_a_compared_controller_file_joins_the_table_and_bad_specs_are_refused(tmp_path):
+    ctl = tmp_path / "slow.json"
+    cfg = TABLE_III_PI.to_dict()
+    cfg["pitch"]["kp0"] = 3.0
+    ctl.write_text(json.dumps({"controller": cfg}))
+    out = run("--out", str(tmp_path / "r"), "--exp-duration", "8", "--sim-duration", "4",
+              "--seeds", "1", "--compare", f"slow PI={ctl}")
+    assert out.returncode == 0, out.stderr
+    assert "| slow PI |" in (tmp_path / "r" / "report.md").read_text()
+    bad = run("--out", str(tmp_path / "b"), "--compare", "nolabel")
+    assert bad.returncode == 2 and "--compare: 'nolabel' must be LABEL=FILE" in bad.stderr
 
 
 def test_bad_duration_is_refused():
