@@ -31,6 +31,9 @@ from pedestal_core.simulate import SimResult, simulate
 from pedestal_core.trajectory import paper_exp
 
 BASE_LABELS = {"none": "nPCtrl", "pi": "PI (Table III)", "fpi": "FPI (Table III)"}
+FIRST_SEED = 2
+"""The comparison's seeds start here: `pedestal calibrate` and the tunes in
+backend/plants/prototype-tuned fitted on seeds 0 and 1, so seeds 2.. are held out for both."""
 STEP_DEG = 3.0
 """The step of the step test: start at rest this far below Eq. 25's first pitch."""
 
@@ -40,6 +43,9 @@ def add_compare_arguments(p: argparse.ArgumentParser) -> None:
                    help=PLANT_HELP + "; of the seed comparison (default prototype)")
     p.add_argument("--seeds", type=int, default=4, metavar="N",
                    help="plant seeds of the comparison (default 4)")
+    p.add_argument("--first-seed", type=int, default=FIRST_SEED, metavar="N",
+                   help=f"first of them (default {FIRST_SEED}: seeds the calibration and the "
+                   "checked-in tunes never used)")
     p.add_argument("--compare", action="append", default=[], metavar="LABEL=FILE",
                    help="also compare this controller (a tune result or controller JSON)")
 
@@ -80,28 +86,31 @@ def compare_section(
         label, c = _load(spec)
         controllers[label] = c
     traj = paper_exp(args.exp_duration)
-    seeds = tuple(range(args.seeds))
+    if not 0 <= args.first_seed <= 10_000:
+        raise CliError(f"argument --first-seed: {args.first_seed} must be within [0, 10000]")
+    seeds = tuple(range(args.first_seed, args.first_seed + args.seeds))
     cmp = compare_over_seeds(traj, controllers, setup, seeds)
     pi, fpi = BASE_LABELS["pi"], BASE_LABELS["fpi"]
 
-    # where FPI and PI differ: seed 0 runs, a start-up, a reversal and a step
+    # where FPI and PI differ: the first seed's runs, a start-up, a reversal and a step
+    seed0 = seeds[0]
     runs: dict[str, SimResult] = {}
     for label in (pi, fpi):
         kw = {"plant": setup.plant, "speed_gains": setup.speed_gains}
-        runs[label] = simulate(traj, controllers[label], config=setup.sim_config(seed=0), **kw)
+        runs[label] = simulate(traj, controllers[label], config=setup.sim_config(seed=seed0), **kw)
         first = traj.sample_array(0.0)
-        step = setup.sim_config(seed=0, duration_s=min(6.0, args.exp_duration),
+        step = setup.sim_config(seed=seed0, duration_s=min(6.0, args.exp_duration),
                                 start_pose_deg=(float(first[0]) - STEP_DEG, float(first[1])))
         runs[f"{label}|step"] = simulate(traj, controllers[label], config=step, **kw)
     wins = windows(args.exp_duration)
     plot_wins = {**wins, "step": (0.0, min(6.0, args.exp_duration))}
     fig = "fpi_vs_pi_windows.png"
     plot_windows(runs, plot_wins, out / fig,
-                 title=f"Eq. 25 on the {args.plant} plant, seed 0: measured pitch error, "
+                 title=f"Eq. 25 on the {args.plant} plant, seed {seed0}: measured pitch error, "
                  "PI against FPI (Table III)")
     fig_true = "fpi_vs_pi_windows_true.png"
     plot_windows(runs, plot_wins, out / fig_true, column="pitch_error_true_deg",
-                 title=f"Eq. 25 on the {args.plant} plant, seed 0: true pitch error")
+                 title=f"Eq. 25 on the {args.plant} plant, seed {seed0}: true pitch error")
     window_rows = []
     for name, (t0, t1) in plot_wins.items():
         key = (lambda lbl: f"{lbl}|step") if name == "step" else (lambda lbl: lbl)
@@ -171,7 +180,7 @@ def compare_section(
                      f"{'met' if value <= limit else 'not met'}")
     lines += [
         "",
-        "Where PI and FPI (Table III) differ on seed 0: `sum t |e| dt` of pitch + azimuth "
+        f"Where PI and FPI (Table III) differ on seed {seed0}: `sum t |e| dt` of pitch + azimuth "
         "(measured) in each window, and the enlarged errors below (the step: start at rest "
         f"{STEP_DEG:g} deg below Eq. 25's first pitch).\n",
         "| window | t (s) | PI | FPI | FPI - PI |",

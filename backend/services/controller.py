@@ -51,6 +51,19 @@ class AxisGainsModel(BaseModel):
     )
 
 
+class BacklashModel(BaseModel):
+    """Tooth-gap compensation of the outer loop (pedestal_core.control.BacklashCompensation);
+    measure the gaps on the pedestal as docs/hardware.md says."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    gap1_deg: float = Field(0.0, ge=0, le=10, description="slider D's tooth gap on the rail, deg")
+    gap2_deg: float = Field(0.0, ge=0, le=10, description="slider A's tooth gap on the rail, deg")
+    speed_scale_deg_s: float = Field(
+        0.5, gt=0, le=100, description="slider speed over which the side switches, deg/s"
+    )
+
+
 class ControllerConfig(BaseModel):
     """The outer loop as the API shows and takes it."""
 
@@ -67,6 +80,9 @@ class ControllerConfig(BaseModel):
         None, description="fuzzy system (pedestal fuzzy describe --json); null: Table II"
     )
     fis_azimuth: dict[str, Any] | None = None
+    backlash: BacklashModel = Field(
+        default_factory=BacklashModel, description="tooth-gap compensation (gaps 0: off)"
+    )
 
     @classmethod
     def from_core(cls, config: OuterLoopConfig) -> ControllerConfig:

@@ -30,6 +30,19 @@ def test_a_step4_tuning_file_is_accepted_as_is(console):
         assert reply.status_code == 200 and reply.json()["pitch"]["kp0"] == 30.0
 
 
+def test_a_tuned_controller_with_backlash_compensation_and_ec_filter_is_taken(console):
+    with console.client() as http:
+        current = http.get("/controller").json()
+        assert current["backlash"]["gap1_deg"] == 0.0  # off by default
+        tuned = {**current, "backlash": {"gap1_deg": 0.21, "gap2_deg": 0.19,
+                                         "speed_scale_deg_s": 1.5},
+                 "pitch": {**current["pitch"], "tau_ec_s": 0.02}}
+        reply = http.put("/controller", json={"controller": tuned})
+        assert reply.status_code == 200, reply.text
+        got = http.get("/controller").json()
+        assert got["backlash"] == tuned["backlash"] and got["pitch"]["tau_ec_s"] == 0.02
+
+
 def test_bad_gains_are_refused_with_422_naming_the_field(shared_console):
     with shared_console.client() as http:
         current = http.get("/controller").json()
@@ -37,6 +50,9 @@ def test_bad_gains_are_refused_with_422_naming_the_field(shared_console):
         reply = http.put("/controller", json=bad)
         assert reply.status_code == 422
         assert reply.json()["detail"][0]["loc"] == ["body", "pitch", "rate_limit_deg_s"]
+        bad_gap = http.put("/controller", json={**current, "backlash": {"gap1_deg": -0.1}})
+        assert bad_gap.status_code == 422
+        assert bad_gap.json()["detail"][0]["loc"] == ["body", "backlash", "gap1_deg"]
         unknown = http.put("/controller", json={"preset": "magic"})
         assert unknown.status_code == 422 and "table-iii" in unknown.json()["detail"][0]["msg"]
         assert http.get("/controller").json()["mode"] == "fpi"

@@ -40,7 +40,7 @@ def test_report_has_table_vi_the_quoted_ranges_the_verdicts_and_the_plots(tmp_pa
     assert "| start-up |" in report and "| pitch reversal |" in report and "| step |" in report
     assert (tmp_path / "fpi_vs_pi_windows.png").read_bytes()[:4] == b"\x89PNG"
     cmp = data["comparison"]
-    assert cmp["plant"] == "prototype" and cmp["seeds"] == [0, 1]
+    assert cmp["plant"] == "prototype" and cmp["seeds"] == [2, 3]  # held out by default
     fpi = cmp["controllers"]["FPI (Table III)"]
     for pose in ("measured", "true"):
         s = fpi[pose]["itae_total"]
