@@ -41,6 +41,8 @@ PLANT_HELP = (
     "the paper's prototype by `pedestal calibrate`), or a .toml/.json file"
 )
 PROGRESS_MIN_SIM_S = 20.0
+DEFAULT_CONTROLLER_RATE_HZ = 200.0
+"""``--controller-rate`` when neither the command line nor the plant file gives one."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -195,7 +197,8 @@ def _config(args: argparse.Namespace, setup: PlantSetup | None = None) -> SimCon
     try:
         rate = args.controller_rate
         if rate is None:
-            rate = setup.controller_rate_hz if setup and setup.controller_rate_hz else 200.0
+            rate = (setup.controller_rate_hz if setup and setup.controller_rate_hz
+                    else DEFAULT_CONTROLLER_RATE_HZ)
         return SimConfig(
             controller_rate_hz=rate,
             plant_rate_hz=args.plant_rate,
@@ -234,6 +237,9 @@ def _run(args: argparse.Namespace) -> int:
     if (args.trajectory is None) == (args.track is None):
         raise CliError("arguments --trajectory and --track: give exactly one")
     if args.track is not None:
+        track_setup = load_setup(args.plant)
+        if args.controller_rate is None:
+            args.controller_rate = track_setup.controller_rate_hz or DEFAULT_CONTROLLER_RATE_HZ
         return run_track(args, load_controller(args.controller, args.params, args.inference),
                          load_plant(args.plant), load_geometry_arg(args.geometry))
     trajectory = load_trajectory(args.trajectory)
