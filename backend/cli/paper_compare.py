@@ -11,13 +11,12 @@ paper's FPI band on each axis, and its true ITAE at most 10 % of Table III PI's.
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from backend.cli import CliError
-from backend.cli.simulate_cmd import CONTROLLERS, PLANT_HELP, load_setup
+from backend.cli.simulate_cmd import CONTROLLERS, PLANT_HELP, load_setup, read_controller_file
 from pedestal_core.calibration import PAPER_FPI_BANDS_DEG, PAPER_PI_BANDS_DEG, TABLE_VI_ITAE
 from pedestal_core.compare import (
     Comparison,
@@ -54,18 +53,7 @@ def _load(spec: str) -> tuple[str, OuterLoopConfig]:
     label, sep, path = spec.partition("=")
     if not sep or not label or not path:
         raise CliError(f"argument --compare: {spec!r} must be LABEL=FILE")
-    try:
-        data: Any = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CliError(f"argument --compare: cannot read {path}: {exc.strerror}") from exc
-    except json.JSONDecodeError as exc:
-        raise CliError(f"argument --compare: {path} is not JSON ({exc.msg})") from exc
-    if isinstance(data, dict) and isinstance(data.get("controller"), dict):
-        data = data["controller"]
-    try:
-        return label, OuterLoopConfig.from_dict(data)
-    except (ValueError, TypeError, AttributeError) as exc:
-        raise CliError(f"argument --compare: {path}: {exc}") from exc
+    return label, read_controller_file(path, "--compare")
 
 
 def _fmt(s: Any, digits: int = 1) -> str:

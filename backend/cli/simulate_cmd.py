@@ -118,22 +118,27 @@ def load_trajectory(name: str) -> Trajectory:
         raise CliError(f"argument --trajectory: {name}: {exc}") from exc
 
 
+def read_controller_file(path: str, flag: str) -> OuterLoopConfig:
+    """A controller JSON (``OuterLoopConfig.to_dict()``, or a tune result with
+    ``controller``); errors name ``flag``."""
+    try:
+        data: Any = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise CliError(f"argument {flag}: cannot read {path}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise CliError(f"argument {flag}: {path} is not JSON ({exc.msg})") from exc
+    if isinstance(data, dict) and isinstance(data.get("controller"), dict):
+        data = data["controller"]
+    try:
+        return OuterLoopConfig.from_dict(data)
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise CliError(f"argument {flag}: {path}: {exc}") from exc
+
+
 def load_controller(mode: str, params: str | None, inference: str | None) -> OuterLoopConfig:
     config = CONTROLLERS[mode]
     if params:
-        try:
-            data: Any = json.loads(Path(params).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise CliError(f"argument --params: cannot read {params}: {exc.strerror}") from exc
-        except json.JSONDecodeError as exc:
-            raise CliError(f"argument --params: {params} is not JSON ({exc.msg})") from exc
-        if isinstance(data, dict) and isinstance(data.get("controller"), dict):
-            data = data["controller"]
-        try:
-            config = OuterLoopConfig.from_dict(data)
-        except (ValueError, TypeError, AttributeError) as exc:
-            raise CliError(f"argument --params: {params}: {exc}") from exc
-        config = replace(config, mode=mode)
+        config = replace(read_controller_file(params, "--params"), mode=mode)
     if inference:
         config = replace(config, inference=inference)
     return config
