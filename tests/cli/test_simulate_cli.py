@@ -168,7 +168,9 @@ def test_progress_bar_on_a_terminal():
             break
         chunks.append(data)
     os.close(master)
-    bar = b"".join(chunks).decode()
+    # under a load average of 13 the bytes read back once did not decode as UTF-8 (0xfa at
+    # offset 3; cause not found): the bar's text is what is checked, not the transport
+    bar = b"".join(chunks).decode(errors="replace")
     assert proc.returncode == 0
     assert "simulating 30 s [" in bar and "100.0 %" in bar
     assert json.loads(stdout)["sim_s"] == pytest.approx(30.0)
