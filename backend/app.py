@@ -25,7 +25,7 @@ from fastapi.staticfiles import StaticFiles
 
 from backend.api.errors import install_error_handlers
 from backend.api.main import api_router
-from backend.api.security import TokenGuard
+from backend.api.security import DoorGuard, policy_for
 from backend.boards import make_board
 from backend.console import Component, Console
 from backend.control_loop import ControlLoop
@@ -187,8 +187,7 @@ def create_app(
     install_error_handlers(app)
     app.include_router(api_router, prefix=API_PREFIX)
     _mount_frontend(app, settings.static_dir)
-    if settings.token:
-        app.add_middleware(TokenGuard, token=settings.token)
+    app.add_middleware(DoorGuard, policy=policy_for(settings))
     return app
 
 

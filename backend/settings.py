@@ -87,6 +87,13 @@ class Settings(BaseModel):
     token: str | None = Field(
         None, min_length=8, description="bearer token every API request must carry"
     )
+    allowed_hosts: str = Field(
+        "",
+        max_length=2000,
+        description="comma-separated host names (as in the browser's address bar) the console "
+        "answers besides loopback, the bound address and the machine's name; a request with "
+        "another Host header is refused (DNS rebinding)",
+    )
     config: Path | None = Field(None, description="the TOML file these settings were read from")
     geometry: dict[str, float] | None = Field(
         None,

@@ -55,14 +55,29 @@ class CommandRejected(Exception):
         self.detail = detail
 
 
+EXCERPT_CHARS = 60
+"""An error message shows at most this much of the input it refuses."""
+MIN_GOTO_RATE_DEG_S = 0.1
+"""A goto slower than this would take hours (360 deg at 0.1 deg/s is an hour): refused."""
+
+
+def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 4 MB input is not echoed back)."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # e.g. an int of more than 4300 digits
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class CommandInvalid(ValueError):
     """A value outside its limit (HTTP 422); names the field, the value and the limit."""
 
     def __init__(self, field: str, value: Any, limit: str, *, message: str | None = None) -> None:
         self.field = field
-        self.value = value
+        self.value = value if isinstance(value, float | bool | None) else excerpt(value)
         self.limit = limit
-        self.msg = message or f"{field} = {value!r} {limit}"
+        self.msg = message or f"{field} = {excerpt(value)} {limit}"
         super().__init__(self.msg)
 
 
@@ -78,9 +93,16 @@ class TrajectoryNotFound(LookupError):
 
 
 def _finite(field: str, value: float) -> float:
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+    """A JSON number (not a string, not a boolean) that is finite as a float."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise CommandInvalid(field, value, "must be a number (not a string or a boolean)")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise CommandInvalid(field, value, "must be a finite number") from None
+    if not math.isfinite(number):
         raise CommandInvalid(field, value, "must be a finite number")
-    return float(value)
+    return number
 
 
 def _within(field: str, value: float, low: float, high: float, unit: str) -> float:
@@ -160,9 +182,11 @@ class CommandService:
         rate = self.goto_rate_deg_s
         if max_rate_deg_s is not None:
             rate = _finite("max_rate_deg_s", max_rate_deg_s)
-            if not 0.0 < rate <= self.max_rate_deg_s:
+            if not MIN_GOTO_RATE_DEG_S <= rate <= self.max_rate_deg_s:
                 raise CommandInvalid(
-                    "max_rate_deg_s", rate, f"must be in (0, {self.max_rate_deg_s:g}] deg/s"
+                    "max_rate_deg_s",
+                    rate,
+                    f"must be in [{MIN_GOTO_RATE_DEG_S:g}, {self.max_rate_deg_s:g}] deg/s",
                 )
         self._refuse_in("goto", "estop", "fault")
         self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)

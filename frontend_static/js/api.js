@@ -6,11 +6,16 @@
 
 export const API_BASE = "/api/v1";
 
-/** The bearer token: `?token=...` in the page address, remembered for this browser tab. */
+/** The bearer token: `?token=...` in the page address, remembered for this browser tab and
+ * then taken out of the address (it travels only in the Authorization header). */
 export function authToken() {
-  const fromUrl = new URLSearchParams(window.location.search).get("token");
+  const params = new URLSearchParams(window.location.search);
+  const fromUrl = params.get("token");
   if (fromUrl) {
     sessionStorage.setItem("pedestal.token", fromUrl);
+    params.delete("token");
+    const rest = params.toString();
+    window.history.replaceState(null, "", window.location.pathname + (rest ? `?${rest}` : ""));
     return fromUrl;
   }
   return sessionStorage.getItem("pedestal.token");
@@ -121,7 +126,15 @@ export function apiUrl(path) {
 /** WebSocket address of the telemetry stream. */
 export function wsUrl(rateHz) {
   const scheme = window.location.protocol === "https:" ? "wss:" : "ws:";
+  return `${scheme}//${window.location.host}${API_BASE}/ws?rate_hz=${rateHz}`;
+}
+
+/** Subprotocols of the telemetry socket: browsers cannot set a header on a WebSocket, so the
+ * token rides as `pedestal.bearer.<base64url(token)>`; the server answers `pedestal`. */
+export function wsProtocols() {
   const token = authToken();
-  const tokenPart = token ? `&token=${encodeURIComponent(token)}` : "";
-  return `${scheme}//${window.location.host}${API_BASE}/ws?rate_hz=${rateHz}${tokenPart}`;
+  if (!token) return ["pedestal"];
+  const bytes = new TextEncoder().encode(token);
+  const b64 = btoa(String.fromCharCode(...bytes)).replace(/\+/g, "-").replace(/\//g, "_");
+  return ["pedestal", `pedestal.bearer.${b64.replace(/=+$/, "")}`];
 }

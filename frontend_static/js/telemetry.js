@@ -10,7 +10,7 @@
 //   on("connected")             after every (re)connection: reload config, controller, ...
 //   on("reply", message)        ack / error replies to commands sent over the socket
 
-import { api, wsUrl } from "./api.js";
+import { api, wsProtocols, wsUrl } from "./api.js";
 
 const WATCHDOG_MS = 2000;
 const BACKOFF_MIN_MS = 250;
@@ -53,7 +53,7 @@ export class Telemetry {
     this.attempt += 1;
     let socket;
     try {
-      socket = new WebSocket(wsUrl(this.rateHz));
+      socket = new WebSocket(wsUrl(this.rateHz), wsProtocols());
     } catch (err) {
       this.scheduleRetry(String(err));
       return;

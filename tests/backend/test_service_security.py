@@ -11,7 +11,9 @@ import httpx
 import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
+from backend.api.security import ws_token_subprotocol
 from backend.app import create_app
 from backend.settings import SettingsError, load_settings
 
@@ -36,13 +38,24 @@ def test_with_a_token_requests_without_it_or_with_a_wrong_one_get_401(console_fa
     assert ok.json()["mode"] != "estop"
 
 
-def test_with_a_token_the_websocket_needs_it_in_the_query(console_factory):
+def test_with_a_token_the_websocket_needs_it_in_a_header_or_a_subprotocol(console_factory):
     c = console_factory(token=TOKEN)
-    with pytest.raises(InvalidStatus) as refused:
-        connect(c.ws_url)
-    assert refused.value.response.status_code == 401
-    with connect(c.ws_url + f"?token={TOKEN}") as ws:
+    for url in (c.ws_url, c.ws_url + f"?token={TOKEN}"):  # never in the address
+        with pytest.raises(InvalidStatus) as refused:
+            connect(url)
+        assert refused.value.response.status_code == 401
+    with connect(c.ws_url, additional_headers={"Authorization": f"Bearer {TOKEN}"}) as ws:
         assert json.loads(ws.recv(timeout=10))["type"] == "state"
+    protocols = [Subprotocol("pedestal"), Subprotocol(ws_token_subprotocol(TOKEN))]
+    with connect(c.ws_url, subprotocols=protocols) as ws:
+        assert ws.subprotocol == "pedestal"  # the token is never echoed
+        assert json.loads(ws.recv(timeout=10))["type"] == "state"
+
+
+def test_the_token_in_the_query_string_opens_no_http_route(console_factory):
+    c = console_factory(token=TOKEN)
+    assert httpx.get(c.api + f"/state?token={TOKEN}").status_code == 401
+    assert httpx.post(c.api + f"/estop?token={TOKEN}").status_code == 401
 
 
 def test_the_dashboard_files_are_served_without_the_token(console_factory):

@@ -75,7 +75,7 @@ def test_bad_commands_get_error_replies_and_the_socket_stays_open(console):
 def test_a_rate_above_the_loop_rate_is_refused_at_connect(shared_console):
     with connect(shared_console.ws_url + "?rate_hz=1000") as ws:
         error = _next(ws, "error")
-    assert error["status"] == 422 and "(0, 200] Hz" in error["detail"]
+    assert error["status"] == 422 and "[1, 200] Hz" in error["detail"]
 
 
 def test_a_client_that_never_reads_does_not_hold_up_the_loop_or_other_clients(console):

@@ -7,34 +7,43 @@ Each answers 202 with the mode the loop is in afterwards; 409 when the mode forb
 from __future__ import annotations
 
 from fastapi import APIRouter, status
-from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import CommandsDep
+from backend.api.fields import StrictBody, number
+from backend.services.commands import MIN_GOTO_RATE_DEG_S
 from backend.services.commands import CommandsAccepted as CommandAccepted
 
 router = APIRouter(tags=["motion"])
 
 
-class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+ANGLE_DEG = 360.0
+"""Outer bound of any pose in the schema; the envelope (GET /config) is checked on top."""
+RATE_DEG_S = 100.0
+"""Outer bound of any rate in the schema; the console's max_rate_deg_s is checked on top."""
 
 
-class GotoRequest(_Body):
-    pitch_deg: float = Field(description="target pitch (elevation), within the envelope")
-    azimuth_deg: float = Field(description="target azimuth (compass), within the envelope")
-    max_rate_deg_s: float | None = Field(
-        None, description="attitude rate limit of this move; default: the configured goto rate"
-    )
+class GotoRequest(StrictBody):
+    pitch_deg: number("target pitch (elevation), within the envelope",
+                      ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
+    azimuth_deg: number("target azimuth (compass), within the envelope",
+                        ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
+    max_rate_deg_s: number(
+        "attitude rate limit of this move, at most the console's max_rate_deg_s (GET /config);"
+        " default: the configured goto rate", ge=MIN_GOTO_RATE_DEG_S, le=RATE_DEG_S,
+    ) | None = None
 
 
-class ZeroRequest(_Body):
-    pitch_deg: float = Field(description="the pitch the pedestal stands at now (a known pose)")
-    azimuth_deg: float = Field(description="the azimuth the pedestal stands at now")
+class ZeroRequest(StrictBody):
+    pitch_deg: number("the pitch the pedestal stands at now (a known pose)",
+                      ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
+    azimuth_deg: number("the azimuth the pedestal stands at now", ge=-ANGLE_DEG, le=ANGLE_DEG)
 
 
-class JogRequest(_Body):
-    pitch_rate_deg_s: float
-    azimuth_rate_deg_s: float
+class JogRequest(StrictBody):
+    pitch_rate_deg_s: number("pitch rate, at most max_rate_deg_s (GET /config) either way",
+                             ge=-RATE_DEG_S, le=RATE_DEG_S)  # fmt: skip
+    azimuth_rate_deg_s: number("azimuth rate, at most max_rate_deg_s either way",
+                               ge=-RATE_DEG_S, le=RATE_DEG_S)  # fmt: skip
 
 
 @router.post("/goto", status_code=status.HTTP_202_ACCEPTED)

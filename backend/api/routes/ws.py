@@ -23,11 +23,14 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import CommandsDep
-from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.api.security import WS_SUBPROTOCOL
+from backend.services.commands import CommandInvalid, CommandRejected, CommandService, excerpt
 
 router = APIRouter(tags=["websocket"])
 
 DEFAULT_RATE_HZ = 50.0
+MIN_RATE_HZ = 1.0
+"""Slower telemetry than this would look like a dead link to the dashboard's watchdog."""
 SEND_TIMEOUT_S = 2.0
 
 
@@ -65,14 +68,28 @@ class _Telemetry:
 
 
 def _check_rate(value: Any, max_hz: float) -> float:
+    """A JSON number in [MIN_RATE_HZ, the loop rate] (strings only from the query string)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise CommandInvalid("rate_hz", value, "must be a number") from None
-    if not math.isfinite(value) or not 0.0 < value <= max_hz:
-        raise CommandInvalid("rate_hz", value, f"must be in (0, {max_hz:g}] Hz (the loop rate)")
-    return float(value)
+        raise CommandInvalid("rate_hz", value, "must be a number (not a string or a boolean)")
+    try:
+        rate = float(value)
+    except OverflowError:
+        rate = math.inf
+    if not math.isfinite(rate) or not MIN_RATE_HZ <= rate <= max_hz:
+        raise CommandInvalid(
+            "rate_hz", value, f"must be in [{MIN_RATE_HZ:g}, {max_hz:g}] Hz (the loop rate)"
+        )
+    return rate
+
+
+def _query_rate(text: str | None, max_hz: float) -> float:
+    if text is None:
+        return min(DEFAULT_RATE_HZ, max_hz)
+    try:
+        value = float(text)
+    except ValueError:
+        raise CommandInvalid("rate_hz", text, "must be a number") from None
+    return _check_rate(value, max_hz)
 
 
 async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
@@ -99,9 +116,10 @@ async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
 @router.websocket("/ws")
 async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
     max_hz = commands.control_loop.rate_hz
-    await websocket.accept()
+    offered = websocket.scope.get("subprotocols", ())
+    await websocket.accept(subprotocol=WS_SUBPROTOCOL if WS_SUBPROTOCOL in offered else None)
     try:
-        rate = _check_rate(websocket.query_params.get("rate_hz", DEFAULT_RATE_HZ), max_hz)
+        rate = _query_rate(websocket.query_params.get("rate_hz"), max_hz)
     except CommandInvalid as exc:
         await websocket.send_text(json.dumps({"type": "error", "status": 422, "detail": exc.msg}))
         await websocket.close(code=1008)
@@ -127,13 +145,33 @@ async def _receive(telemetry: _Telemetry) -> None:
     """Answer the client's commands until it disconnects."""
     with contextlib.suppress(WebSocketDisconnect):
         while True:
-            text = await telemetry.ws.receive_text()
-            try:
-                reply = await _handle(json.loads(text), telemetry)
-            except json.JSONDecodeError as exc:
-                reply = {"type": "error", "status": 422, "detail": f"not JSON: {exc}"}
-            except CommandInvalid as exc:
-                reply = {"type": "error", "status": 422, "detail": exc.msg}
-            except CommandRejected as exc:
-                reply = {"type": "error", "status": 409, "detail": exc.detail}
-            await telemetry.reply(reply)
+            message = await telemetry.ws.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            await telemetry.reply(await _answer(message, telemetry))
+
+
+async def _answer(message: dict[str, Any], telemetry: _Telemetry) -> dict[str, Any]:
+    """The reply to one client frame: an ack, or an error that quotes a short excerpt of the
+    frame (never the frame itself: a 4 MB frame gets a 200-byte reply)."""
+    text = message.get("text")
+    if text is None:
+        return _error(422, "frames must be JSON text, not binary")
+    try:
+        parsed = json.loads(text)
+    except json.JSONDecodeError as exc:
+        return _error(422, f"not JSON ({exc.msg} at char {exc.pos}): {excerpt(text)}")
+    except (RecursionError, ValueError) as exc:  # nesting too deep, a 5000-digit integer
+        return _error(422, f"not usable JSON ({type(exc).__name__}): {excerpt(text)}")
+    try:
+        return await _handle(parsed, telemetry)
+    except CommandInvalid as exc:
+        return _error(422, exc.msg)
+    except CommandRejected as exc:
+        return _error(409, exc.detail)
+    except RecursionError:
+        return _error(422, f"nesting too deep: {excerpt(text)}")
+
+
+def _error(status: int, detail: str) -> dict[str, Any]:
+    return {"type": "error", "status": status, "detail": detail}
