@@ -37,6 +37,7 @@ from pydantic import BaseModel, Field
 from backend.control_loop import ControlLoop
 from backend.logs import event
 from backend.services.controller import ControllerConfig, ControllerService
+from backend.services.excerpt import excerpt
 from backend.services.limits import MotionLimits
 from backend.services.snapshot import SnapshotCache
 from backend.services.state import StatePublic
@@ -55,19 +56,8 @@ class CommandRejected(Exception):
         self.detail = detail
 
 
-EXCERPT_CHARS = 60
-"""An error message shows at most this much of the input it refuses."""
 MIN_GOTO_RATE_DEG_S = 0.1
 """A goto slower than this would take hours (360 deg at 0.1 deg/s is an hour): refused."""
-
-
-def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
-    """``repr(value)`` cut to ``limit`` characters (a 4 MB input is not echoed back)."""
-    try:
-        text = repr(value)
-    except (ValueError, RecursionError):  # e.g. an int of more than 4300 digits
-        text = f"<{type(value).__name__}>"
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class CommandInvalid(ValueError):

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
 from backend.control_loop import warm_up
+from backend.services.excerpt import excerpt
 from pedestal_core.control import (
     DEFAULT_LUT_SIZE,
     DEFAULT_RATE_LIMIT_DEG_S,
@@ -30,23 +31,44 @@ from pedestal_core.geometry import Geometry
 DEFAULT_PRESET = "table-iii"
 
 
+GAIN_LIMITS: dict[str, tuple[float, float]] = {
+    "kp0": (0.0, 100.0),
+    "ki0": (0.0, 500.0),
+    "k_e": (1e-4, 100.0),
+    "k_ec": (1e-4, 100.0),
+    "ku1": (0.0, 100.0),
+    "ku2": (0.0, 100.0),
+    "rate_limit_deg_s": (0.1, 30.0),
+}
+"""Accepted range of each outer-loop parameter. Gains are never negative (a negative kp0
+drives away from the target until the envelope fault); the upper bounds are about three times
+Table III's (kp0 35.5, ki0 97.6) and the tuner's bounds (kp0 <= 60, ki0 <= 150); the
+correction's rate limit stays below the slider capacity (32.8 deg/s), so no setting removes
+it."""
+
+
+def _gain(name: str, description: str, default: float | None = None) -> Any:
+    low, high = GAIN_LIMITS[name]
+    extra = {} if default is None else {"default": default}
+    return Annotated[float, Strict(), Field(ge=low, le=high, allow_inf_nan=False,
+                                            description=description, **extra)]  # fmt: skip
+
+
 class AxisGainsModel(BaseModel):
     """Outer-loop gains of one axis (Eqs. 16-17); attitude in deg, output in deg/s."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
-    kp0: float = Field(description="PI initial proportional gain, 1/s")
-    ki0: float = Field(description="PI initial integral gain, 1/s^2")
-    k_e: float = Field(1.0, description="quantisation factor of e, 1/deg")
-    k_ec: float = Field(1.0, description="quantisation factor of ec, s/deg")
-    ku1: float = Field(1.0, description="scaling factor of dKp")
-    ku2: float = Field(1.0, description="scaling factor of dKi")
-    rate_limit_deg_s: float = Field(
-        gt=0,
-        default=DEFAULT_RATE_LIMIT_DEG_S,
-        description="output and integrator limit of the correction",
-    )
-    tau_ec_s: float = Field(
+    kp0: _gain("kp0", "PI initial proportional gain, 1/s")
+    ki0: _gain("ki0", "PI initial integral gain, 1/s^2")
+    k_e: _gain("k_e", "quantisation factor of e, 1/deg") = 1.0
+    k_ec: _gain("k_ec", "quantisation factor of ec, s/deg") = 1.0
+    ku1: _gain("ku1", "scaling factor of dKp") = 1.0
+    ku2: _gain("ku2", "scaling factor of dKi") = 1.0
+    rate_limit_deg_s: _gain(
+        "rate_limit_deg_s", "output and integrator limit of the correction"
+    ) = DEFAULT_RATE_LIMIT_DEG_S
+    tau_ec_s: Annotated[float, Strict()] = Field(
         0.0, ge=0, le=10, description="time constant of the fuzzy input's error-rate filter, s"
     )
 
@@ -55,12 +77,12 @@ class BacklashModel(BaseModel):
     """Tooth-gap compensation of the outer loop (pedestal_core.control.BacklashCompensation);
     measure the gaps on the pedestal as docs/hardware.md says."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
     gap1_deg: float = Field(0.0, ge=0, le=10, description="slider D's tooth gap on the rail, deg")
     gap2_deg: float = Field(0.0, ge=0, le=10, description="slider A's tooth gap on the rail, deg")
     speed_scale_deg_s: float = Field(
-        0.5, gt=0, le=100, description="slider speed over which the side switches, deg/s"
+        0.5, ge=0.01, le=100, description="slider speed over which the side switches, deg/s"
     )
 
 
@@ -71,7 +93,7 @@ class ControllerConfig(BaseModel):
 
     mode: Literal["none", "pi", "fpi"]
     inference: Literal["exact", "lut"] = "exact"
-    lut_size: int = Field(
+    lut_size: Annotated[int, Strict()] = Field(
         DEFAULT_LUT_SIZE, ge=2, le=4001, description="grid points per input of the lookup table"
     )
     pitch: AxisGainsModel
@@ -140,11 +162,11 @@ def parse_controller_document(body: dict[str, Any]) -> tuple[ControllerConfig, s
     raises :class:`ControllerDocumentError` with pydantic-shaped errors naming the field."""
     if set(body) == {"preset"}:
         name = body["preset"]
-        if name not in PRESETS:
+        if not isinstance(name, str) or name not in PRESETS:
             known = ", ".join(sorted(PRESETS))
             raise ControllerDocumentError(
                 [{"type": "value_error", "loc": ["preset"], "input": name,
-                  "msg": f"preset = {name!r} is unknown; known: {known}"}]
+                  "msg": f"preset = {excerpt(name)} is unknown; known: {known}"}]
             )
         return preset_config(name), name
     if isinstance(body.get("controller"), dict):

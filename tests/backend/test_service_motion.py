@@ -121,14 +121,18 @@ def test_goto_during_estop_is_refused_with_409(console):
         assert jog.status_code == 409
 
 
-def test_pitch_900_is_refused_with_422_naming_field_value_and_limit(shared_console):
+def test_pitch_outside_the_envelope_is_refused_with_422_naming_field_value_and_limit(
+    shared_console,
+):
     with shared_console.client() as http:
-        reply = http.post("/goto", json={"pitch_deg": 900, "azimuth_deg": 0})
+        reply = http.post("/goto", json={"pitch_deg": 95, "azimuth_deg": 0})
         assert reply.status_code == 422
         (error,) = reply.json()["detail"]
         assert error["loc"] == ["body", "pitch_deg"]
-        assert error["input"] == 900
+        assert error["input"] == 95
         assert "[0, 90]" in error["msg"]
+        far = http.post("/goto", json={"pitch_deg": 900, "azimuth_deg": 0})  # the schema's bound
+        assert far.status_code == 422 and "360" in far.json()["detail"][0]["msg"]
         assert http.get("/state").json()["mode"] == "idle"
 
 

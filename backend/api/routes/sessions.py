@@ -16,22 +16,28 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 
 from backend.api.deps import RecorderDep
+from backend.api.fields import SQLITE_MAX_INT, StrictBody, integer
 from backend.recording.export import MEDIA_TYPES, file_name, iso_utc, iter_export
 from backend.recording.recorder import MAX_DECIMATION, MAX_NAME_LENGTH, RecordingConflict
 from backend.recording.store import SessionRecord, SessionStore, StoreUnavailable
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
-SessionId = Annotated[int, Path(ge=1, description="session id")]
+SessionId = Annotated[int, Path(ge=1, le=SQLITE_MAX_INT, description="session id")]
 
 
-class SessionCreate(BaseModel):
+class SessionCreate(StrictBody):
     """A hand-started recording."""
 
-    name: str = Field(min_length=1, max_length=MAX_NAME_LENGTH, description="shown and in files")
-    decimation: int | None = Field(
-        None, ge=1, le=MAX_DECIMATION, description="record every Nth tick (default: settings)"
+    name: str = Field(
+        min_length=1,
+        max_length=MAX_NAME_LENGTH,
+        pattern=r"\S",
+        description="shown and in files; at least one character that is not a space",
     )
+    decimation: integer(
+        "record every Nth tick (default: settings)", ge=1, le=MAX_DECIMATION
+    ) | None = None
 
 
 class SessionPublic(BaseModel):
@@ -105,7 +111,7 @@ def _get(store: SessionStore, session_id: int) -> SessionRecord:
 @router.get("", response_model=SessionPage)
 def list_sessions(
     recorder: RecorderDep,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=SQLITE_MAX_INT)] = 0,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> SessionPage:
     total, records = _store(recorder).list_sessions(offset=offset, limit=limit)

@@ -18,32 +18,30 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, status
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from backend.api.deps import CommandsDep, SkyDep
+from backend.api.fields import StrictBody, integer, number
 from backend.services.commands import CommandInvalid
+from backend.services.pointing import MAX_OFFSET_DEG
 from backend.services.tracking import pass_public
 from pedestal_core.orbits import Observer, OrbitError
 
 router = APIRouter(tags=["tracking"])
 
 
-class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+class ObserverIn(StrictBody):
+    latitude_deg: number("geodetic latitude", ge=-90, le=90)
+    longitude_deg: number("east positive", ge=-180, le=360)
+    height_m: number("above the WGS-84 ellipsoid", ge=-500, le=10000) = 0.0
 
 
-class ObserverIn(_Body):
-    latitude_deg: float = Field(ge=-90, le=90)
-    longitude_deg: float = Field(ge=-180, le=360, description="east positive")
-    height_m: float = Field(0.0, ge=-500, le=10000, description="above the WGS-84 ellipsoid")
-
-
-class TrackRequest(_Body):
+class TrackRequest(StrictBody):
     tle: str = Field(max_length=1000, description="two or three TLE lines (name first)")
     observer: ObserverIn | None = Field(None, description="default: the configured observer")
-    pass_index: int = Field(0, ge=0, description="0 = the next pass (or the one in progress)")
-    hours: float = Field(24.0, gt=0, le=240, description="how far ahead to predict passes")
-    min_elevation_deg: float = Field(0.0, ge=-10, lt=90)
+    pass_index: integer("0 = the next pass (or the one in progress)", ge=0, le=1000) = 0
+    hours: number("how far ahead to predict passes", ge=0.01, le=240) = 24.0
+    min_elevation_deg: number("passes below this are left out", ge=-10, le=89.9) = 0.0
     start: bool = Field(True, description="false: predict and plan only")
     from_unix_s: float | None = Field(
         None, ge=0, le=4102444800,
@@ -53,9 +51,14 @@ class TrackRequest(_Body):
         False, description="use an element set older than its limit (element_set.max_age_days)")
 
 
-class OffsetIn(_Body):
-    pitch_deg: float
-    azimuth_deg: float
+class OffsetIn(StrictBody):
+    pitch_deg: number("pitch offset (sky - mechanical)", ge=-MAX_OFFSET_DEG, le=MAX_OFFSET_DEG)
+    azimuth_deg: number("azimuth offset", ge=-MAX_OFFSET_DEG, le=MAX_OFFSET_DEG)
+
+
+class SyncIn(StrictBody):
+    pitch_deg: number("the known target's pitch (sky)", ge=-360, le=360)
+    azimuth_deg: number("the known target's azimuth (sky)", ge=-360, le=360)
 
 
 def _observer(body: TrackRequest) -> Observer | None:
@@ -127,7 +130,7 @@ async def put_offset(body: OffsetIn, sky: SkyDep) -> dict[str, float]:
 
 
 @router.post("/pointing/sync")
-async def sync(body: OffsetIn, sky: SkyDep, commands: CommandsDep) -> dict[str, float]:
+async def sync(body: SyncIn, sky: SkyDep, commands: CommandsDep) -> dict[str, float]:
     """The beam is on a known target at (pitch_deg, azimuth_deg) now: offset = known - read."""
     state = commands.state()
     sky.calibration.sync(body.pitch_deg, body.azimuth_deg, state.pitch_deg, state.azimuth_deg)

@@ -24,7 +24,8 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import CommandsDep
 from backend.api.security import WS_SUBPROTOCOL
-from backend.services.commands import CommandInvalid, CommandRejected, CommandService, excerpt
+from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.services.excerpt import excerpt
 
 router = APIRouter(tags=["websocket"])
 
