@@ -40,8 +40,21 @@ Samples = tuple[Any, Any, Any, Any]
 """(pitch_deg, azimuth_deg, pitch_rate_deg_s, azimuth_rate_deg_s), floats or arrays."""
 
 _DEG = math.pi / 180.0
-_CHECK_STEP_S = 0.01
-_MAX_CHECK_SAMPLES = 200_001
+CHECK_STEP_S = 0.01
+"""The check samples every trajectory at least this often, over its whole duration."""
+_CHECK_CHUNK = 200_000
+MAX_DURATION_S = 6 * 3600.0
+"""Longest trajectory taken (6 h; a satellite pass lasts minutes): a check of 2.16 million
+samples at :data:`CHECK_STEP_S` takes about a second, in a worker thread."""
+MAX_OMEGA_RAD_S = 10.0
+"""Fastest sinusoid (period 0.63 s, 63 check samples per period)."""
+MAX_WAYPOINTS = 100_000
+SEGMENT_SAMPLES = 16
+"""A waypoint segment is sampled at this many points at least, however short it is."""
+MIN_RATE_DEG_S = 0.01
+"""Slowest rate (and acceleration) a point-to-point move may be given: 360 deg in 10 h."""
+MAX_RATE_DEG_S = 100.0
+MAX_ACCEL_DEG_S2 = 1000.0
 _MIN_MOVE_DEG = 1e-9
 """A point-to-point move shorter than this (far below one encoder count) is no move."""
 
@@ -132,18 +145,35 @@ class Trajectory:
         out = self.sample(t)
         return tuple(np.broadcast_to(np.asarray(x, dtype=np.float64), t.shape) for x in out)
 
+    def critical_times(self) -> NDArray[np.float64]:
+        """Times where this kind of trajectory can peak between the regular samples (knots,
+        analytic extrema); the check samples them too. Empty by default."""
+        return np.empty(0)
+
     def check_times(self) -> NDArray[np.float64]:
-        """The times :meth:`check` samples: every 10 ms (at most 200,001 points) and the end."""
-        n = min(_MAX_CHECK_SAMPLES, int(math.ceil(self.duration_s / _CHECK_STEP_S)) + 1)
-        return np.linspace(0.0, self.duration_s, max(n, 2))
+        """The times :meth:`check` samples: every :data:`CHECK_STEP_S` over the whole
+        duration, the end, and :meth:`critical_times`, sorted and unique."""
+        n = int(math.ceil(self.duration_s / CHECK_STEP_S)) + 1
+        grid = np.linspace(0.0, self.duration_s, max(n, 2))
+        extra = self.critical_times()
+        extra = extra[(extra >= 0.0) & (extra <= self.duration_s)]
+        return np.unique(np.concatenate([grid, extra])) if extra.size else grid
 
     def check(self, geometry: Geometry = TABLE_IV, limits: TrajectoryLimits | None = None) -> None:
         """Refuse a trajectory that leaves the envelope or outruns a slider (Eq. 14).
 
-        Raises :class:`TrajectoryError` at the first offending sample.
+        Samples the whole duration at :meth:`check_times` (at least every 10 ms, plus each
+        kind's knots and analytic extrema), in chunks so memory stays bounded. Raises
+        :class:`TrajectoryError` at the first offending sample.
         """
         limits = limits or TrajectoryLimits()
-        t = self.check_times()
+        times = self.check_times()
+        for i in range(0, times.size, _CHECK_CHUNK):
+            self._check_samples(times[i : i + _CHECK_CHUNK], geometry, limits)
+
+    def _check_samples(
+        self, t: NDArray[np.float64], geometry: Geometry, limits: TrajectoryLimits
+    ) -> None:
         pitch, azimuth, pitch_rate, azimuth_rate = self.sample_array(t)
         for axis, values in (
             ("pitch_deg", pitch),
@@ -199,6 +229,38 @@ class Trajectory:
         )
 
 
+def _number(
+    name: str, value: Any, *, low: float = -math.inf, high: float = math.inf
+) -> float:
+    """A finite number (not a string, not a boolean) in [low, high]; else TrajectoryError."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TrajectoryError(name, _shown(value), "not a number")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise TrajectoryError(name, _shown(value), "not a finite number") from None
+    if not math.isfinite(number):
+        raise TrajectoryError(name, number, "not finite")
+    if not low <= number <= high:
+        raise TrajectoryError(name, number, f"outside [{low:g}, {high:g}]")
+    return number
+
+
+def _shown(value: Any) -> Any:
+    """``value`` itself when its repr is short, else a cut string (errors stay small)."""
+    if isinstance(value, int) and value.bit_length() > 200:
+        return _Shown("<a huge int>")
+    text = repr(value)
+    return value if len(text) <= 60 else _Shown(text[:57] + "...")
+
+
+class _Shown(str):
+    """An excerpt shown as is (not quoted again) in a :class:`TrajectoryError`."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
 def _slider_speeds(
     pitch_deg: NDArray[np.float64],
     pitch_rate: NDArray[np.float64],
@@ -223,14 +285,21 @@ class AxisSine:
     function: str = "sin"
 
     def __post_init__(self) -> None:
-        for name in ("offset_deg", "amplitude_deg", "omega_rad_s", "phase_deg"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise TrajectoryError(name, str(value), "not a number")
-            if not math.isfinite(value):
-                raise TrajectoryError(name, float(value), "not finite")
-        if self.function not in ("sin", "cos"):
-            raise TrajectoryError("function", self.function, "not one of 'sin', 'cos'")
+        for name in ("offset_deg", "amplitude_deg", "phase_deg"):
+            _number(name, getattr(self, name), low=-360.0, high=360.0)
+        _number("omega_rad_s", self.omega_rad_s, low=-MAX_OMEGA_RAD_S, high=MAX_OMEGA_RAD_S)
+        if not isinstance(self.function, str) or self.function not in ("sin", "cos"):
+            raise TrajectoryError("function", _shown(self.function), "not one of 'sin', 'cos'")
+
+    def extreme_times(self, duration_s: float) -> NDArray[np.float64]:
+        """Times in [0, duration] where the position or the rate peaks: omega t + phase is a
+        multiple of pi/2 (both sin and cos)."""
+        if self.omega_rad_s == 0.0:
+            return np.empty(0)
+        phase = math.radians(self.phase_deg)
+        ends = sorted((phase, self.omega_rad_s * duration_s + phase))
+        k = np.arange(math.ceil(ends[0] / (math.pi / 2)), math.floor(ends[1] / (math.pi / 2)) + 1)
+        return (k * (math.pi / 2) - phase) / self.omega_rad_s
 
     def sample(self, t: NDArray[np.float64]) -> tuple[Any, Any]:
         arg = self.omega_rad_s * t + math.radians(self.phase_deg)
@@ -264,6 +333,12 @@ class SineTrajectory(Trajectory):
         self.azimuth = azimuth
         self.duration_s = _duration(duration_s)
         self.name = name
+
+    def critical_times(self) -> NDArray[np.float64]:
+        """Each axis' analytic extrema of position and rate."""
+        return np.concatenate(
+            [self.pitch.extreme_times(self.duration_s), self.azimuth.extreme_times(self.duration_s)]
+        )
 
     def sample(self, t_s: ArrayLike) -> Samples:
         t = np.asarray(t_s, dtype=np.float64)
@@ -339,16 +414,10 @@ class PointToPoint(Trajectory):
             ("end.pitch_deg", end_deg[0]),
             ("end.azimuth_deg", end_deg[1]),
         ):
-            if not (isinstance(value, int | float) and math.isfinite(value)):
-                raise TrajectoryError(name, str(value), "not a finite number")
-        for name, value in (
-            ("max_rate_deg_s", max_rate_deg_s),
-            ("max_accel_deg_s2", max_accel_deg_s2),
-        ):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise TrajectoryError(name, str(value), "not a finite number > 0")
-        if not (math.isfinite(dwell_s) and dwell_s >= 0):
-            raise TrajectoryError("dwell_s", str(dwell_s), "not a finite number >= 0")
+            _number(name, value, low=-360.0, high=360.0)
+        _number("max_rate_deg_s", max_rate_deg_s, low=MIN_RATE_DEG_S, high=MAX_RATE_DEG_S)
+        _number("max_accel_deg_s2", max_accel_deg_s2, low=MIN_RATE_DEG_S, high=MAX_ACCEL_DEG_S2)
+        _number("dwell_s", dwell_s, low=0.0, high=MAX_DURATION_S)
         self.start = (float(start_deg[0]), float(start_deg[1]))
         self.end = (float(end_deg[0]), float(end_deg[1]))
         self.max_rate_deg_s = float(max_rate_deg_s)
@@ -370,6 +439,12 @@ class PointToPoint(Trajectory):
             self._tc = (1.0 - v * ta) / v
         self.move_s = 2.0 * self._ta + self._tc
         self.duration_s = self.move_s + self.dwell_s
+        if self.duration_s > MAX_DURATION_S:
+            raise TrajectoryError("duration_s", self.duration_s, f"above {MAX_DURATION_S:g} s")
+
+    def critical_times(self) -> NDArray[np.float64]:
+        """The ends of the acceleration, cruise and deceleration phases."""
+        return np.array([self._ta, self._ta + self._tc, self.move_s])
 
     def _profile(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         if self._dist < _MIN_MOVE_DEG:  # already there: at the end pose, at rest
@@ -443,25 +518,41 @@ class Waypoints(Trajectory):
             _out(self._azimuth(t, 1)),
         )
 
+    def critical_times(self) -> NDArray[np.float64]:
+        """The knots, :data:`SEGMENT_SAMPLES` points inside every segment however short, and
+        each cubic piece's analytic extrema of position (roots of the first derivative) and
+        of rate (roots of the second): no overshoot or rate peak falls between samples."""
+        x = self.points[:, 0]
+        fractions = np.arange(1, SEGMENT_SAMPLES) / SEGMENT_SAMPLES
+        inside = (x[:-1, None] + np.diff(x)[:, None] * fractions).ravel()
+        roots = [
+            spline.derivative(order).roots(extrapolate=False)
+            for spline in (self._pitch, self._azimuth)
+            for order in (1, 2)
+        ]
+        roots = [r[np.isfinite(r)] for r in roots]
+        return np.concatenate([x, inside, *roots])
+
     def spec(self) -> dict[str, Any]:
         return {"kind": "waypoints", "points": self.points.tolist()}
 
 
 def _points_array(points: Sequence[Sequence[float]]) -> NDArray[np.float64]:
+    if isinstance(points, str | bytes | Mapping) or not isinstance(points, Sequence):
+        raise TrajectoryError("points", _shown(points), "not a list of [t_s, pitch, azimuth]")
     if len(points) < 2:
         raise TrajectoryError("points", f"{len(points)} rows", "fewer than the 2 needed")
+    if len(points) > MAX_WAYPOINTS:
+        raise TrajectoryError("points", f"{len(points)} rows", f"more than {MAX_WAYPOINTS}")
     rows = []
     for j, row in enumerate(points):
-        if len(row) != 3:
-            raise TrajectoryError(
-                f"points[{j}]", str(list(row)), "not (t_s, pitch_deg, azimuth_deg)"
-            )
-        vals = []
-        for name, v in zip(("t_s", "pitch_deg", "azimuth_deg"), row, strict=True):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise TrajectoryError(f"points[{j}].{name}", str(v), "not a finite number")
-            vals.append(float(v))
-        rows.append(vals)
+        if isinstance(row, str | bytes | Mapping) or not isinstance(row, Sequence) or len(row) != 3:
+            raise TrajectoryError(f"points[{j}]", _shown(row), "not (t_s, pitch_deg, azimuth_deg)")
+        rows.append([
+            _number(f"points[{j}].t_s", row[0], low=0.0, high=MAX_DURATION_S),
+            _number(f"points[{j}].pitch_deg", row[1], low=-360.0, high=360.0),
+            _number(f"points[{j}].azimuth_deg", row[2], low=-360.0, high=360.0),
+        ])
     arr = np.array(rows)
     if arr[0, 0] != 0.0:
         raise TrajectoryError("points[0].t_s", float(arr[0, 0]), "not 0 (time starts at 0)")
@@ -532,6 +623,8 @@ def trajectory_from_spec(spec: Mapping[str, Any]) -> Trajectory:
     if not isinstance(spec, Mapping):
         raise TrajectoryError("spec", str(spec), "not a mapping")
     kind = spec.get("kind")
+    if not isinstance(kind, str):
+        kind = _Shown(repr(_shown(kind)))
     allowed: dict[str, set[str]] = {
         "paper-sim": {"duration_s"},
         "paper-exp": {"duration_s"},
@@ -564,10 +657,7 @@ def trajectory_from_spec(spec: Mapping[str, Any]) -> Trajectory:
         }
         return PointToPoint(start, end, **kwargs)
     if kind == "waypoints":
-        points = spec.get("points")
-        if not isinstance(points, Sequence):
-            raise TrajectoryError("points", str(points), "not a list of [t_s, pitch, azimuth]")
-        return Waypoints(points)
+        return Waypoints(spec.get("points"))
     text = spec.get("text")
     if not isinstance(text, str):
         raise TrajectoryError("text", str(text), "not CSV text")
@@ -584,7 +674,7 @@ def _axis(data: Any, axis: str) -> AxisSine:
     if not isinstance(data, Mapping):
         raise TrajectoryError(axis, str(data), "not a mapping")
     allowed = {"offset_deg", "amplitude_deg", "omega_rad_s", "phase_deg", "function"}
-    extra = set(data) - allowed
+    extra = set(map(str, data)) - allowed
     if extra:
         raise TrajectoryError(f"{axis}.{sorted(extra)[0]}", "given", "not a sine field")
     try:
@@ -600,12 +690,11 @@ def _pose(spec: Mapping[str, Any], key: str) -> tuple[float, float]:
     return data["pitch_deg"], data["azimuth_deg"]
 
 
+MIN_DURATION_S = 0.01
+
+
 def _duration(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise TrajectoryError("duration_s", str(value), "not a finite number")
-    if value <= 0.0:
-        raise TrajectoryError("duration_s", float(value), "not > 0")
-    return float(value)
+    return _number("duration_s", value, low=MIN_DURATION_S, high=MAX_DURATION_S)
 
 
 def _out(x: Any) -> Any:

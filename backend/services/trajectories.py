@@ -11,7 +11,7 @@ thread. The store keeps the newest :data:`MAX_STORED` trajectories.
 from __future__ import annotations
 
 import asyncio
-import itertools
+import secrets
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -90,19 +90,20 @@ def _build(
 
 
 class TrajectoryStore:
-    """Holds checked trajectories by id ("t1", "t2", ...) and their run status."""
+    """Holds checked trajectories by id and their run status. Ids are random (``t-`` and 16
+    hex digits, 64 bits): a page on another origin cannot guess the id of a trajectory to
+    start it."""
 
     def __init__(self, geometry: Geometry, slider_speed_max_deg_s: float) -> None:
         self._geometry = geometry
         self._speed_max = slider_speed_max_deg_s
         self._items: OrderedDict[str, _Stored] = OrderedDict()
-        self._ids = itertools.count(1)
 
     async def create(self, spec: dict[str, Any]) -> TrajectoryInfo:
         trajectory, preview = await asyncio.to_thread(
             _build, spec, self._geometry, self._speed_max
         )
-        tid = f"t{next(self._ids)}"
+        tid = f"t-{secrets.token_hex(8)}"
         p0, a0 = trajectory.start_pose_deg()
         info = TrajectoryInfo(
             id=tid,

@@ -9,6 +9,10 @@ from hypothesis import strategies as st
 
 from pedestal_core.geometry import TABLE_IV
 from pedestal_core.trajectory import (
+    CHECK_STEP_S,
+    MAX_DURATION_S,
+    MAX_OMEGA_RAD_S,
+    SEGMENT_SAMPLES,
     AxisSine,
     PointToPoint,
     SineTrajectory,
@@ -195,7 +199,27 @@ def test_csv_spec_builds_waypoints():
     [
         ({"kind": "spiral"}, "kind = 'spiral' is not one of"),
         ({"kind": "paper-sim", "speed": 2}, "speed = 'given' is not a field of paper-sim"),
-        ({"kind": "paper-sim", "duration_s": -5.0}, "duration_s = -5 is not > 0"),
+        ({"kind": "paper-sim", "duration_s": -5.0}, "duration_s = -5 is outside [0.01, 21600]"),
+        ({"kind": "paper-sim", "duration_s": 1e308}, "duration_s = 1e+308 is outside"),
+        ({"kind": "paper-sim", "duration_s": 10**400}, "duration_s = <a huge int> is not a finite"),
+        ({"kind": "paper-sim", "duration_s": "5"}, "duration_s = '5' is not a number"),
+        ({"kind": ["sine"]}, "kind = \"['sine']\" is not one of"),
+        ({"kind": {"a": 1}}, "kind = \"{'a': 1}\" is not one of"),
+        ({"kind": "waypoints", "points": [1, 2, 3]}, "points[0] = 1 is not (t_s"),
+        ({"kind": "waypoints", "points": "abc"}, "points = 'abc' is not a list"),
+        ({"kind": "waypoints", "points": None}, "points = None is not a list"),
+        ({"kind": "waypoints", "points": [[0, 1, 2], [True, 1, 2]]}, "points[1].t_s = True"),
+        ({"kind": "sine", "duration_s": 5, "pitch": {"omega_rad_s": 1e3}}, "pitch.omega_rad_s"),
+        (
+            {"kind": "point-to-point", "start": {"pitch_deg": 1, "azimuth_deg": 0},
+             "end": {"pitch_deg": 2, "azimuth_deg": 0}, "dwell_s": "1"},
+            "dwell_s = '1' is not a number",
+        ),
+        (
+            {"kind": "point-to-point", "start": {"pitch_deg": 1, "azimuth_deg": 0},
+             "end": {"pitch_deg": 2, "azimuth_deg": 0}, "dwell_s": None},
+            "dwell_s = None is not a number",
+        ),
         ({"kind": "sine", "duration_s": 5, "pitch": {"amp": 1}}, "pitch.amp"),
         ({"kind": "sine", "duration_s": 5, "pitch": {"function": "tan"}}, "pitch.function"),
         ({"kind": "sine", "pitch": {}}, "duration_s = 'missing' is required"),
@@ -248,3 +272,54 @@ def test_any_point_to_point_ends_on_target_within_its_limits(start, end, rate, a
         dt = t[1] - t[0]
         assert np.abs(np.diff(pr)).max() <= accel * dt * 1.01
         assert np.abs(np.diff(ar)).max() <= accel * dt * 1.01
+
+
+def test_a_step_between_two_close_waypoints_cannot_slip_between_the_check_samples():
+    """Issue 17: 35 deg in 5 ms passed a check that sampled every 10 ms with two points."""
+    fast = trajectory_from_spec({"kind": "waypoints", "points": [[0, 45, 0], [0.005, 80, 0]]})
+    with pytest.raises(TrajectoryError) as exc:
+        fast.check()
+    assert "slider speed limit" in str(exc.value)
+    assert fast.check_times().size >= SEGMENT_SAMPLES
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    gap_s=st.floats(1e-4, 50.0),
+    pitch_deg=st.floats(10.0, 80.0),
+    rise_deg=st.floats(-9.0, 9.0),
+    tail_s=st.floats(0.001, 50.0),
+)
+def test_the_check_sees_every_waypoint_overshoot_and_rate_peak(gap_s, pitch_deg, rise_deg, tail_s):
+    """Whatever the spacing, the checked samples reach the spline's true extrema of position
+    and rate (analytic roots) to 1e-9: nothing peaks between two samples."""
+    traj = Waypoints([[0, pitch_deg, 0], [gap_s, pitch_deg + rise_deg, 5],
+                      [gap_s + tail_s, pitch_deg, 0]])
+    t = traj.check_times()
+    p, a, pr, ar = traj.sample_array(t)
+    fine = np.linspace(0.0, traj.duration_s, 200_001)
+    fp, fa, fpr, far = traj.sample_array(fine)
+    for checked, dense in ((p, fp), (a, fa), (pr, fpr), (ar, far)):
+        assert checked.max() >= dense.max() - 1e-9
+        assert checked.min() <= dense.min() + 1e-9
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    omega=st.floats(0.01, MAX_OMEGA_RAD_S),
+    phase=st.floats(-180.0, 180.0),
+    duration=st.floats(0.05, 30.0),
+)
+def test_the_check_samples_a_sines_exact_extrema(omega, phase, duration):
+    axis = AxisSine(40.0, 10.0, omega, phase, "sin")
+    traj = SineTrajectory(axis, AxisSine(), duration)
+    p, _, pr, _ = traj.sample_array(traj.check_times())
+    arg = omega * np.linspace(0.0, duration, 100_001) + np.radians(phase)
+    assert p.max() >= (40.0 + 10.0 * np.sin(arg)).max() - 1e-9
+    assert np.abs(pr).max() >= np.abs(10.0 * omega * np.cos(arg)).max() - 1e-9
+
+
+def test_a_long_trajectory_is_checked_at_10_ms_over_its_whole_duration():
+    traj = paper_sim(MAX_DURATION_S)
+    t = traj.check_times()
+    assert t[-1] == MAX_DURATION_S and np.diff(t).max() <= CHECK_STEP_S + 1e-9

@@ -10,18 +10,21 @@ as a ``text/csv`` body. 422 names the time, axis, value and limit (or the CSV li
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Request, status
+from fastapi import APIRouter, HTTPException, Path, Request, status
 from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
 
 from backend.api.deps import CommandsDep
+from backend.api.trajectory_specs import SPEC_ADAPTER, spec_errors, validate_spec
 from backend.services.commands import CommandsAccepted, TrajectoryNotFound
 from backend.services.trajectories import TrajectoryInfo
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
 
 MAX_UPLOAD_BYTES = 8 * 1024 * 1024
+_REF = "#/components/schemas/{model}"
 
 
 def _invalid(field: str, value: Any, msg: str) -> RequestValidationError:
@@ -48,9 +51,12 @@ async def _spec_from_request(request: Request) -> dict[str, Any]:
         spec = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _invalid("body", None, f"is not JSON: {exc}") from None
-    if not isinstance(spec, dict):
-        raise _invalid("body", None, "must be a JSON object with a 'kind'")
-    return spec
+    except (RecursionError, ValueError) as exc:  # nesting too deep, a 5000-digit integer
+        raise _invalid("body", None, f"is not usable JSON ({type(exc).__name__})") from None
+    try:
+        return validate_spec(spec)
+    except ValidationError as exc:
+        raise RequestValidationError(spec_errors(exc)) from None
 
 
 def _decode(raw: bytes) -> str:
@@ -62,14 +68,39 @@ def _decode(raw: bytes) -> str:
         raise _invalid("file", None, f"is not UTF-8 text: {exc}") from None
 
 
-@router.post("", status_code=status.HTTP_201_CREATED)
+_CSV_EXAMPLE = "t_s,pitch_deg,azimuth_deg\n0,45,0\n10,60,20\n"
+_BODY_DOC: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "description": "a JSON spec (one of the kinds), a CSV of t_s,pitch_deg,azimuth_deg rows "
+        f"as text/csv or text/plain, or a multipart upload with the CSV in field 'file'; at most "
+        f"{MAX_UPLOAD_BYTES} bytes",
+        "content": {
+            "application/json": {"schema": SPEC_ADAPTER.json_schema(ref_template=_REF)},
+            "text/csv": {"schema": {"type": "string", "maxLength": MAX_UPLOAD_BYTES},
+                         "example": _CSV_EXAMPLE},
+            "text/plain": {"schema": {"type": "string", "maxLength": MAX_UPLOAD_BYTES},
+                           "example": _CSV_EXAMPLE},
+            "multipart/form-data": {
+                "schema": {"type": "object", "required": ["file"],
+                           "properties": {"file": {"type": "string", "format": "binary"}}}
+            },
+        },
+    }
+}
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, openapi_extra=_BODY_DOC)
 async def create_trajectory(request: Request, commands: CommandsDep) -> TrajectoryInfo:
     """Check a trajectory and keep it; returns its id, duration and a preview of the path."""
     return await commands.create_trajectory(await _spec_from_request(request))
 
 
-@router.get("/{trajectory_id}")
-async def read_trajectory(trajectory_id: str, commands: CommandsDep) -> TrajectoryInfo:
+TrajectoryId = Annotated[str, Path(max_length=64, description="as POST /trajectories gave it")]
+
+
+@router.get("/{trajectory_id}", responses={404: {"description": "no trajectory with this id"}})
+async def read_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) -> TrajectoryInfo:
     """The trajectory with its status (ready, approach, running, completed, stopped)."""
     try:
         return commands.trajectory_info(trajectory_id)
@@ -77,8 +108,13 @@ async def read_trajectory(trajectory_id: str, commands: CommandsDep) -> Trajecto
         raise HTTPException(404, f"no trajectory {trajectory_id!r}") from None
 
 
-@router.post("/{trajectory_id}/start", status_code=status.HTTP_202_ACCEPTED)
-async def start_trajectory(trajectory_id: str, commands: CommandsDep) -> CommandsAccepted:
+@router.post(
+    "/{trajectory_id}/start",
+    status_code=status.HTTP_202_ACCEPTED,
+    responses={404: {"description": "no trajectory with this id"},
+               409: {"description": "refused in estop, fault or another trajectory"}},
+)
+async def start_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) -> CommandsAccepted:
     """Approach the first pose, then run; preempts a jog or goto; 409 in estop or fault."""
     try:
         await commands.start_trajectory(trajectory_id, source="rest")
