@@ -12,6 +12,8 @@ client and ``rotctl -m 2`` point the pedestal with no change (protocol in
   sky coordinates: the sync offset (:mod:`backend.services.pointing`) is applied both ways.
 * ``M dir speed`` jogs at ``speed`` % of the console's attitude rate limit and keeps the jog's
   dead-man refreshed until ``S``, ``P``, ``K``, ``R`` or the client that started it leaves.
+* ``R`` stops a motion (like ``S``); it never clears an estop or a fault (``RPRT -9``):
+  that is the operator's act, ``POST /api/v1/reset``.
 * ``K`` parks at the configured park pose (mechanical, no offset).
 
 Protocol-level refusals map to Hamlib codes: a value outside a limit -> ``RPRT -21``, a bad
@@ -249,7 +251,12 @@ class RotctldServer:
         except ValueError as exc:
             raise ArgumentError(f"Reset = {request.args[0]!r} is not an integer") from exc
         await self._cancel_jog(stop=False)
-        await self._commands.reset(source=SOURCE)
+        mode = self._commands.control_loop.mode
+        if mode in ("estop", "fault"):
+            raise CommandRejected(
+                f"R refused: clearing an {mode} is the operator's act (POST /api/v1/reset)"
+            )
+        await self._commands.stop(source=SOURCE)
         return ()
 
     async def _do_move(self, request: Request, owner: object) -> tuple[str, ...]:

@@ -22,6 +22,7 @@ the limits is ``RPRT -21`` (Hamlib >= 4.6, RIG_ELIMIT); a move speed outside 1..
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -140,10 +141,18 @@ class ArgumentError(ValueError):
         self.code = code
 
 
+_DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
 def parse_number(label: str, text: str) -> float:
-    """A finite decimal number; a comma is accepted as decimal mark (``1,5`` = 1.5)."""
+    """A finite decimal number; a comma is accepted as decimal mark (``1,5`` = 1.5). Only
+    digits, one mark, a sign and an exponent: Python's ``1_0`` (= 10), ``inf`` and ``nan``
+    are refused."""
+    plain = text.strip().replace(",", ".")
+    if not _DECIMAL.fullmatch(plain):
+        raise ArgumentError(f"{label} = {text[:40]!r} is not a decimal number")
     try:
-        value = float(text.replace(",", "."))
+        value = float(plain)
     except ValueError as exc:
         raise ArgumentError(f"{label} = {text!r} is not a number") from exc
     if not math.isfinite(value):

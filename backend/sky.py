@@ -7,15 +7,19 @@ Exposed to routes as ``app.state.sky`` (:class:`Sky`; ``backend/api/deps.py``: `
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
 from backend.console import Console
+from backend.api.security import rotctld_allowed
 from backend.rotctld import RotctldConfig, RotctldServer
 from backend.services.pointing import PointingCalibration
 from backend.services.tracking import TrackingService
 from pedestal_core.element_age import ElementAgeLimits
 from pedestal_core.orbits import Observer
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,10 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
                                age_limits=ElementAgeLimits.for_beamwidth(
                                    settings.antenna_beamwidth_deg))
     rotctld = None
-    if settings.rotctld:
+    if settings.rotctld and not rotctld_allowed(settings):
+        log.warning("rotctld is off: a token is set and rotctld has no authentication "
+                    "(turn it on explicitly with rotctld = true for loopback clients)")
+    if rotctld_allowed(settings):
         rotctld = RotctldServer(console.commands, calibration, RotctldConfig(
             host=settings.rotctld_host, port=settings.rotctld_port,
             park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg))

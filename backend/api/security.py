@@ -183,6 +183,16 @@ def policy_for(settings: Settings) -> DoorPolicy:
     return DoorPolicy.build(token=settings.token, bind_host=settings.host, allowed_hosts=names)
 
 
+def rotctld_allowed(settings: Settings) -> bool:
+    """rotctld's door (its protocol has no authentication; it binds loopback only, and its
+    ``R`` never clears an estop or a fault): without a token it is on by default; with a token
+    it is off unless the operator turned it on explicitly (``--rotctld``, ``PEDESTAL_ROTCTLD``,
+    ``rotctld = true``), accepting that local processes may point the pedestal."""
+    if not settings.rotctld:
+        return False
+    return settings.token is None or settings.sources.get("rotctld") != "default"
+
+
 def _headers(scope: Scope) -> dict[str, str]:
     return {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", ())}
 

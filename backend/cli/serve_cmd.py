@@ -62,6 +62,11 @@ def add_setting_arguments(p: argparse.ArgumentParser) -> None:
         "--no-rotctld", dest="rotctld", action="store_const", const=False, help="no rotctld"
     )
     p.add_argument(
+        "--rotctld", dest="rotctld", action="store_const", const=True,
+        help="rotctld on loopback even with a token (it has no authentication; off by default "
+        "when a token is set)",
+    )
+    p.add_argument(
         "--geometry",
         dest="geometry_file",
         metavar="FILE",

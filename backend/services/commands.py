@@ -56,6 +56,8 @@ class CommandRejected(Exception):
         self.detail = detail
 
 
+OPERATOR_SOURCES = frozenset({"rest"})
+"""Doors that may clear an estop or a fault (:meth:`CommandService.reset`)."""
 MIN_GOTO_RATE_DEG_S = 0.1
 """A goto slower than this would take hours (360 deg at 0.1 deg/s is an hour): refused."""
 
@@ -207,7 +209,14 @@ class CommandService:
         self._snapshots.invalidate()
 
     async def reset(self, *, source: str) -> None:
-        """Clear a latched estop or fault; motors stay off (idle)."""
+        """Clear a latched estop or fault; motors stay off (idle). Only the operator's doors
+        (:data:`OPERATOR_SOURCES`: REST and the dashboard, authenticated when a token is set)
+        may: never rotctld or viser, which have no authentication."""
+        if source not in OPERATOR_SOURCES:
+            raise CommandRejected(
+                f"reset refused from {source}: clearing an estop or a fault is the operator's "
+                "act; POST /api/v1/reset"
+            )
         self._log("reset", source)
         self._loop.reset()
         self._snapshots.invalidate()

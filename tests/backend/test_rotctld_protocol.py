@@ -137,8 +137,10 @@ def test_comma_is_a_decimal_mark_and_garbage_names_the_argument() -> None:
     assert parse_number("Azimuth", "1,5") == 1.5
     with pytest.raises(ArgumentError, match="Azimuth = 'abc'"):
         parse_number("Azimuth", "abc")
-    with pytest.raises(ArgumentError, match="not a finite"):
-        parse_number("Elevation", "nan")
+    for lax in ("nan", "inf", "1_0", "0x10", "1e999", " ", "1.2.3"):
+        with pytest.raises(ArgumentError, match="not a (decimal|finite) number"):
+            parse_number("Elevation", lax)
+    assert parse_number("Elevation", "-1.5e1") == -15.0
 
 
 @pytest.mark.parametrize(

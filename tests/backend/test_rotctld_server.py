@@ -181,6 +181,8 @@ def test_every_line_is_answered_even_unknown_and_malformed_ones(pedestal) -> Non
         assert client.ask(b"M 3 50\n") == b"RPRT -1\n"
         assert client.ask(b"\\set_level SPEED 3\n") == b"RPRT -4\n"
         assert client.ask(b"P 1,5 2,5\r\n") == b"RPRT 0\n"
+        for lax in (b"P 1_0 4_5\n", b"P inf 10\n", b"P nan 10\n", b"P 0x10 10\n"):
+            assert client.ask(lax) == b"RPRT -1\n", lax  # only plain decimals (issue 17)
         assert client.ask(b"+P 10 20\n", lines=2) == b"set_pos: 10 20\nRPRT 0\n"
         reply = client.ask(b";p\n")
         assert reply.startswith(b"get_pos:;Azimuth: ") and reply.endswith(b";RPRT 0\n")
@@ -198,8 +200,12 @@ def test_several_clients_at_once_and_a_refusal_during_estop(pedestal) -> None:
             assert http.get("/rotctld").json()["clients"] == 2
             http.post("/estop")
         assert a.ask(b"P 10 20\n") == b"RPRT -9\n"  # rejected: estop is latched
-        assert b.ask(b"R 1\n") == b"RPRT 0\n"  # reset clears it (through the same service)
+        assert b.ask(b"R 1\n") == b"RPRT -9\n"  # R never clears an estop (issue 17)
+        assert _state(console)["mode"] == "estop"
+        with console.client() as http:
+            assert http.post("/reset").status_code == 202  # the operator's act
         wait_for(lambda: _state(console)["mode"] == "idle")
+        assert b.ask(b"R 1\n") == b"RPRT 0\n"  # outside estop/fault, R stops (nothing moves)
         assert a.ask(b"P 10 20\n") == b"RPRT 0\n"
         reply = b.ask(b"p\n", lines=2)
         assert len(reply.split()) == 2
@@ -259,3 +265,15 @@ def test_a_repeated_identical_p_sends_no_second_goto(pedestal, caplog) -> None:
         client.close()
     gotos = [r for r in caplog.records if r.getMessage().startswith("goto from rotctld")]
     assert len(gotos) == 1
+
+
+def test_with_a_token_rotctld_is_off_unless_turned_on_explicitly(tmp_path) -> None:
+    token = "correct-horse-battery"
+    auth = {"Authorization": f"Bearer {token}"}
+    with run_console(tmp_path / "a", token=token) as console:
+        with console.client(headers=auth) as http:
+            assert http.get("/rotctld").json()["enabled"] is False
+    with run_console(tmp_path / "b", token=token, rotctld=True) as console:
+        with console.client(headers=auth) as http:
+            status = http.get("/rotctld").json()
+        assert status["enabled"] is True and status["host"] == "127.0.0.1"
