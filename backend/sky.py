@@ -11,8 +11,8 @@ import logging
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
-from backend.console import Console
 from backend.api.security import rotctld_allowed
+from backend.console import Console
 from backend.rotctld import RotctldConfig, RotctldServer
 from backend.services.pointing import PointingCalibration
 from backend.services.tracking import TrackingService

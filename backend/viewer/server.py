@@ -10,9 +10,10 @@ instead of catching up. A snapshot that has not changed since the last frame is 
 The ghost shows where the dish is asked to go: the goto's goal when there is one, else the
 reference being tracked (``target``, e.g. along a trajectory).
 
-viser has no authentication, so the panel's commands are enabled only when the view is bound
-to loopback; beyond loopback (which the service allows only with a token) the view is
-read-only.
+viser has no authentication, so the view always binds to loopback (beyond it, reach it
+through an SSH tunnel), its handshake passes the console's Host/Origin policy
+(:mod:`backend.viewer.guard`), and the panel's commands are enabled only without a token
+(with one, the panel is read-only: viser cannot check it).
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from backend.api.security import DoorPolicy, policy_for
 from backend.services.commands import CommandService
 from backend.services.state import StatePublic
 from backend.settings import is_loopback
+from backend.viewer.guard import guard_viser
 from backend.viewer.panel import ViewerPanel
 from backend.viewer.scene import MechanismScene, ViewStyle
 from pedestal_core.geometry import Geometry
@@ -64,13 +67,19 @@ class Viewer:
         port: int = 8080,
         rate_hz: float = FRAME_RATE_HZ,
         style: ViewStyle | None = None,
+        policy: DoorPolicy | None = None,
+        allow_commands: bool = True,
     ) -> None:
         if not rate_hz > 0.0:
             raise ValueError(f"viewer rate_hz = {rate_hz} must be > 0")
         self.requested_port = port
         self.rate_hz = rate_hz
         self._commands = commands
+        if not is_loopback(host):
+            raise ValueError(f"the 3D view binds to loopback only (asked: {host!r})")
         self.server = viser.ViserServer(host=host, port=port, label="pedestal", verbose=False)
+        if policy is not None:
+            guard_viser(self.server, policy)
         self.host = host
         self.port = self.server.get_port()
         if port and self.port != port:
@@ -82,7 +91,7 @@ class Viewer:
             commands=commands,
             geometry=geometry,
             service_loop=service_loop,
-            allow_commands=is_loopback(host),
+            allow_commands=allow_commands,
         )
         self.frames = 0
         self.dropped_frames = 0
@@ -152,8 +161,10 @@ async def run_viewer(console: Console) -> AsyncIterator[Viewer | None]:
         commands=console.commands,
         geometry=console.geometry,
         service_loop=asyncio.get_running_loop(),
-        host=settings.host,
+        host=settings.host if is_loopback(settings.host) else "127.0.0.1",
         port=settings.viser_port,
+        policy=policy_for(settings),
+        allow_commands=settings.token is None,
     )
     try:
         yield viewer
