@@ -34,6 +34,10 @@ hold       reference rates ramp to zero (a ``stop`` decelerates within limits) a
 estop      motors cut on the next tick (estop=True to the board), latched until ``reset``.
 fault      a lost link, unreachable slider pair or a pose beyond the envelope margin: motors
            off, latched until ``reset``; ``faults`` says why.
+recover    the operator's way out of an envelope fault (:meth:`ControlLoop.recover`): a slow
+           move (``RECOVER_RATE_DEG_S``) to the nearest pose inside the envelope, then hold.
+           Nothing else is taken meanwhile (estop and stop are); moving further out than at
+           the start (by ``RECOVER_SLACK_DEG``) faults again.
 ========== ================================================================================
 """
 
@@ -63,6 +67,14 @@ log = logging.getLogger(__name__)
 ENVELOPE_MARGIN_DEG = 3.0
 """How far the measured pose may leave the envelope (overshoot, a shove) before the loop
 faults. 3 deg is a few times the error bands the paper reports (about +-0.5 deg)."""
+
+RECOVER_RATE_DEG_S = 2.0
+"""Attitude rate of the move back into the envelope after an envelope fault."""
+RECOVER_INSET_DEG = 0.5
+"""The recovery move ends this far inside the envelope's edge."""
+RECOVER_SLACK_DEG = 0.5
+"""During recovery the pose may stray this much further out than where it started."""
+ENVELOPE_FAULT_PREFIX = "envelope: "
 
 APPROACH_TOLERANCE_DEG = 0.1
 """A trajectory's clock starts once the measured pose is this close to its first pose..."""
@@ -232,6 +244,7 @@ class ControlLoop:
         self._has_reference = False
         self._goal: tuple[float, float] | None = None
         self._goal_rate_deg_s = 0.0
+        self._recover_limit_deg = 0.0
         self._jog_rates = (0.0, 0.0)
         self._jog_refreshed_s = 0.0
         self._trajectory: Trajectory | None = None
@@ -254,7 +267,7 @@ class ControlLoop:
 
     @property
     def mode(self) -> str:
-        """idle, jog, goto, trajectory, hold, estop or fault."""
+        """idle, jog, goto, trajectory, hold, recover, estop or fault."""
         return self._mode
 
     @mode.setter
@@ -345,8 +358,9 @@ class ControlLoop:
         self.mode = "jog"
 
     def stop(self) -> None:
-        """Decelerate within limits and hold (only from a motion: jog, goto, trajectory)."""
-        if self.mode in ("jog", "goto", "trajectory"):
+        """Decelerate within limits and hold (only from a motion: jog, goto, trajectory,
+        recover)."""
+        if self.mode in ("jog", "goto", "trajectory", "recover"):
             self._goal = None
             self._clear_trajectory()
             self.mode = "hold"
@@ -370,6 +384,36 @@ class ControlLoop:
             self.mode = "idle"
             self._has_reference = False
             self._command = DISABLED
+
+    def outside_envelope_deg(self) -> float:
+        """How far the measured pose is outside the envelope (0 inside), the larger axis."""
+        env = self.geometry.envelope
+        p, a = self._measured
+        return max(env.pitch_min_deg - p, p - env.pitch_max_deg,
+                   env.azimuth_min_deg - a, a - env.azimuth_max_deg, 0.0)  # fmt: skip
+
+    def envelope_fault_only(self) -> bool:
+        """In fault, for the pose beyond the envelope margin only (not a link or kinematics
+        fault), with a measured pose to start from."""
+        return (self.mode == "fault" and bool(self.faults)
+                and all(f.startswith(ENVELOPE_FAULT_PREFIX) for f in self.faults)
+                and all(math.isfinite(x) for x in self._measured))  # fmt: skip
+
+    def recover(self) -> None:
+        """After an envelope fault: clear it and move slowly back to the nearest pose
+        :data:`RECOVER_INSET_DEG` inside the envelope (the caller checks
+        :meth:`envelope_fault_only`)."""
+        env = self.geometry.envelope
+        inset = RECOVER_INSET_DEG
+        p, a = self._measured
+        self.faults = []
+        self._take_reference_from_measured()
+        self._clear_trajectory()
+        self._goal = (min(max(p, env.pitch_min_deg + inset), env.pitch_max_deg - inset),
+                      min(max(a, env.azimuth_min_deg + inset), env.azimuth_max_deg - inset))
+        self._goal_rate_deg_s = RECOVER_RATE_DEG_S
+        self._recover_limit_deg = self.outside_envelope_deg() + RECOVER_SLACK_DEG
+        self.mode = "recover"
 
     def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
         self._take_reference_from_measured()
@@ -478,15 +522,19 @@ class ControlLoop:
         env = self.geometry.envelope
         p, a = self._measured
         m = ENVELOPE_MARGIN_DEG
-        if not env.pitch_min_deg - m <= p <= env.pitch_max_deg + m:
+        if self.mode == "recover":
+            if self.outside_envelope_deg() > self._recover_limit_deg:
+                self._fault(f"{ENVELOPE_FAULT_PREFIX}the pose moved further out during the "
+                            f"recovery (pitch {p:.2f}, azimuth {a:.2f} deg)")  # fmt: skip
+        elif not env.pitch_min_deg - m <= p <= env.pitch_max_deg + m:
             self._fault(
-                f"pitch_deg = {p:.2f} is outside the envelope [{env.pitch_min_deg:g}, "
-                f"{env.pitch_max_deg:g}] deg by more than {m:g} deg"
+                f"{ENVELOPE_FAULT_PREFIX}pitch_deg = {p:.2f} is outside the envelope "
+                f"[{env.pitch_min_deg:g}, {env.pitch_max_deg:g}] deg by more than {m:g} deg"
             )
         elif not env.azimuth_min_deg - m <= a <= env.azimuth_max_deg + m:
             self._fault(
-                f"azimuth_deg = {a:.2f} is outside the envelope [{env.azimuth_min_deg:g}, "
-                f"{env.azimuth_max_deg:g}] deg by more than {m:g} deg"
+                f"{ENVELOPE_FAULT_PREFIX}azimuth_deg = {a:.2f} is outside the envelope "
+                f"[{env.azimuth_min_deg:g}, {env.azimuth_max_deg:g}] deg by more than {m:g} deg"
             )
 
     def _fault(self, reason: str) -> None:
@@ -506,11 +554,11 @@ class ControlLoop:
     def _advance_reference(self, t_s: float, dt: float) -> None:
         env = self.geometry.envelope
         a_max = self.accel_deg_s2
-        if self.mode == "goto" and self._goal is not None:
+        if self.mode in ("goto", "recover") and self._goal is not None:
             v = self._goal_rate_deg_s
             done_p = toward_position(self._pitch, self._goal[0], v, a_max, dt)
             done_a = toward_position(self._azimuth, self._goal[1], v, a_max, dt)
-            if done_p and done_a:
+            if done_p and done_a and (self.mode == "goto" or self.outside_envelope_deg() == 0):
                 self.mode = "hold"
                 self._goal = None
         elif self.mode == "jog":
@@ -571,7 +619,7 @@ class ControlLoop:
             return DISABLED
         dt = self.period_s
         self._advance_reference(t_s, dt)
-        if self.mode not in ("jog", "goto", "trajectory", "hold"):
+        if self.mode not in ("jog", "goto", "trajectory", "hold", "recover"):
             return DISABLED
         pitch, azimuth = self._measured
         k = self._k

@@ -150,6 +150,10 @@ class CommandService:
             raise CommandRejected(
                 f"{command} refused: the loop is in fault ({faults}); POST /api/v1/reset"
             )
+        if mode == "recover":
+            raise CommandRejected(
+                f"{command} refused: recovering into the envelope; wait until the mode is hold"
+            )
         raise CommandRejected(f"{command} refused: mode is {mode}; POST /api/v1/stop first")
 
     def _within_envelope(self, pitch_deg: float, azimuth_deg: float) -> tuple[float, float]:
@@ -180,7 +184,7 @@ class CommandService:
                     rate,
                     f"must be in [{MIN_GOTO_RATE_DEG_S:g}, {self.max_rate_deg_s:g}] deg/s",
                 )
-        self._refuse_in("goto", "estop", "fault")
+        self._refuse_in("goto", "estop", "fault", "recover")
         self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)
         self._loop.goto(pitch, azimuth, rate)
         self._snapshots.invalidate()
@@ -190,7 +194,7 @@ class CommandService:
         limit = self.max_rate_deg_s
         pr = _within("pitch_rate_deg_s", pitch_rate_deg_s, -limit, limit, "deg/s")
         ar = _within("azimuth_rate_deg_s", azimuth_rate_deg_s, -limit, limit, "deg/s")
-        self._refuse_in("jog", "estop", "fault", "trajectory")
+        self._refuse_in("jog", "estop", "fault", "trajectory", "recover")
         if self._loop.mode != "jog":
             self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
         self._loop.jog(pr, ar)
@@ -219,6 +223,22 @@ class CommandService:
             )
         self._log("reset", source)
         self._loop.reset()
+        self._snapshots.invalidate()
+
+    async def recover(self, *, source: str) -> None:
+        """After an envelope fault (the pose beyond the envelope margin, nothing else): clear
+        it and move slowly back inside (mode ``recover``, then ``hold``); nothing but stop and
+        estop is taken until then. The operator's act, like :meth:`reset`."""
+        if source not in OPERATOR_SOURCES:
+            raise CommandRejected(f"recover refused from {source}: the operator's act")
+        if not self._loop.envelope_fault_only():
+            faults = "; ".join(self._loop.faults) or "none"
+            raise CommandRejected(
+                f"recover refused: only after an envelope fault (mode {self._loop.mode}, "
+                f"faults: {faults}); POST /api/v1/reset for the others"
+            )
+        self._log("recover", source, outside_deg=self._loop.outside_envelope_deg())
+        self._loop.recover()
         self._snapshots.invalidate()
 
     async def zero(self, pitch_deg: float, azimuth_deg: float, *, source: str) -> None:
@@ -251,7 +271,7 @@ class CommandService:
         item = self.trajectories.get(trajectory_id)
         if item is None:
             raise TrajectoryNotFound(trajectory_id)
-        self._refuse_in("start_trajectory", "estop", "fault", "trajectory")
+        self._refuse_in("start_trajectory", "estop", "fault", "trajectory", "recover")
         self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
         self._loop.start_trajectory(item.trajectory, trajectory_id)
         self.trajectories.mark(trajectory_id, "approach", 0.0)
@@ -275,7 +295,7 @@ class CommandService:
         self, config: ControllerConfig, *, source: str, preset: str | None = None
     ) -> None:
         """Replace the outer loop; refused while moving (a gain change mid-motion bumps)."""
-        self._refuse_in("set_controller", "jog", "goto", "trajectory")
+        self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
         try:
             controller = self._controller.replace(config, preset)
         except ValueError as exc:

@@ -9,8 +9,10 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-Mode = Literal["idle", "jog", "goto", "trajectory", "hold", "estop", "fault"]
-MODES: tuple[str, ...] = ("idle", "jog", "goto", "trajectory", "hold", "estop", "fault")
+Mode = Literal["idle", "jog", "goto", "trajectory", "hold", "estop", "fault", "recover"]
+MODES: tuple[str, ...] = (
+    "idle", "jog", "goto", "trajectory", "hold", "estop", "fault", "recover"
+)
 
 
 class AttitudePublic(BaseModel):

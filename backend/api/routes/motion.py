@@ -81,6 +81,15 @@ async def reset(commands: CommandsDep) -> CommandAccepted:
     return CommandAccepted(command="reset", mode=commands.control_loop.mode)
 
 
+@router.post("/recover", status_code=status.HTTP_202_ACCEPTED)
+async def recover(commands: CommandsDep) -> CommandAccepted:
+    """After an envelope fault only: clear it and move slowly (2 deg/s) back to the nearest
+    pose 0.5 deg inside the envelope, then hold; until then only stop and estop are taken.
+    409 in any other mode or fault (docs/hardware.md)."""
+    await commands.recover(source="rest")
+    return CommandAccepted(command="recover", mode=commands.control_loop.mode)
+
+
 @router.post("/board/zero", status_code=status.HTTP_202_ACCEPTED)
 async def zero(body: ZeroRequest, commands: CommandsDep) -> CommandAccepted:
     """Commissioning: the pedestal stands at this known pose; the board's encoder counters are
