@@ -25,6 +25,7 @@ from fastapi.staticfiles import StaticFiles
 
 from backend.api.errors import install_error_handlers
 from backend.api.main import api_router
+from backend.api.openapi import install_openapi
 from backend.api.security import DoorGuard, policy_for
 from backend.boards import make_board
 from backend.console import Component, Console
@@ -185,6 +186,7 @@ def create_app(
     app.state.console = console
     app.state.settings = settings
     install_error_handlers(app)
+    install_openapi(app, console)
     app.include_router(api_router, prefix=API_PREFIX)
     _mount_frontend(app, settings.static_dir)
     app.add_middleware(DoorGuard, policy=policy_for(settings))

@@ -22,7 +22,6 @@ Kinds (build any of them from a plain mapping with :func:`trajectory_from_spec`)
 from __future__ import annotations
 
 import csv
-import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -571,8 +570,8 @@ def waypoints_from_csv(text: str) -> Waypoints:
     """Read ``t_s, pitch_deg, azimuth_deg`` rows (a header line with those names is optional;
     blank lines and lines starting with ``#`` are skipped)."""
     rows: list[list[float]] = []
-    reader = csv.reader(io.StringIO(text))
-    for lineno, raw in enumerate(reader, start=1):
+    reader = csv.reader(text.splitlines())  # any line ending, a lone \r included
+    for lineno, raw in enumerate(_csv_rows(reader), start=1):
         cells = [c.strip() for c in raw]
         if not cells or all(not c for c in cells) or cells[0].startswith("#"):
             continue
@@ -595,6 +594,14 @@ def waypoints_from_csv(text: str) -> Waypoints:
                 f"csv line {lineno}", ",".join(cells), "not three numbers"
             ) from None
     return Waypoints(rows)
+
+
+def _csv_rows(reader: Any) -> Any:
+    """The reader's rows; a CSV the module cannot parse (a NUL byte) is a TrajectoryError."""
+    try:
+        yield from reader
+    except csv.Error as exc:
+        raise TrajectoryError(f"csv line {reader.line_num + 1}", str(exc)[:60], "not CSV") from None
 
 
 def _is_number(text: str) -> bool:

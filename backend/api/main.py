@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from backend.api.responses import DOOR_RESPONSES
 from backend.api.routes import (
     config,
     controller,
@@ -16,7 +17,7 @@ from backend.api.routes import (
     ws,
 )
 
-api_router = APIRouter()
+api_router = APIRouter(responses=DOOR_RESPONSES)
 api_router.include_router(state.router)
 api_router.include_router(motion.router)
 api_router.include_router(trajectories.router)

@@ -33,12 +33,12 @@ import binascii
 import hmac
 import ipaddress
 import json
+import re
 import socket
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
-from starlette.routing import Match
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from backend.settings import Settings
@@ -203,21 +203,23 @@ class DoorGuard:
     def __init__(self, app: ASGIApp, *, policy: DoorPolicy) -> None:
         self.app = app
         self.policy = policy
+        self._paths: list[tuple[re.Pattern[str], list[str]]] | None = None
 
-    def _allowed_methods(self, scope: Scope) -> list[str]:
-        router = scope["app"].router if "app" in scope else None
-        methods: set[str] = set()
-        for route in getattr(router, "routes", ()):
-            probe = {**scope, "method": "GET"}
-            match, _ = route.matches(probe)
-            if match == Match.NONE:
-                continue
-            route_methods = getattr(route, "methods", None)
-            if route_methods:
-                methods.update(route_methods)
-            elif route.__class__.__name__ == "Mount":
-                methods.update({"GET", "HEAD"})
-        return sorted(methods | {"OPTIONS"})
+    def _allowed_methods(self, scope: Scope, *, api_only: bool = False) -> list[str]:
+        """The methods the OpenAPI schema documents for this path (static files: GET, HEAD),
+        for the ``Allow`` header of an OPTIONS answer."""
+        if self._paths is None:
+            app = scope.get("app")
+            paths = app.openapi()["paths"] if app is not None else {}
+            self._paths = [
+                (re.compile("^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(t)) + "$"),
+                 sorted(m.upper() for m in ops))
+                for t, ops in paths.items()
+            ]  # fmt: skip
+        for pattern, methods in self._paths:
+            if pattern.match(scope["path"]):
+                return [*methods, "OPTIONS"]
+        return [] if api_only else ["GET", "HEAD", "OPTIONS"]
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] not in ("http", "websocket"):
@@ -228,8 +230,13 @@ class DoorGuard:
         headers = _headers(scope)
         refusal = self.policy.refuse_browser(method, headers, websocket=websocket)
         if refusal is None and method == "OPTIONS":
-            await _options(send, self._allowed_methods(scope))
+            await _options(send, 204, self._allowed_methods(scope))
             return
+        if refusal is None and not websocket and scope["path"].startswith("/api/"):
+            allowed = self._allowed_methods(scope, api_only=True)
+            if allowed and method not in allowed and not (method == "HEAD" and "GET" in allowed):
+                await _options(send, 405, allowed)
+                return
         if refusal is None and scope["path"].startswith(PROTECTED_PREFIXES):
             subprotocols = scope.get("subprotocols", ()) if websocket else ()
             if not self.policy.authorised(headers, subprotocols):
@@ -244,10 +251,17 @@ class DoorGuard:
         await _refuse(scope, receive, send, refusal)
 
 
-async def _options(send: Send, methods: list[str]) -> None:
-    await send({"type": "http.response.start", "status": 204,
-                "headers": [(b"allow", ", ".join(methods).encode())]})  # fmt: skip
-    await send({"type": "http.response.body", "body": b""})
+async def _options(send: Send, status: int, methods: list[str]) -> None:
+    """204 to OPTIONS (no CORS headers: a cross-origin preflight fails), 405 to a method the
+    path does not have; both with ``Allow``."""
+    body = b"" if status == 204 else json.dumps(
+        {"detail": f"method not allowed here; allowed: {', '.join(methods)}"}).encode()
+    headers = [(b"allow", ", ".join(methods).encode())]
+    if body:
+        headers += [(b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode())]
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
 
 
 async def _refuse(scope: Scope, receive: Receive, send: Send, refusal: Refusal) -> None:

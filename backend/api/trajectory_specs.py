@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, TypeAdapter, ValidationError
 
-from backend.api.fields import StrictBody, number
+from backend.services.fields import StrictBody, number
 from pedestal_core.trajectory import (
     MAX_ACCEL_DEG_S2,
     MAX_DURATION_S,
@@ -107,6 +107,24 @@ def spec_errors(exc: ValidationError) -> list[dict[str, Any]]:
             loc = ["kind"]
         out.append({**e, "loc": ["body", *loc]})
     return out
+
+
+def inline_refs(schema: dict[str, Any]) -> dict[str, Any]:
+    """The JSON schema with its ``$defs`` references written in place (the OpenAPI document
+    has no ``$defs`` at this spot; these models are not recursive)."""
+    defs = schema.get("$defs", {})
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, dict):
+            ref = node.get("$ref", "")
+            if ref.startswith("#/$defs/"):
+                return walk(defs[ref.removeprefix("#/$defs/")])
+            return {k: walk(v) for k, v in node.items() if k != "$defs"}
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    return walk(schema)
 
 
 KINDS = frozenset({"paper-sim", "paper-exp", "sine", "point-to-point", "waypoints", "csv"})

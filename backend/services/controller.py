@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
 from backend.control_loop import warm_up
 from backend.services.excerpt import excerpt
+from backend.services.fields import integer
 from pedestal_core.control import (
     DEFAULT_LUT_SIZE,
     DEFAULT_RATE_LIMIT_DEG_S,
@@ -93,8 +94,8 @@ class ControllerConfig(BaseModel):
 
     mode: Literal["none", "pi", "fpi"]
     inference: Literal["exact", "lut"] = "exact"
-    lut_size: Annotated[int, Strict()] = Field(
-        DEFAULT_LUT_SIZE, ge=2, le=4001, description="grid points per input of the lookup table"
+    lut_size: integer("grid points per input of the lookup table", ge=2, le=4001) = (
+        DEFAULT_LUT_SIZE
     )
     pitch: AxisGainsModel
     azimuth: AxisGainsModel
@@ -160,6 +161,12 @@ def parse_controller_document(body: dict[str, Any]) -> tuple[ControllerConfig, s
     configuration as GET /controller shows it, or a ``pedestal tune`` output file (its
     ``controller`` entry). Returns the configuration and the preset name (None otherwise);
     raises :class:`ControllerDocumentError` with pydantic-shaped errors naming the field."""
+    if "preset" in body and set(body) != {"preset"}:
+        extra = sorted(set(body) - {"preset"})[0]
+        raise ControllerDocumentError(
+            [{"type": "extra_forbidden", "loc": [extra], "input": None,
+              "msg": f"{extra} is not allowed beside preset"}]
+        )
     if set(body) == {"preset"}:
         name = body["preset"]
         if not isinstance(name, str) or name not in PRESETS:
@@ -170,6 +177,13 @@ def parse_controller_document(body: dict[str, Any]) -> tuple[ControllerConfig, s
             )
         return preset_config(name), name
     if isinstance(body.get("controller"), dict):
+        mixed = sorted(set(body) & set(ControllerConfig.model_fields))
+        if mixed:  # a configuration and a tuning file at once: which one was meant?
+            raise ControllerDocumentError(
+                [{"type": "value_error", "loc": [mixed[0]], "input": None,
+                  "msg": f"{mixed[0]} is a configuration field beside a tuning file's "
+                  "controller entry; send one or the other"}]
+            )
         body = body["controller"]  # a Step 4 tuning file, accepted as is
     try:
         return ControllerConfig.model_validate(body), None

@@ -8,7 +8,10 @@ from fastapi import APIRouter, Body
 from fastapi.exceptions import RequestValidationError
 
 from backend.api.deps import CommandsDep
+from backend.api.responses import responses
+from backend.api.trajectory_specs import inline_refs
 from backend.services.controller import (
+    PRESETS,
     ControllerConfig,
     ControllerDocumentError,
     parse_controller_document,
@@ -31,9 +34,26 @@ def _parse(body: dict[str, Any]) -> tuple[ControllerConfig, str | None]:
         ) from None
 
 
-@router.put("/controller")
+def _body_doc() -> dict[str, Any]:
+    """The configuration form as the body's schema; the preset and tuning-file forms are
+    described beside it (schemathesis cannot generate from an anyOf of the two)."""
+    config = inline_refs(ControllerConfig.model_json_schema())
+    for name in ("fis_pitch", "fis_azimuth"):
+        config["properties"][name] = {
+            "type": ["object", "null"],
+            "description": "fuzzy system (pedestal fuzzy describe --json); null: Table II",
+        }
+    presets = ", ".join(sorted(PRESETS))
+    return {"requestBody": {"required": True, "content": {"application/json": {
+        "schema": config}}, "description": "a configuration (as GET returns); also taken: "
+        f'{{"preset": NAME}} with NAME one of {presets}, or a pedestal tune output file (its '
+        "controller entry is used; no configuration field beside it)"}}  # fmt: skip
+
+
+@router.put("/controller", responses=responses(409), openapi_extra=_body_doc())
 async def replace_controller(
-    commands: CommandsDep, body: Annotated[dict[str, Any], Body()]
+    commands: CommandsDep,
+    body: Annotated[dict[str, Any], Body(description="see the request body's schema")],
 ) -> ControllerConfig:
     """Body: a configuration (as GET returns), ``{"preset": NAME}``, or a ``pedestal tune``
     output file. 409 while the pedestal moves."""

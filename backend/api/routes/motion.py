@@ -9,9 +9,10 @@ from __future__ import annotations
 from fastapi import APIRouter, status
 
 from backend.api.deps import CommandsDep
-from backend.api.fields import StrictBody, number
+from backend.api.responses import responses
 from backend.services.commands import MIN_GOTO_RATE_DEG_S
 from backend.services.commands import CommandsAccepted as CommandAccepted
+from backend.services.fields import StrictBody, number
 
 router = APIRouter(tags=["motion"])
 
@@ -46,14 +47,14 @@ class JogRequest(StrictBody):
                                ge=-RATE_DEG_S, le=RATE_DEG_S)  # fmt: skip
 
 
-@router.post("/goto", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/goto", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def goto(body: GotoRequest, commands: CommandsDep) -> CommandAccepted:
     """Move to a pose; preempts a jog, a goto or a trajectory in progress."""
     await commands.goto(body.pitch_deg, body.azimuth_deg, body.max_rate_deg_s, source="rest")
     return CommandAccepted(command="goto", mode=commands.control_loop.mode)
 
 
-@router.post("/jog", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/jog", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def jog(body: JogRequest, commands: CommandsDep) -> CommandAccepted:
     """Move at these rates; stops by itself unless repeated within the dead-man time (0.5 s)."""
     await commands.jog(body.pitch_rate_deg_s, body.azimuth_rate_deg_s, source="rest")
@@ -74,14 +75,14 @@ async def estop(commands: CommandsDep) -> CommandAccepted:
     return CommandAccepted(command="estop", mode=commands.control_loop.mode)
 
 
-@router.post("/reset", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/reset", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def reset(commands: CommandsDep) -> CommandAccepted:
     """Clear a latched estop or fault; the motors stay off (idle)."""
     await commands.reset(source="rest")
     return CommandAccepted(command="reset", mode=commands.control_loop.mode)
 
 
-@router.post("/recover", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/recover", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def recover(commands: CommandsDep) -> CommandAccepted:
     """After an envelope fault only: clear it and move slowly (2 deg/s) back to the nearest
     pose 0.5 deg inside the envelope, then hold; until then only stop and estop are taken.
@@ -90,7 +91,7 @@ async def recover(commands: CommandsDep) -> CommandAccepted:
     return CommandAccepted(command="recover", mode=commands.control_loop.mode)
 
 
-@router.post("/board/zero", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/board/zero", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def zero(body: ZeroRequest, commands: CommandsDep) -> CommandAccepted:
     """Commissioning: the pedestal stands at this known pose; the board's encoder counters are
     set to its slider angles on the next tick. 409 unless the motors are off (mode idle)."""

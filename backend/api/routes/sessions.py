@@ -16,10 +16,11 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 
 from backend.api.deps import RecorderDep
-from backend.api.fields import SQLITE_MAX_INT, StrictBody, integer
+from backend.api.responses import responses
 from backend.recording.export import MEDIA_TYPES, file_name, iso_utc, iter_export
 from backend.recording.recorder import MAX_DECIMATION, MAX_NAME_LENGTH, RecordingConflict
 from backend.recording.store import SessionRecord, SessionStore, StoreUnavailable
+from backend.services.fields import SQLITE_MAX_INT, StrictBody, integer
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
@@ -108,7 +109,7 @@ def _get(store: SessionStore, session_id: int) -> SessionRecord:
     return record
 
 
-@router.get("", response_model=SessionPage)
+@router.get("", response_model=SessionPage, responses=responses(503))
 def list_sessions(
     recorder: RecorderDep,
     offset: Annotated[int, Query(ge=0, le=SQLITE_MAX_INT)] = 0,
@@ -120,7 +121,7 @@ def list_sessions(
     )
 
 
-@router.post("", response_model=SessionPublic, status_code=201)
+@router.post("", response_model=SessionPublic, status_code=201, responses=responses(409, 503))
 async def start_session(body: SessionCreate, recorder: RecorderDep) -> SessionPublic:
     try:
         session_id = await recorder.start_manual(body.name, body.decimation)
@@ -131,12 +132,14 @@ async def start_session(body: SessionCreate, recorder: RecorderDep) -> SessionPu
     return SessionPublic.of(_get(_store(recorder), session_id))
 
 
-@router.get("/{session_id}", response_model=SessionPublic)
+@router.get("/{session_id}", response_model=SessionPublic, responses=responses(404, 503))
 def get_session(session_id: SessionId, recorder: RecorderDep) -> SessionPublic:
     return SessionPublic.of(_get(_store(recorder), session_id))
 
 
-@router.post("/{session_id}/stop", response_model=SessionPublic)
+@router.post(
+    "/{session_id}/stop", response_model=SessionPublic, responses=responses(404, 409, 503)
+)
 async def stop_session(session_id: SessionId, recorder: RecorderDep) -> SessionPublic:
     store = _store(recorder)
     _get(store, session_id)
@@ -149,7 +152,16 @@ async def stop_session(session_id: SessionId, recorder: RecorderDep) -> SessionP
     return SessionPublic.of(record)
 
 
-@router.get("/{session_id}/download")
+@router.get(
+    "/{session_id}/download",
+    response_class=StreamingResponse,
+    responses={
+        200: {"description": "the session as a file (Content-Disposition: attachment)",
+              "content": {"text/csv": {"schema": {"type": "string"}},
+                          "application/json": {"schema": {"type": "object"}}}},
+        **responses(404, 503),
+    },
+)
 def download_session(
     session_id: SessionId,
     recorder: RecorderDep,
@@ -164,7 +176,7 @@ def download_session(
     )
 
 
-@router.delete("/{session_id}", status_code=204)
+@router.delete("/{session_id}", status_code=204, responses=responses(404, 409, 503))
 def delete_session(session_id: SessionId, recorder: RecorderDep) -> Response:
     store = _store(recorder)
     record = _get(store, session_id)

@@ -21,8 +21,9 @@ from fastapi import APIRouter, status
 from pydantic import Field
 
 from backend.api.deps import CommandsDep, SkyDep
-from backend.api.fields import StrictBody, integer, number
+from backend.api.responses import responses
 from backend.services.commands import CommandInvalid
+from backend.services.fields import StrictBody, integer, number
 from backend.services.pointing import MAX_OFFSET_DEG
 from backend.services.tracking import pass_public
 from pedestal_core.orbits import Observer, OrbitError
@@ -57,7 +58,7 @@ class OffsetIn(StrictBody):
 
 
 class SyncIn(StrictBody):
-    pitch_deg: number("the known target's pitch (sky)", ge=-360, le=360)
+    pitch_deg: number("the known target's pitch (sky)", ge=-90, le=90)
     azimuth_deg: number("the known target's azimuth (sky)", ge=-360, le=360)
 
 
@@ -71,7 +72,7 @@ def _observer(body: TrackRequest) -> Observer | None:
         raise CommandInvalid("observer", None, "", message=str(exc)) from exc
 
 
-@router.post("/track", status_code=status.HTTP_202_ACCEPTED)
+@router.post("/track", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     """Predict the next passes and (``start``) track the selected one."""
     tracking = sky.tracking

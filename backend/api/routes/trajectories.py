@@ -17,14 +17,14 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 
 from backend.api.deps import CommandsDep
-from backend.api.trajectory_specs import SPEC_ADAPTER, spec_errors, validate_spec
+from backend.api.responses import responses
+from backend.api.trajectory_specs import SPEC_ADAPTER, inline_refs, spec_errors, validate_spec
 from backend.services.commands import CommandsAccepted, TrajectoryNotFound
 from backend.services.trajectories import TrajectoryInfo
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
 
 MAX_UPLOAD_BYTES = 8 * 1024 * 1024
-_REF = "#/components/schemas/{model}"
 
 
 def _invalid(field: str, value: Any, msg: str) -> RequestValidationError:
@@ -76,7 +76,7 @@ _BODY_DOC: dict[str, Any] = {
         f"as text/csv or text/plain, or a multipart upload with the CSV in field 'file'; at most "
         f"{MAX_UPLOAD_BYTES} bytes",
         "content": {
-            "application/json": {"schema": SPEC_ADAPTER.json_schema(ref_template=_REF)},
+            "application/json": {"schema": inline_refs(SPEC_ADAPTER.json_schema())},
             "text/csv": {"schema": {"type": "string", "maxLength": MAX_UPLOAD_BYTES},
                          "example": _CSV_EXAMPLE},
             "text/plain": {"schema": {"type": "string", "maxLength": MAX_UPLOAD_BYTES},
@@ -90,7 +90,14 @@ _BODY_DOC: dict[str, Any] = {
 }
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, openapi_extra=_BODY_DOC)
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    openapi_extra=_BODY_DOC,
+    responses={422: {"description": "the spec or CSV is refused: field, time, axis, value, "
+                     "limit", "content": {"application/json": {"schema": {
+                         "$ref": "#/components/schemas/HTTPValidationError"}}}}},
+)
 async def create_trajectory(request: Request, commands: CommandsDep) -> TrajectoryInfo:
     """Check a trajectory and keep it; returns its id, duration and a preview of the path."""
     return await commands.create_trajectory(await _spec_from_request(request))
@@ -99,7 +106,7 @@ async def create_trajectory(request: Request, commands: CommandsDep) -> Trajecto
 TrajectoryId = Annotated[str, Path(max_length=64, description="as POST /trajectories gave it")]
 
 
-@router.get("/{trajectory_id}", responses={404: {"description": "no trajectory with this id"}})
+@router.get("/{trajectory_id}", responses=responses(404))
 async def read_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) -> TrajectoryInfo:
     """The trajectory with its status (ready, approach, running, completed, stopped)."""
     try:
@@ -111,8 +118,7 @@ async def read_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) ->
 @router.post(
     "/{trajectory_id}/start",
     status_code=status.HTTP_202_ACCEPTED,
-    responses={404: {"description": "no trajectory with this id"},
-               409: {"description": "refused in estop, fault or another trajectory"}},
+    responses=responses(404, 409),
 )
 async def start_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) -> CommandsAccepted:
     """Approach the first pose, then run; preempts a jog or goto; 409 in estop or fault."""

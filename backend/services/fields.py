@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict
 
 SQLITE_MAX_INT = 2**63 - 1
 """Largest integer SQLite stores: ids and offsets above it are refused with a 422."""
@@ -26,9 +26,19 @@ def number(description: str, *, ge: float, le: float, **field: Any) -> Any:
     ]
 
 
+def _whole(value: Any) -> Any:
+    """JSON Schema counts ``94.0`` as an integer; a string or a boolean is not one."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
 def integer(description: str, *, ge: int, le: int, **field: Any) -> Any:
-    """A strict JSON integer in [ge, le] (not ``1.0``, not ``"1"``, not ``true``)."""
-    return Annotated[int, Strict(), Field(ge=ge, le=le, description=description, **field)]
+    """A JSON integer in [ge, le] (``3`` or ``3.0``; not ``3.5``, ``"3"`` or ``true``)."""
+    return Annotated[
+        int, Strict(), Field(ge=ge, le=le, description=description, **field),
+        BeforeValidator(_whole),
+    ]
 
 
 class StrictBody(BaseModel):

@@ -1,0 +1,57 @@
+"""The OpenAPI schema tells the limits of *this* console: the request models carry outer
+bounds (+-360 deg, 100 deg/s) that hold for any configuration; the schema served at
+/openapi.json narrows them to the envelope and the rate limits the console runs with (its
+geometry file, ``max_rate_deg_s``), so that a schema-valid request is one the console takes
+(unless the mode forbids it now: 409)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI
+
+from backend.console import Console
+from backend.services.commands import MIN_GOTO_RATE_DEG_S
+
+
+def _bound(schema: dict[str, Any], model: str, field: str, low: float, high: float) -> None:
+    props = schema.get("components", {}).get("schemas", {}).get(model, {}).get("properties", {})
+    prop = props.get(field)
+    if prop is None:
+        return
+    for target in (prop, *prop.get("anyOf", ())):
+        if target.get("type") in ("number", "integer"):
+            target["minimum"], target["maximum"] = low, high
+
+
+def _narrow(schema: dict[str, Any], console: Console) -> None:
+    env = console.geometry.envelope
+    rate = console.commands.limits.max_rate_deg_s
+    for model in ("GotoRequest", "ZeroRequest"):
+        _bound(schema, model, "pitch_deg", env.pitch_min_deg, env.pitch_max_deg)
+        _bound(schema, model, "azimuth_deg", env.azimuth_min_deg, env.azimuth_max_deg)
+    _bound(schema, "GotoRequest", "max_rate_deg_s", MIN_GOTO_RATE_DEG_S, rate)
+    for field in ("pitch_rate_deg_s", "azimuth_rate_deg_s"):
+        _bound(schema, "JogRequest", field, -rate, rate)
+    settings = console.settings
+    if settings.observer_latitude_deg is None or settings.observer_longitude_deg is None:
+        track = schema.get("components", {}).get("schemas", {}).get("TrackRequest", {})
+        observer = track.get("properties", {}).get("observer")
+        if observer is not None:  # no configured observer: the request must name one
+            track["properties"]["observer"] = {"$ref": "#/components/schemas/ObserverIn",
+                                               "description": "required: none is configured"}
+            track.setdefault("required", []).append("observer")
+
+
+def install_openapi(app: FastAPI, console: Console) -> None:
+    """Serve the schema with this console's limits (built once, on first request)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = build()
+            _narrow(schema, console)
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
