@@ -42,9 +42,9 @@ _DEG = math.pi / 180.0
 CHECK_STEP_S = 0.01
 """The check samples every trajectory at least this often, over its whole duration."""
 _CHECK_CHUNK = 200_000
-MAX_DURATION_S = 6 * 3600.0
-"""Longest trajectory taken (6 h; a satellite pass lasts minutes): a check of 2.16 million
-samples at :data:`CHECK_STEP_S` takes about a second, in a worker thread."""
+MAX_DURATION_S = 2 * 3600.0
+"""Longest trajectory taken (2 h; a satellite pass lasts minutes, Eq. 22's period is 210 s):
+its check samples 720,000 times at :data:`CHECK_STEP_S` (about 0.1 s), in a worker thread."""
 MAX_OMEGA_RAD_S = 10.0
 """Fastest sinusoid (period 0.63 s, 63 check samples per period)."""
 MAX_WAYPOINTS = 100_000

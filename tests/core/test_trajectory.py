@@ -199,7 +199,7 @@ def test_csv_spec_builds_waypoints():
     [
         ({"kind": "spiral"}, "kind = 'spiral' is not one of"),
         ({"kind": "paper-sim", "speed": 2}, "speed = 'given' is not a field of paper-sim"),
-        ({"kind": "paper-sim", "duration_s": -5.0}, "duration_s = -5 is outside [0.01, 21600]"),
+        ({"kind": "paper-sim", "duration_s": -5.0}, "duration_s = -5 is outside [0.01, 7200]"),
         ({"kind": "paper-sim", "duration_s": 1e308}, "duration_s = 1e+308 is outside"),
         ({"kind": "paper-sim", "duration_s": 10**400}, "duration_s = <a huge int> is not a finite"),
         ({"kind": "paper-sim", "duration_s": "5"}, "duration_s = '5' is not a number"),
