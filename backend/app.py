@@ -30,6 +30,7 @@ from backend.api.security import DoorGuard, policy_for
 from backend.boards import make_board
 from backend.console import Component, Console
 from backend.control_loop import ControlLoop
+from backend.doors import BodyLimit
 from backend.logs import event
 from backend.recording.component import run_recorder
 from backend.services.commands import CommandService
@@ -189,6 +190,7 @@ def create_app(
     install_openapi(app, console)
     app.include_router(api_router, prefix=API_PREFIX)
     _mount_frontend(app, settings.static_dir)
+    app.add_middleware(BodyLimit)  # every route's body bounded before it is read
     app.add_middleware(DoorGuard, policy=policy_for(settings))
     return app
 

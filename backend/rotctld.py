@@ -5,6 +5,10 @@ client and ``rotctl -m 2`` point the pedestal with no change (protocol in
 * asyncio TCP server (default 127.0.0.1:4533), any number of clients at once; every command
   goes through the :class:`~backend.services.commands.CommandService` (source ``rotctld``),
   the same path as REST.
+* At most :data:`~backend.doors.MAX_ROTCTLD_CLIENTS` clients: one more closes the client
+  quiet longest; a client silent for :data:`~backend.doors.ROTCTLD_IDLE_TIMEOUT_S` is closed.
+  Pipelined lines are answered :data:`~backend.doors.ROTCTLD_LINES_PER_TURN` at a time, then
+  the client's task yields to the event loop (a 200,000-line write cannot hold it).
 * Each line gets exactly one reply, written with one ``write`` (Gpredict reads it with one
   recv); an unknown command gets ``RPRT -11``.
 * ``P`` answers at once (the move goes on in the loop); an azimuth of 0..360 is mapped onto the
@@ -28,6 +32,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+from backend.doors import MAX_ROTCTLD_CLIENTS, ROTCTLD_IDLE_TIMEOUT_S, ROTCTLD_LINES_PER_TURN
 from backend.rotctld_protocol import (
     QUIT,
     ArgumentError,
@@ -90,6 +95,10 @@ class RotctldServer:
         self.config = config or RotctldConfig()
         self._server: asyncio.base_events.Server | None = None
         self._clients: set[asyncio.Task[None]] = set()
+        self._last_line_s: dict[asyncio.Task[None], float] = {}
+        self.max_clients = MAX_ROTCTLD_CLIENTS
+        self.idle_timeout_s = ROTCTLD_IDLE_TIMEOUT_S
+        self.evicted = 0
         self._jog_task: asyncio.Task[None] | None = None
         self._jog_owner: object | None = None
         self._move_speed = DEFAULT_MOVE_SPEED
@@ -135,16 +144,37 @@ class RotctldServer:
                 await asyncio.wait_for(self._server.wait_closed(), 2.0)
             self._server = None
 
+    def _admit(self, task: asyncio.Task[None]) -> None:
+        """Count ``task`` in; beyond :attr:`max_clients`, the client quiet longest goes."""
+        loop = asyncio.get_running_loop()
+        if len(self._clients) >= self.max_clients:
+            oldest = min(self._clients, key=lambda t: self._last_line_s.get(t, 0.0))
+            self.evicted += 1
+            if self.evicted & (self.evicted - 1) == 0:  # 1st, 2nd, 4th, ...: a flood logs little
+                log.warning("rotctld: %d clients, the most allowed; closed the one quiet "
+                            "longest (%d so far)", len(self._clients), self.evicted)
+            oldest.cancel()
+            self._clients.discard(oldest)
+        self._clients.add(task)
+        self._last_line_s[task] = loop.time()
+
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         task = asyncio.current_task()
         assert task is not None
-        self._clients.add(task)
+        self._admit(task)
         peer = writer.get_extra_info("peername")
         log.info("rotctld client %s connected", peer)
+        loop = asyncio.get_running_loop()
+        answered = 0
         try:
             while True:
                 try:
-                    raw = await reader.readuntil(b"\n")
+                    async with asyncio.timeout(self.idle_timeout_s):
+                        raw = await reader.readuntil(b"\n")
+                except TimeoutError:
+                    log.info("rotctld client %s silent for %g s: closed", peer,
+                             self.idle_timeout_s)
+                    break
                 except asyncio.IncompleteReadError as exc:
                     raw = exc.partial  # last line without newline, then EOF
                     if not raw.strip():
@@ -153,20 +183,26 @@ class RotctldServer:
                     writer.write(b"RPRT -8\n")
                     await writer.drain()
                     break
+                self._last_line_s[task] = loop.time()
                 request = parse_line(raw.decode("utf-8", errors="replace"))
                 if request is QUIT:
                     break
-                if request is None:
-                    continue
-                reply = await self.handle(request, owner=task)
-                writer.write(reply)
-                await writer.drain()
+                if request is not None:
+                    reply = await self.handle(request, owner=task)
+                    writer.write(reply)
+                    await writer.drain()
                 if raw and not raw.endswith(b"\n"):
                     break
+                answered += 1
+                if answered >= ROTCTLD_LINES_PER_TURN:
+                    # a pipeline's next lines are already buffered: readuntil would not yield
+                    answered = 0
+                    await asyncio.sleep(0)
         except (ConnectionError, asyncio.CancelledError):
             pass
         finally:
             self._clients.discard(task)
+            self._last_line_s.pop(task, None)
             if self._jog_owner is task:
                 await self._cancel_jog(stop=True)
             writer.close()

@@ -1,9 +1,11 @@
 """Runs the app under uvicorn on an event loop whose timers are precise to microseconds.
 
 asyncio's default selector on Linux (epoll) rounds every timeout up to a whole millisecond,
-so a 5 ms control period would wake up to 1 ms late at random; ``select()`` takes a timeout
-in microseconds, so :func:`new_event_loop` uses :class:`selectors.SelectSelector` (the service
-watches a few dozen sockets at most, far below select's 1024-descriptor limit). See
+so a 5 ms control period would wake up to 1 ms late at random, and ``select()`` (precise)
+cannot watch descriptors beyond 1023 (about 1,020 open sockets crashed the service): so
+:func:`new_event_loop` uses :class:`backend.timer_selector.PreciseEpollSelector` (epoll, its
+timeouts ended by a ``timerfd``). Every door is bounded (:mod:`backend.doors`): connections
+per door with idle timeouts, request head and body sizes, WebSocket message size. See
 benchmarks/bench_service.py for the measured period error.
 """
 
@@ -12,7 +14,6 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
-import selectors
 import sys
 import time
 from collections.abc import Callable
@@ -20,7 +21,15 @@ from collections.abc import Callable
 import uvicorn
 
 from backend.app import create_app
+from backend.doors import (
+    HTTP_IDLE_TIMEOUT_S,
+    WS_MAX_MESSAGE_BYTES,
+    DoorStats,
+    bounded_http_protocol,
+    raise_open_file_limit,
+)
 from backend.settings import Settings
+from backend.timer_selector import PreciseEpollSelector
 
 log = logging.getLogger(__name__)
 
@@ -31,10 +40,12 @@ event loop's thread gets it back; CPython's default, 5 ms, is a whole control pe
 
 
 def new_event_loop() -> asyncio.AbstractEventLoop:
-    """An asyncio loop with microsecond timer resolution (see the module docstring); also
-    shortens the GIL switch interval (:data:`GIL_SWITCH_INTERVAL_S`) for the process."""
+    """An asyncio loop with microsecond timer resolution and no descriptor limit (see the
+    module docstring); also shortens the GIL switch interval (:data:`GIL_SWITCH_INTERVAL_S`)
+    and raises the open-file limit for the process."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    return asyncio.SelectorEventLoop(selectors.SelectSelector())
+    raise_open_file_limit()
+    return asyncio.SelectorEventLoop(PreciseEpollSelector())
 
 
 class ConsoleServer(uvicorn.Server):
@@ -46,6 +57,7 @@ class ConsoleServer(uvicorn.Server):
         super().__init__(config)
         self._on_started = on_started
         self.base_url = ""
+        self.http_door: DoorStats = config.http.stats  # type: ignore[union-attr]
 
     async def startup(self, sockets: list | None = None) -> None:  # type: ignore[override]
         await super().startup(sockets)
@@ -82,6 +94,9 @@ def make_server(
         # telemetry frames are ~1 kB of JSON on loopback or a LAN: compressing each one for
         # each of 20 clients cost more CPU than the rest of the service (measured, bench_service)
         ws_per_message_deflate=False,
+        ws_max_size=WS_MAX_MESSAGE_BYTES,
+        http=bounded_http_protocol(),
+        timeout_keep_alive=int(HTTP_IDLE_TIMEOUT_S),
         lifespan="on",
     )
     return ConsoleServer(config, on_started)

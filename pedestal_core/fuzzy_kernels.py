@@ -517,9 +517,11 @@ def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     return fis_infer(fis, x_e, x_ec, method, int(fis[4]))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def fill_lut(fis: np.ndarray, n: int, out: np.ndarray) -> None:
-    """Exact inference on the universe's n x n grid into ``out[2, n, n]`` (``[o, i_e, i_ec]``)."""
+    """Exact inference on the universe's n x n grid into ``out[2, n, n]`` (``[o, i_e, i_ec]``).
+    Releases the GIL (``nogil``): the service builds tables in a worker thread beside its
+    event loop."""
     k = int(fis[0])
     lo = fis[1]
     hi = fis[2]

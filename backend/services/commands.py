@@ -27,6 +27,7 @@ set_controller      refused while moving (jog, goto, trajectory); takes effect n
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
 from collections.abc import Callable
@@ -124,6 +125,7 @@ class CommandService:
         self.goto_rate_deg_s = goto_rate_deg_s
         self.max_rate_deg_s = limits.max_rate_deg_s
         self._on_command = on_command
+        self._controller_lock = asyncio.Lock()
         self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
         self.telemetry = TelemetryHub(loop)
         self.snapshots.trajectory_names = self.trajectories.name_of
@@ -296,13 +298,19 @@ class CommandService:
     ) -> None:
         """Replace the outer loop; refused while moving (a gain change mid-motion bumps)."""
         self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
-        try:
-            controller = self._controller.replace(config, preset)
-        except ValueError as exc:
-            raise CommandInvalid("controller", config.mode, f"is refused: {exc}") from exc
-        self._log("set_controller", source, mode=config.mode, preset=preset)
-        self._loop.set_controller(controller)
-        self._snapshots.invalidate()
+        async with self._controller_lock:
+            try:
+                # a lookup table takes up to ~1 s to build: in a worker thread (the kernel
+                # releases the GIL), never on the event loop the control loop runs on
+                controller = await asyncio.to_thread(self._controller.prepare, config)
+            except ValueError as exc:
+                raise CommandInvalid("controller", config.mode, f"is refused: {exc}") from exc
+            # moved meanwhile?
+            self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
+            self._controller.adopt(controller, preset)
+            self._log("set_controller", source, mode=config.mode, preset=preset)
+            self._loop.set_controller(controller)
+            self._snapshots.invalidate()
 
     def reset_loop_stats(self, *, source: str) -> None:
         """Restart the period statistics and the overrun count (nothing moves)."""

@@ -30,6 +30,9 @@ from pedestal_core.control import (
 from pedestal_core.geometry import Geometry
 
 DEFAULT_PRESET = "table-iii"
+MAX_LUT_SIZE = 601
+"""The API's bound on ``lut_size`` (the core takes up to 4001): the table is built by exact
+inference on lut_size^2 points, about 1 s at 601 on one core, 7.8 s at 1500."""
 
 
 GAIN_LIMITS: dict[str, tuple[float, float]] = {
@@ -94,7 +97,7 @@ class ControllerConfig(BaseModel):
 
     mode: Literal["none", "pi", "fpi"]
     inference: Literal["exact", "lut"] = "exact"
-    lut_size: integer("grid points per input of the lookup table", ge=2, le=4001) = (
+    lut_size: integer("grid points per input of the lookup table", ge=2, le=MAX_LUT_SIZE) = (
         DEFAULT_LUT_SIZE
     )
     pitch: AxisGainsModel
@@ -134,13 +137,23 @@ class ControllerService:
 
     def replace(self, config: ControllerConfig, preset: str | None = None) -> DualLoopController:
         """Adopt ``config`` (checked by the core first) and return its controller."""
-        core = config.to_core()
-        controller = DualLoopController(core)
-        warm_up(controller)
-        self._core = core
-        self.config = ControllerConfig.from_core(core)
-        self.preset = preset
+        controller = self.prepare(config)
+        self.adopt(controller, preset)
         return controller
+
+    @staticmethod
+    def prepare(config: ControllerConfig) -> DualLoopController:
+        """The controller for ``config``, built and compile-warmed but not adopted: the slow
+        half (a lookup table, numba), safe to run in a worker thread."""
+        controller = DualLoopController(config.to_core())
+        warm_up(controller)
+        return controller
+
+    def adopt(self, controller: DualLoopController, preset: str | None = None) -> None:
+        """Make ``controller``'s configuration the one in force (what GET /controller shows)."""
+        self._core = controller.config
+        self.config = ControllerConfig.from_core(controller.config)
+        self.preset = preset
 
 
 def preset_config(name: str) -> ControllerConfig:

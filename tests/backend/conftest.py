@@ -46,6 +46,8 @@ class RunningConsole:
     """The app in this process: ``app.state.<component>`` for tests that look inside."""
     clock: Callable[[], float] = time.time
     """The service's UTC clock (what a test pinned, or the wall clock)."""
+    server: ConsoleServer | None = None
+    """The uvicorn server (its doors' statistics: ``server.http_door``)."""
 
     @property
     def api(self) -> str:
@@ -91,7 +93,7 @@ def run_console(
         raise RuntimeError(f"console server did not start: {errors or 'timeout'}")
     try:
         yield RunningConsole(base_url=server.base_url, settings=config, app=server.config.app,
-                             clock=server.config.app.state.console.clock)
+                             clock=server.config.app.state.console.clock, server=server)
     finally:
         server.should_exit = True
         thread.join(30)

@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 from fastapi import APIRouter, status
@@ -80,8 +81,10 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     start_unix_s = tracking.now_unix_s() if body.from_unix_s is None else body.from_unix_s
     # judged before predicting: a set far past its limit predicts nothing worth listing
     tracking.element_age(satellite, start_unix_s, accept_stale=body.accept_stale)
-    passes = tracking.passes(satellite, hours=body.hours,
-                             min_elevation_deg=body.min_elevation_deg, from_unix_s=start_unix_s)
+    # up to 240 h of prediction (~0.3 s): in a worker thread, off the event loop
+    passes = await asyncio.to_thread(
+        tracking.passes, satellite, hours=body.hours,
+        min_elevation_deg=body.min_elevation_deg, from_unix_s=start_unix_s)
     if body.pass_index >= len(passes):
         raise CommandInvalid(
             "pass_index", body.pass_index,

@@ -8,7 +8,9 @@ Server -> client: ``{"type": "state", ...}`` frames at ``rate_hz`` (query parame
 A slow client never slows the loop: frames are paced by the loop's ticks through
 :class:`backend.services.telemetry.TelemetryHub`, each the newest snapshot (its JSON encoded
 once per tick for all clients); a client that cannot keep up skips frames, one stuck for
-``STALL_LIMIT_S`` is dropped. A client that closes changes nothing in the motion (a jog it
+``STALL_LIMIT_S`` is dropped. A client may send :data:`backend.doors.WS_MESSAGES_PER_S`
+commands a second (an estop is always handled); beyond it they are dropped with a 429 error
+at most once a second. A client that closes changes nothing in the motion (a jog it
 started still stops by its dead-man).
 """
 
@@ -24,6 +26,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import CommandsDep
 from backend.api.security import WS_SUBPROTOCOL
+from backend.doors import WS_MESSAGES_PER_TURN, MessageRate
 from backend.services.commands import CommandInvalid, CommandRejected, CommandService
 from backend.services.excerpt import excerpt
 
@@ -142,24 +145,58 @@ async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
             await websocket.close()
 
 
+def _over_rate(message: Any, rate: MessageRate, now_s: float) -> dict[str, Any] | None:
+    """None when ``message`` may be handled (an estop always may); else the refusal to send,
+    or ``{}`` to drop it silently (the client was told within the last second)."""
+    if isinstance(message, dict) and message.get("type") == "estop":
+        return None
+    if rate.allow(now_s):
+        return None
+    if not rate.should_tell(now_s):
+        return {}
+    return {"type": "error", "status": 429, "detail":
+            f"more than {rate.rate_per_s:g} messages/s: {rate.dropped} dropped so far "
+            "(an estop is never dropped)"}  # fmt: skip
+
+
 async def _receive(telemetry: _Telemetry) -> None:
-    """Answer the client's commands until it disconnects."""
+    """Answer the client's commands until it disconnects (at most :class:`MessageRate`'s)."""
+    rate = MessageRate()
+    clock = asyncio.get_running_loop().time
+    taken = 0
     with contextlib.suppress(WebSocketDisconnect):
         while True:
+            taken += 1
+            if taken % WS_MESSAGES_PER_TURN == 0:
+                await asyncio.sleep(0)  # queued frames are taken without waiting: yield
             message = await telemetry.ws.receive()
             if message["type"] == "websocket.disconnect":
                 return
-            await telemetry.reply(await _answer(message, telemetry))
+            reply = await _answer(message, telemetry, rate, clock())
+            if reply:
+                await telemetry.reply(reply)
 
 
-async def _answer(message: dict[str, Any], telemetry: _Telemetry) -> dict[str, Any]:
+async def _answer(
+    message: dict[str, Any], telemetry: _Telemetry, rate: MessageRate, now_s: float
+) -> dict[str, Any]:
     """The reply to one client frame: an ack, or an error that quotes a short excerpt of the
-    frame (never the frame itself: a 4 MB frame gets a 200-byte reply)."""
+    frame (never the frame itself: a 4 MB frame gets a 200-byte reply); ``{}`` for a frame
+    over the client's rate that is dropped without a word."""
     text = message.get("text")
+    parsed: Any = None
+    if text is not None:
+        try:
+            parsed = json.loads(text)
+        except (RecursionError, ValueError):  # answered below, once within the rate
+            parsed = None
+    refusal = _over_rate(parsed, rate, now_s)
+    if refusal is not None:
+        return refusal
     if text is None:
         return _error(422, "frames must be JSON text, not binary")
     try:
-        parsed = json.loads(text)
+        parsed = json.loads(text) if parsed is None else parsed  # again only for the error
     except json.JSONDecodeError as exc:
         return _error(422, f"not JSON ({exc.msg} at char {exc.pos}): {excerpt(text)}")
     except (RecursionError, ValueError) as exc:  # nesting too deep, a 5000-digit integer

@@ -1,0 +1,306 @@
+"""Every door of the service bounded (backend/doors.py): each attack of issue 16 run on the real
+server with real sockets, asserting the outcome: the process lives, an estop sent during the
+attack takes effect within 2 control periods counted by the loop's own ticks, and no fault.
+
+The CPU-heavy attackers (the WebSocket flood, the rotctld pipeline) run as their own process
+(tests/backend/attackers.py), so that they do not share the test process's GIL with the
+in-process server; waits are bounds against hanging (wait_for), never timing assertions.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from backend.doors import MAX_BODY_BYTES, MAX_HEAD_BYTES, MAX_HTTP_CONNECTIONS, MAX_ROTCTLD_CLIENTS
+from backend.services.controller import MAX_LUT_SIZE
+from tests.backend.conftest import RunningConsole, wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+TLE = (REPO / "tests" / "data" / "iss.tle").read_text()
+LONDON = {"latitude_deg": 51.5, "longitude_deg": -0.13, "height_m": 20.0}
+ESTOP_WITHIN_TICKS = 2
+
+
+def _address(c: RunningConsole) -> tuple[str, int]:
+    host, port = c.base_url.removeprefix("http://").rsplit(":", 1)
+    return host, int(port)
+
+
+def _request(c: RunningConsole, head: str, body: bytes = b"") -> socket.socket:
+    """A fresh connection with one request written on it."""
+    sock = socket.create_connection(_address(c), timeout=30)
+    sock.sendall(head.encode() + b"\r\n" + body)
+    return sock
+
+
+def _response(sock: socket.socket) -> tuple[int, bytes]:
+    """Status and body of one response (``connection: close`` or content-length)."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        chunk = sock.recv(65536)
+        if not chunk:
+            break
+        data += chunk
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = next((int(line.split(b":")[1]) for line in head.split(b"\r\n")
+                   if line.lower().startswith(b"content-length:")), None)  # fmt: skip
+    while length is not None and len(body) < length:
+        chunk = sock.recv(65536)
+        if not chunk:
+            break
+        body += chunk
+    return int(head.split(b" ")[1]), body
+
+
+class Ticks:
+    """The loop's own tick samples (tick number, mode, faults) from a tick listener."""
+
+    def __init__(self, c: RunningConsole) -> None:
+        self.loop = c.app.state.console.control_loop
+        self.samples: collections.deque[tuple[int, str, tuple[str, ...]]] = collections.deque(
+            maxlen=200_000
+        )
+        self.remove = self.loop.add_tick_listener(
+            lambda s: self.samples.append((s.tick, s.mode, s.faults))
+        )
+
+    def estop_lag(self, c: RunningConsole) -> int:
+        """Ticks from the REST estop written on a fresh connection to the first tick that
+        sends estop to the board."""
+        sent = self.loop.ticks
+        sock = _request(c, "POST /api/v1/estop HTTP/1.1\r\nHost: t\r\nContent-Length: 0\r\n")
+        with sock:
+            first = wait_for(lambda: next(
+                (t for t, mode, _ in list(self.samples) if mode == "estop" and t >= sent), None))
+            assert _response(sock)[0] == 202
+        return first - sent
+
+    def faults(self) -> set[str]:
+        return {f for _, _, faults in list(self.samples) for f in faults}
+
+
+def _moving(c: RunningConsole) -> None:
+    """A slow goto in progress, as during a real pass."""
+    with c.client() as http:
+        http.post("/reset")
+        assert http.post("/goto", json={"pitch_deg": 70, "azimuth_deg": 20,
+                                        "max_rate_deg_s": 5}).status_code == 202
+        wait_for(lambda: http.get("/state").json()["mode"] == "goto")
+
+
+def _alive_and_latched(c: RunningConsole, ticks: Ticks) -> None:
+    with c.client() as http:
+        assert http.get("/health").status_code == 200
+        state = http.get("/state").json()
+    assert state["mode"] == "estop"
+    assert state["faults"] == [] and not ticks.faults()
+
+
+@pytest.fixture
+def door(console: RunningConsole) -> tuple[RunningConsole, Ticks]:
+    ticks = Ticks(console)
+    _moving(console)
+    yield console, ticks
+    ticks.remove()
+
+
+def test_1100_idle_connections_per_door_crash_nothing_and_an_estop_gets_through(door):
+    c, ticks = door
+    rotctld = c.app.state.sky.rotctld
+    stats = c.server.http_door
+    socks: list[socket.socket] = []
+    try:
+        # descriptors beyond select()'s 1024 on both ends: the old selector crashed here
+        for _ in range(1100):
+            socks.append(socket.create_connection(_address(c), timeout=30))
+        for _ in range(1100):
+            socks.append(socket.create_connection(("127.0.0.1", rotctld.port), timeout=30))
+        wait_for(lambda: stats.evicted + stats.refused >= 1100 - MAX_HTTP_CONNECTIONS, 120)
+        wait_for(lambda: rotctld.evicted >= 1100 - MAX_ROTCTLD_CLIENTS, 120)
+        assert len(c.server.server_state.connections) <= MAX_HTTP_CONNECTIONS
+        assert rotctld.client_count <= MAX_ROTCTLD_CLIENTS
+        # a fresh connection still gets in (the connection idle longest makes room)
+        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        with socket.create_connection(("127.0.0.1", rotctld.port), timeout=30) as rot:
+            rot.sendall(b"p\n")
+            assert rot.recv(100).count(b"\n") == 2  # rotctld answers a newcomer too
+        _alive_and_latched(c, ticks)
+    finally:
+        for s in socks:
+            s.close()
+
+
+def test_idle_connections_are_closed_at_each_door(console):
+    rotctld = console.app.state.sky.rotctld
+    rotctld.idle_timeout_s = 0.3
+    console.server.config.http.idle_timeout_s = 0.3
+    with (socket.create_connection(_address(console), timeout=30) as http_sock,
+          socket.create_connection(("127.0.0.1", rotctld.port), timeout=30) as rot_sock):
+        assert http_sock.recv(10) == b""  # closed by the server, having sent nothing
+        assert rot_sock.recv(10) == b""
+    assert console.server.http_door.idle_closed >= 1
+    # half a request head then silence: closed too (no slowloris)
+    with _request(console, "GET /api/v1/state HTTP/1.1\r\nHost: t") as slow:
+        assert slow.recv(10) == b""
+
+
+def test_a_request_head_beyond_its_limit_is_refused_with_431(console):
+    filler = "X-Filler: " + "a" * 1000 + "\r\n"
+    head = "GET /api/v1/state HTTP/1.1\r\nHost: t\r\n" + filler * (MAX_HEAD_BYTES // 1000 + 2)
+    with _request(console, head) as sock:
+        status, body = _response(sock)
+    assert status == 431 and str(MAX_HEAD_BYTES) in body.decode()
+
+
+def test_a_2_mb_body_is_refused_before_it_is_read(door):
+    c, ticks = door
+    size = 2 * 1024 * 1024
+    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\n"
+            f"Content-Length: {size}\r\n")  # fmt: skip
+    with _request(c, head) as sock:  # only the head is sent: the answer may not wait for more
+        status, body = _response(sock)
+    assert status == 413
+    detail = json.loads(body)["detail"][0]
+    assert detail["loc"] == ["body"] and detail["ctx"]["limit_bytes"] == MAX_BODY_BYTES
+    assert detail["input"] == size and str(MAX_BODY_BYTES) in detail["msg"]
+    assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+    _alive_and_latched(c, ticks)
+
+
+def test_a_1_gb_streamed_body_is_cut_at_the_limit_and_an_estop_meanwhile_acts(door):
+    c, ticks = door
+    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\n"
+            "Transfer-Encoding: chunked\r\n")  # fmt: skip
+    sock = _request(c, head)
+    chunk = b"%x\r\n%s\r\n" % (65536, b" " * 65536)
+    sent = [0]
+    lag: list[int] = []
+
+    def send() -> None:
+        try:
+            for i in range(1024 * 1024 * 1024 // 65536):
+                sock.sendall(chunk)
+                sent[0] += 65536
+                if i == 4:  # the body is streaming in: the operator hits the estop
+                    threading.Thread(target=lambda: lag.append(ticks.estop_lag(c))).start()
+        except OSError:
+            pass  # the server closed the connection after its 413
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    with sock:
+        status, body = _response(sock)
+        sender.join(60)
+    assert status == 413 and json.loads(body)["detail"][0]["ctx"]["limit_bytes"] == MAX_BODY_BYTES
+    assert sent[0] < 64 * 1024 * 1024  # cut at the limit, not read to the end
+    wait_for(lambda: lag)
+    assert lag[0] <= ESTOP_WITHIN_TICKS
+    _alive_and_latched(c, ticks)
+
+
+def test_a_body_within_its_limit_is_still_read(console):
+    with console.client() as http:
+        padded = '{"pitch_deg": 50, "azimuth_deg": 0' + " " * 500_000 + "}"
+        reply = http.post("/goto", content=padded, headers={"content-type": "application/json"})
+    assert reply.status_code == 202
+
+
+def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(door):
+    c, ticks = door
+    rotctld = c.app.state.sky.rotctld
+    lines = 200_000
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.backend.attackers", "rotctld-pipeline", "127.0.0.1",
+         str(rotctld.port), str(lines)], cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        wait_for(lambda: rotctld.client_count >= 1 or proc.poll() is not None, 60)
+        assert proc.poll() is None, "the pipeline ended before the estop: the test proves nothing"
+        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert json.loads(out) == {"lines": lines, "replies": lines}  # every line answered
+    _alive_and_latched(c, ticks)
+
+
+def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(door):
+    c, ticks = door
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.backend.attackers", "ws-flood", c.ws_url, "5", "4000"],
+        cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        wait_for(lambda: any(m == "jog" for _, m, _ in list(ticks.samples))
+                 or proc.poll() is not None, 60)  # fmt: skip
+        assert proc.poll() is None, "the flood ended before the estop: the test proves nothing"
+        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    counts = json.loads(out)
+    assert counts["sent"] == 5 * 4000
+    assert counts["refused_429"] >= 1  # told it is over its rate
+    assert counts["acks"] + counts["errors"] < counts["sent"]  # the excess was dropped
+    _alive_and_latched(c, ticks)
+
+
+def _controller_body(http: httpx.Client, lut_size: int) -> dict[str, Any]:
+    body = http.get("/controller").json()
+    return {**body, "inference": "lut", "lut_size": lut_size}
+
+
+def test_a_lookup_table_beyond_its_bound_is_a_422_naming_lut_size(console):
+    with console.client() as http:
+        reply = http.put("/controller", json=_controller_body(http, MAX_LUT_SIZE + 899))
+    assert reply.status_code == 422
+    error = reply.json()["detail"][0]
+    assert error["loc"][-1] == "lut_size" and str(MAX_LUT_SIZE) in error["msg"]
+
+
+def test_a_lookup_table_is_built_off_the_event_loop_while_an_estop_acts(console):
+    ticks = Ticks(console)
+    order: list[str] = []
+    with httpx.Client(base_url=console.api, timeout=120) as http:
+        body = _controller_body(http, MAX_LUT_SIZE)
+
+        def put() -> None:
+            reply = http.put("/controller", json=body)
+            order.append(f"put {reply.status_code}")
+
+        builder = threading.Thread(target=put)
+        builder.start()
+        wait_for(lambda: any(t.name.startswith("asyncio_") for t in threading.enumerate()))
+        lag = ticks.estop_lag(console)
+        order.append("estop")
+        builder.join(120)
+        assert http.get("/controller").json()["lut_size"] == MAX_LUT_SIZE
+    assert order == ["estop", "put 200"], "the table was built before the estop: proves nothing"
+    assert lag <= ESTOP_WITHIN_TICKS
+    _alive_and_latched(console, ticks)
+    ticks.remove()
+
+
+def test_a_240_h_prediction_runs_off_the_event_loop_and_beyond_it_is_a_422(door):
+    c, ticks = door
+    with httpx.Client(base_url=c.api, timeout=120) as http:
+        too_far = http.post("/track", json={"tle": TLE, "observer": LONDON, "hours": 241,
+                                            "start": False})  # fmt: skip
+        assert too_far.status_code == 422 and too_far.json()["detail"][0]["loc"][-1] == "hours"
+        replies: list[httpx.Response] = []
+        predictor = threading.Thread(target=lambda: replies.append(http.post(
+            "/track", json={"tle": TLE, "observer": LONDON, "hours": 240, "start": False})))
+        predictor.start()
+        lag = ticks.estop_lag(c)
+        predictor.join(120)
+    assert replies[0].status_code == 202 and len(replies[0].json()["passes"]) > 20
+    assert lag <= ESTOP_WITHIN_TICKS
+    _alive_and_latched(c, ticks)
