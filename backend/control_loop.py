@@ -5,8 +5,8 @@ Per tick (paper Fig. 6, the dual loop, with the board closing the inner speed lo
 1. ``board.exchange`` sends the previous tick's speed references and reads the sliders,
 2. forward kinematics (Eq. 10, ``check_limits=False`` so an overshoot is reported, not raised;
    through the simulator's table inside the envelope, see :meth:`ControlLoop._forward`),
-3. the reference moves one period (goto/jog/stop ramps from :mod:`pedestal_core.setpoint`,
-   or a trajectory's ``sample``),
+3. the reference moves one period (:meth:`pedestal_core.modes.ModeMachine.step`: goto/jog/stop
+   ramps from :mod:`pedestal_core.setpoint`, or a trajectory's ``sample``),
 4. the outer attitude controller (none | PI | FPI, Eqs. 16-17) per axis on the error, added to
    the reference rate,
 5. the inverse Jacobian (Eq. 14) maps the attitude rates to slider speed references.
@@ -19,26 +19,11 @@ hand the sample on (e.g. ``queue.put_nowait``).
 Everything here runs on the service's event loop thread; commands arrive through
 :class:`backend.services.commands.CommandService` only, between ticks, so no locks are needed.
 
-Modes and what each command does to a motion in progress:
-
-========== ================================================================================
-idle       motors off (enabled=False), no reference. Start-up, and after ``reset``.
-jog        reference rates ramp (at ``accel_deg_s2``) to the jog rates; braking before the
-           envelope; the dead-man (``jog_deadman_s``) turns an unrefreshed jog into a stop.
-goto       reference heads for the goal at ``max_rate_deg_s`` / ``accel_deg_s2``; preempts
-           jog, goto, hold and a trajectory without a step in reference position or rate.
-trajectory approach (a goto to the first pose) then the trajectory's own clock; at its end
-           the loop holds its last pose.
-hold       reference rates ramp to zero (a ``stop`` decelerates within limits) and the
-           reference then stays put; the outer controller holds it.
-estop      motors cut on the next tick (estop=True to the board), latched until ``reset``.
-fault      a lost link, unreachable slider pair or a pose beyond the envelope margin: motors
-           off, latched until ``reset``; ``faults`` says why.
-recover    the operator's way out of an envelope fault (:meth:`ControlLoop.recover`): a slow
-           move (``RECOVER_RATE_DEG_S``) to the nearest pose inside the envelope, then hold.
-           Nothing else is taken meanwhile (estop and stop are); moving further out than at
-           the start (by ``RECOVER_SLACK_DEG``) faults again.
-========== ================================================================================
+The modes (idle, jog, goto, trajectory, hold, estop, fault) and the reference generation
+are the pure, clock-free :class:`pedestal_core.modes.ModeMachine` (its docstring has the
+table of what each command does); :class:`ControlLoop` is the shell around it: the clock,
+the board, the kinematics (a lost link, an unreachable slider pair or a pose beyond the
+envelope margin latch ``fault``), the outer controller and the tick listeners.
 """
 
 from __future__ import annotations
@@ -49,7 +34,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Protocol
 
 import numpy as np
 
@@ -58,8 +42,15 @@ from backend.logs import event
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward
+from pedestal_core.modes import (
+    Envelope,
+    MachineLimits,
+    Mode,
+    ModeChanged,
+    ModeMachine,
+    Trajectory,
+)
 from pedestal_core.plant import table_lookup
-from pedestal_core.setpoint import AxisSetpoint, toward_position, toward_rate
 from pedestal_core.simulate import KinematicsTable
 
 log = logging.getLogger(__name__)
@@ -76,19 +67,7 @@ RECOVER_SLACK_DEG = 0.5
 """During recovery the pose may stray this much further out than where it started."""
 ENVELOPE_FAULT_PREFIX = "envelope: "
 
-APPROACH_TOLERANCE_DEG = 0.1
-"""A trajectory's clock starts once the measured pose is this close to its first pose..."""
-APPROACH_SETTLE_LIMIT_S = 2.0
-"""...or this long after the approach ramp arrived, whichever comes first."""
-
-
-class Trajectory(Protocol):
-    """What the loop needs of a :mod:`pedestal_core.trajectory` trajectory."""
-
-    @property
-    def duration_s(self) -> float: ...
-
-    def sample(self, t_s: float) -> tuple[float, float, float, float]: ...
+ESTOP = BoardCommand(False, 0.0, 0.0, estop=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,7 +181,10 @@ def warm_up(controller: DualLoopController) -> None:
 
 
 class ControlLoop:
-    """Runs the dual loop on a board at ``rate_hz``; see the module docstring for the modes."""
+    """Runs the dual loop on a board at ``rate_hz``: a thin shell around the board and the
+    pure :class:`pedestal_core.modes.ModeMachine` (modes and reference generation, see the
+    module docstring); the shell owns the clock, the kinematics, the outer controller, the
+    board command and the tick listeners."""
 
     def __init__(
         self,
@@ -225,12 +207,16 @@ class ControlLoop:
         self.max_slider_speed_deg_s = max_slider_speed_deg_s
         self.approach_rate_deg_s = approach_rate_deg_s
         """Attitude rate of a trajectory's approach to its first pose (the goto rate)."""
+        env = geometry.envelope
+        self.machine = ModeMachine(MachineLimits(
+            Envelope(env.pitch_min_deg, env.pitch_max_deg, env.azimuth_min_deg,
+                     env.azimuth_max_deg),
+            accel_deg_s2=accel_deg_s2, jog_deadman_s=jog_deadman_s,
+            approach_rate_deg_s=approach_rate_deg_s))  # fmt: skip
         self.stats = PeriodStats(self.period_s)
         self.ticks = 0
         self.overruns = 0
-        self._mode = "idle"
         self._zero_request: tuple[float, float] | None = None
-        self.faults: list[str] = []
         self.latest: TickSample | None = None
         self._controller = controller
         self._listeners: list[TickListener] = []
@@ -238,21 +224,6 @@ class ControlLoop:
         self._t0 = 0.0
         self._last_start = 0.0
         self._command: BoardCommand = DISABLED
-        # reference state
-        self._pitch = AxisSetpoint(0.0)
-        self._azimuth = AxisSetpoint(0.0)
-        self._has_reference = False
-        self._goal: tuple[float, float] | None = None
-        self._goal_rate_deg_s = 0.0
-        self._recover_limit_deg = 0.0
-        self._jog_rates = (0.0, 0.0)
-        self._jog_refreshed_s = 0.0
-        self._trajectory: Trajectory | None = None
-        self._trajectory_id: str | None = None
-        self._trajectory_phase = "running"
-        self._trajectory_t0 = 0.0
-        self._approach_arrived_s: float | None = None
-        self._measured: tuple[float, float] = (math.nan, math.nan)
         self._k = 0.5
         self._kin = KinematicsTable.build(geometry)
         x0, dx = self._kin.pitch_rad[0], self._kin.pitch_rad[1]
@@ -264,18 +235,19 @@ class ControlLoop:
 
     # ---- lifecycle -------------------------------------------------------------------
 
+    @property
+    def mode(self) -> Mode:
+        """idle, jog, goto, trajectory, hold, estop or fault (:class:`Mode`, a str)."""
+        return self.machine.mode
 
     @property
-    def mode(self) -> str:
-        """idle, jog, goto, trajectory, hold, recover, estop or fault."""
-        return self._mode
+    def faults(self) -> list[str]:
+        return self.machine.faults
 
-    @mode.setter
-    def mode(self, value: str) -> None:
-        if value != self._mode:
-            log.info("mode %s -> %s", self._mode, value,
-                     extra=event("mode", mode=value, previous=self._mode))  # fmt: skip
-            self._mode = value
+    @property
+    def _measured(self) -> tuple[float, float]:
+        return self.machine.measured
+
     async def start(self) -> None:
         """Compile-warm the controller, open the board, read the pose, start the task."""
         warm_up(self._controller)
@@ -322,55 +294,42 @@ class ControlLoop:
     def now_s(self) -> float:
         return time.perf_counter() - self._t0
 
-    def _take_reference_from_measured(self) -> None:
-        if not self._has_reference:
-            pitch, azimuth = self._measured
-            self._pitch = AxisSetpoint(pitch)
-            self._azimuth = AxisSetpoint(azimuth)
-            self._has_reference = True
+    def _settle(self) -> None:
+        """After a command or a tick: reset the outer loop when a new reference was taken
+        from the measured pose, log mode changes, report trajectory ends."""
+        machine = self.machine
+        if machine.reference_taken:
+            machine.reference_taken = False
             self._controller.reset()
+        for ev in machine.take_events():
+            if isinstance(ev, ModeChanged):
+                mode, previous = ev.mode.value, ev.previous.value
+                log.info("mode %s -> %s", previous, mode,
+                         extra=event("mode", mode=mode, previous=previous))  # fmt: skip
+            elif self.on_trajectory_end is not None:
+                self.on_trajectory_end(ev.trajectory_id, ev.how, ev.elapsed_s)
 
     @property
     def controller_mode(self) -> str:
         return self._controller.config.mode
 
-    def _clear_trajectory(self) -> None:
-        """Forget the trajectory; one still running is reported as stopped (preempted)."""
-        progress = self.trajectory_progress()
-        if progress is not None and progress[1] != "done" and self.on_trajectory_end:
-            self.on_trajectory_end(progress[0], "stopped", progress[2])
-        self._trajectory = None
-        self._trajectory_id = None
-        self._approach_arrived_s = None
-
     def goto(self, pitch_deg: float, azimuth_deg: float, rate_deg_s: float) -> None:
-        self._take_reference_from_measured()
-        self._clear_trajectory()
-        self._goal = (pitch_deg, azimuth_deg)
-        self._goal_rate_deg_s = rate_deg_s
-        self.mode = "goto"
+        self.machine.goto(pitch_deg, azimuth_deg, rate_deg_s, self.now_s())
+        self._settle()
 
     def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float) -> None:
-        self._take_reference_from_measured()
-        self._goal = None
-        self._jog_rates = (pitch_rate_deg_s, azimuth_rate_deg_s)
-        self._jog_refreshed_s = self.now_s()
-        self.mode = "jog"
+        self.machine.jog(pitch_rate_deg_s, azimuth_rate_deg_s, self.now_s())
+        self._settle()
 
     def stop(self) -> None:
-        """Decelerate within limits and hold (only from a motion: jog, goto, trajectory,
-        recover)."""
-        if self.mode in ("jog", "goto", "trajectory", "recover"):
-            self._goal = None
-            self._clear_trajectory()
-            self.mode = "hold"
+        """Decelerate within limits and hold (only from a motion: jog, goto, trajectory)."""
+        self.machine.stop(self.now_s())
+        self._settle()
 
     def estop(self) -> None:
-        self.mode = "estop"
-        self._has_reference = False
-        self._goal = None
-        self._clear_trajectory()
-        self._command = BoardCommand(False, 0.0, 0.0, estop=True)
+        self.machine.estop(self.now_s())
+        self._command = ESTOP
+        self._settle()
 
     def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> None:
         """Have the board's encoder counters read these rail angles from the next tick on
@@ -379,23 +338,19 @@ class ControlLoop:
 
     def reset(self) -> None:
         """Clear a latched estop or fault: motors off, idle."""
-        if self.mode in ("estop", "fault"):
-            self.faults = []
-            self.mode = "idle"
-            self._has_reference = False
+        if self.mode in (Mode.ESTOP, Mode.FAULT):
+            self.machine.reset()
             self._command = DISABLED
+            self._settle()
 
     def outside_envelope_deg(self) -> float:
         """How far the measured pose is outside the envelope (0 inside), the larger axis."""
-        env = self.geometry.envelope
-        p, a = self._measured
-        return max(env.pitch_min_deg - p, p - env.pitch_max_deg,
-                   env.azimuth_min_deg - a, a - env.azimuth_max_deg, 0.0)  # fmt: skip
+        return self.machine.outside_envelope_deg()
 
     def envelope_fault_only(self) -> bool:
         """In fault, for the pose beyond the envelope margin only (not a link or kinematics
         fault), with a measured pose to start from."""
-        return (self.mode == "fault" and bool(self.faults)
+        return (self.mode == Mode.FAULT and bool(self.faults)
                 and all(f.startswith(ENVELOPE_FAULT_PREFIX) for f in self.faults)
                 and all(math.isfinite(x) for x in self._measured))  # fmt: skip
 
@@ -403,27 +358,13 @@ class ControlLoop:
         """After an envelope fault: clear it and move slowly back to the nearest pose
         :data:`RECOVER_INSET_DEG` inside the envelope (the caller checks
         :meth:`envelope_fault_only`)."""
-        env = self.geometry.envelope
-        inset = RECOVER_INSET_DEG
-        p, a = self._measured
-        self.faults = []
-        self._take_reference_from_measured()
-        self._clear_trajectory()
-        self._goal = (min(max(p, env.pitch_min_deg + inset), env.pitch_max_deg - inset),
-                      min(max(a, env.azimuth_min_deg + inset), env.azimuth_max_deg - inset))
-        self._goal_rate_deg_s = RECOVER_RATE_DEG_S
-        self._recover_limit_deg = self.outside_envelope_deg() + RECOVER_SLACK_DEG
-        self.mode = "recover"
+        self.machine.recover(self.now_s(), inset_deg=RECOVER_INSET_DEG,
+                             rate_deg_s=RECOVER_RATE_DEG_S, slack_deg=RECOVER_SLACK_DEG)
+        self._settle()
 
     def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
-        self._take_reference_from_measured()
-        self._goal = None
-        self._clear_trajectory()
-        self._trajectory = trajectory
-        self._trajectory_id = trajectory_id
-        self._trajectory_phase = "approach"
-        self._approach_arrived_s = None
-        self.mode = "trajectory"
+        self.machine.start_trajectory(trajectory, trajectory_id, self.now_s())
+        self._settle()
 
     def set_controller(self, controller: DualLoopController) -> None:
         """Swap the outer loop (takes effect on the next tick, integrators at zero)."""
@@ -432,14 +373,8 @@ class ControlLoop:
 
     def trajectory_progress(self) -> tuple[str, str, float, float] | None:
         """(id, phase, elapsed_s, duration_s) of the running trajectory, or None."""
-        if self._trajectory is None or self._trajectory_id is None:
-            return None
-        elapsed = 0.0
-        if self._trajectory_phase == "running":
-            elapsed = min(self.now_s() - self._trajectory_t0, self._trajectory.duration_s)
-        elif self._trajectory_phase == "done":
-            elapsed = self._trajectory.duration_s
-        return self._trajectory_id, self._trajectory_phase, elapsed, self._trajectory.duration_s
+        p = self.machine.progress(self.now_s())
+        return None if p is None else (p.trajectory_id, p.phase, p.elapsed_s, p.duration_s)
 
     def reset_stats(self) -> None:
         """Restart the period statistics and the overrun count."""
@@ -448,7 +383,7 @@ class ControlLoop:
 
     @property
     def goal(self) -> tuple[float, float] | None:
-        return self._goal
+        return self.machine.goal
 
     # ---- the periodic task -----------------------------------------------------------
 
@@ -515,15 +450,15 @@ class ControlLoop:
         try:
             pitch, azimuth, self._k = self._forward(fb.theta1_deg, fb.theta2_deg)
         except KinematicsError as exc:
-            self._measured = (math.nan, math.nan)
+            self.machine.observe(math.nan, math.nan)
             self._fault(f"kinematics: {exc}")
             return
-        self._measured = (pitch, azimuth)
+        self.machine.observe(pitch, azimuth)
         env = self.geometry.envelope
-        p, a = self._measured
+        p, a = pitch, azimuth
         m = ENVELOPE_MARGIN_DEG
-        if self.mode == "recover":
-            if self.outside_envelope_deg() > self._recover_limit_deg:
+        if self.mode == Mode.RECOVER:
+            if self.machine.outside_envelope_deg() > self.machine.recover_limit_deg:
                 self._fault(f"{ENVELOPE_FAULT_PREFIX}the pose moved further out during the "
                             f"recovery (pitch {p:.2f}, azimuth {a:.2f} deg)")  # fmt: skip
         elif not env.pitch_min_deg - m <= p <= env.pitch_max_deg + m:
@@ -538,126 +473,54 @@ class ControlLoop:
             )
 
     def _fault(self, reason: str) -> None:
-        if self.mode == "estop":
-            if reason not in self.faults:
-                self.faults.append(reason)
-            return
-        if self.mode != "fault":
+        if self.machine.fault(reason, self.now_s()):
             log.error("control loop fault: %s", reason, extra=event("fault", reason=reason))
-        self.mode = "fault"
-        self._has_reference = False
-        self._goal = None
-        self._clear_trajectory()
-        if reason not in self.faults:
-            self.faults.append(reason)
-
-    def _advance_reference(self, t_s: float, dt: float) -> None:
-        env = self.geometry.envelope
-        a_max = self.accel_deg_s2
-        if self.mode in ("goto", "recover") and self._goal is not None:
-            v = self._goal_rate_deg_s
-            done_p = toward_position(self._pitch, self._goal[0], v, a_max, dt)
-            done_a = toward_position(self._azimuth, self._goal[1], v, a_max, dt)
-            if done_p and done_a and (self.mode == "goto" or self.outside_envelope_deg() == 0):
-                self.mode = "hold"
-                self._goal = None
-        elif self.mode == "jog":
-            if t_s - self._jog_refreshed_s > self.jog_deadman_s:
-                self.mode = "hold"  # dead-man: an unrefreshed jog stops by itself
-            else:
-                pr, ar = self._jog_rates
-                toward_rate(
-                    self._pitch, pr, a_max, dt, env.pitch_min_deg, env.pitch_max_deg
-                )
-                toward_rate(
-                    self._azimuth, ar, a_max, dt, env.azimuth_min_deg, env.azimuth_max_deg
-                )
-        elif self.mode == "trajectory" and self._trajectory is not None:
-            self._advance_trajectory(t_s, dt)
-        if self.mode == "hold":
-            toward_rate(self._pitch, 0.0, a_max, dt, env.pitch_min_deg, env.pitch_max_deg)
-            toward_rate(
-                self._azimuth, 0.0, a_max, dt, env.azimuth_min_deg, env.azimuth_max_deg
-            )
-
-    def _advance_trajectory(self, t_s: float, dt: float) -> None:
-        traj = self._trajectory
-        assert traj is not None
-        if self._trajectory_phase == "approach":
-            p0, a0, _, _ = traj.sample(0.0)
-            v = self.approach_rate_deg_s
-            done_p = toward_position(self._pitch, p0, v, self.accel_deg_s2, dt)
-            done_a = toward_position(self._azimuth, a0, v, self.accel_deg_s2, dt)
-            if not (done_p and done_a):
-                return
-            if self._approach_arrived_s is None:
-                self._approach_arrived_s = t_s
-            mp, ma = self._measured
-            close = max(abs(mp - p0), abs(ma - a0)) <= APPROACH_TOLERANCE_DEG
-            if close or t_s - self._approach_arrived_s >= APPROACH_SETTLE_LIMIT_S:
-                self._trajectory_phase = "running"
-                self._trajectory_t0 = t_s
-            return
-        elapsed = t_s - self._trajectory_t0
-        if elapsed >= traj.duration_s:
-            p, a, _, _ = traj.sample(traj.duration_s)
-            self._pitch.pos, self._pitch.vel = p, 0.0
-            self._azimuth.pos, self._azimuth.vel = a, 0.0
-            self._trajectory_phase = "done"
-            self.mode = "hold"
-            if self.on_trajectory_end and self._trajectory_id is not None:
-                self.on_trajectory_end(self._trajectory_id, "completed", traj.duration_s)
-            return
-        p, a, pr, ar = traj.sample(elapsed)
-        self._pitch.pos, self._pitch.vel = p, pr
-        self._azimuth.pos, self._azimuth.vel = a, ar
+        self._settle()
 
     def _control(self, t_s: float, fb: BoardFeedback) -> BoardCommand:
-        if self.mode == "estop":
-            return BoardCommand(False, 0.0, 0.0, estop=True)
-        if self.mode in ("idle", "fault") or not self._has_reference:
-            return DISABLED
-        dt = self.period_s
-        self._advance_reference(t_s, dt)
-        if self.mode not in ("jog", "goto", "trajectory", "hold", "recover"):
+        if self.mode == Mode.ESTOP:
+            return ESTOP
+        ref = self.machine.step(t_s, self.period_s)
+        self._settle()
+        if ref is None:
             return DISABLED
         pitch, azimuth = self._measured
-        k = self._k
         # Fig. 6 outer loop + Eq. 14 (inverse Jacobian) -> slider speed references
         s1, s2 = self._controller.step(
-            pitch_ref_deg=self._pitch.pos,
-            azimuth_ref_deg=self._azimuth.pos,
-            pitch_rate_ref_deg_s=self._pitch.vel,
-            azimuth_rate_ref_deg_s=self._azimuth.vel,
+            pitch_ref_deg=ref.pitch_deg,
+            azimuth_ref_deg=ref.azimuth_deg,
+            pitch_rate_ref_deg_s=ref.pitch_rate_deg_s,
+            azimuth_rate_ref_deg_s=ref.azimuth_rate_deg_s,
             pitch_deg=pitch,
             azimuth_deg=azimuth,
-            dtheta_dphi=k,
-            dt_s=dt,
+            dtheta_dphi=self._k,
+            dt_s=self.period_s,
         )
         limit = self.max_slider_speed_deg_s
         return BoardCommand(True, min(max(s1, -limit), limit), min(max(s2, -limit), limit))
 
     def _publish(self, t_s: float, period_s: float, fb: BoardFeedback | None) -> None:
-        pitch, azimuth = self._measured
-        has_ref = self._has_reference and self.mode not in ("idle", "estop", "fault")
+        machine = self.machine
+        pitch, azimuth = machine.measured
+        has_ref = machine.motors_on
         nan = math.nan
-        rp = self._pitch.pos if has_ref else nan
-        ra = self._azimuth.pos if has_ref else nan
+        rp = machine.pitch.pos if has_ref else nan
+        ra = machine.azimuth.pos if has_ref else nan
         progress = self.trajectory_progress()
         cmd = self._command
         sample = TickSample(
             tick=self.ticks,
             t_s=t_s,
             period_s=period_s,
-            mode=self.mode,
+            mode=self.mode.value,
             pitch_deg=pitch,
             azimuth_deg=azimuth,
             theta1_deg=fb.theta1_deg if fb else nan,
             theta2_deg=fb.theta2_deg if fb else nan,
             ref_pitch_deg=rp,
             ref_azimuth_deg=ra,
-            ref_pitch_rate_deg_s=self._pitch.vel if has_ref else nan,
-            ref_azimuth_rate_deg_s=self._azimuth.vel if has_ref else nan,
+            ref_pitch_rate_deg_s=machine.pitch.vel if has_ref else nan,
+            ref_azimuth_rate_deg_s=machine.azimuth.vel if has_ref else nan,
             error_pitch_deg=rp - pitch,
             error_azimuth_deg=ra - azimuth,
             speed1_deg_s=fb.speed1_deg_s if fb else nan,
@@ -668,7 +531,7 @@ class ControlLoop:
             voltage2_v=fb.voltage2_v if fb else nan,
             current1_a=fb.current1_a if fb else nan,
             current2_a=fb.current2_a if fb else nan,
-            faults=tuple(self.faults),
+            faults=tuple(machine.faults),
             trajectory_id=progress[0] if progress else None,
             trajectory_elapsed_s=progress[2] if progress else nan,
         )
