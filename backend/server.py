@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +29,7 @@ from backend.doors import (
     bounded_http_protocol,
     raise_open_file_limit,
 )
+from backend.logs import event
 from backend.settings import Settings
 from backend.timer_selector import PreciseEpollSelector
 
@@ -37,6 +39,33 @@ log = logging.getLogger(__name__)
 GIL_SWITCH_INTERVAL_S = 0.0005
 """How long another Python thread (the session writer, viser) may hold the GIL before the
 event loop's thread gets it back; CPython's default, 5 ms, is a whole control period."""
+
+
+SERVICE_NICE = -10
+"""The nice level the service asks for (``CAP_SYS_NICE``, granted in docker/compose.yaml)."""
+
+
+def raise_priority(nice: int = SERVICE_NICE) -> str:
+    """Ask for a raised scheduling priority where the system allows it; say which we got.
+
+    The service's one process holds the control loop beside its HTTP, WebSocket and rotctld
+    work, so it does not take ``SCHED_FIFO`` by itself (a flood of requests would then hold a
+    core at real-time priority): ``chrt -f 20 pedestal serve`` gives that when wanted (the
+    README's timing section measures both)."""
+    policy = os.sched_getscheduler(0)
+    if policy in (os.SCHED_FIFO, os.SCHED_RR):
+        got = f"real-time ({'SCHED_FIFO' if policy == os.SCHED_FIFO else 'SCHED_RR'}, "
+        got += f"priority {os.sched_getparam(0).sched_priority})"
+    else:
+        current = os.getpriority(os.PRIO_PROCESS, 0)
+        if current > nice:
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, nice)
+            except OSError as exc:
+                log.info("could not raise the priority to nice %d (%s)", nice, exc.strerror)
+        got = f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"
+    log.info("scheduling: %s", got, extra=event("scheduling", scheduling=got))
+    return got
 
 
 def new_event_loop() -> asyncio.AbstractEventLoop:
@@ -105,6 +134,7 @@ def make_server(
 def serve(settings: Settings, *, on_started: Callable[[str], None] | None = None) -> int:
     """Serve until interrupted (Ctrl-C / SIGTERM stop the loop and switch the motors off)."""
     server = make_server(settings, on_started=on_started)
+    raise_priority()
     loop = new_event_loop()
     asyncio.set_event_loop(loop)
     try:

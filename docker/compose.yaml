@@ -25,6 +25,13 @@ services:
       - "8080:8080"
     volumes:
       - pedestal-data:/data
+    # the service raises its priority (nice -10) when allowed; `chrt -f 20` (SCHED_FIFO, see
+    # the README's timing section) needs the real-time limit as well
+    cap_add:
+      - SYS_NICE
+    ulimits:
+      rtprio: 50
+      nofile: 65536
     # devices:
     #   - /dev/ttyUSB0:/dev/ttyUSB0
     healthcheck:

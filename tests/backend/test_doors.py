@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import collections
 import json
+import os
+import selectors
 import socket
 import subprocess
 import sys
@@ -20,9 +22,19 @@ from typing import Any
 
 import httpx
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from backend.doors import MAX_BODY_BYTES, MAX_HEAD_BYTES, MAX_HTTP_CONNECTIONS, MAX_ROTCTLD_CLIENTS
+from backend.doors import (
+    MAX_BODY_BYTES,
+    MAX_HEAD_BYTES,
+    MAX_HTTP_CONNECTIONS,
+    MAX_ROTCTLD_CLIENTS,
+    MessageRate,
+    raise_open_file_limit,
+)
 from backend.services.controller import MAX_LUT_SIZE
+from backend.timer_selector import PreciseEpollSelector
 from tests.backend.conftest import RunningConsole, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
@@ -304,3 +316,34 @@ def test_a_240_h_prediction_runs_off_the_event_loop_and_beyond_it_is_a_422(door)
     assert replies[0].status_code == 202 and len(replies[0].json()["passes"]) > 20
     assert lag <= ESTOP_WITHIN_TICKS
     _alive_and_latched(c, ticks)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.0, 0.2), min_size=1, max_size=300))
+def test_the_message_rate_never_lets_more_than_burst_plus_rate_times_elapsed(gaps):
+    rate = MessageRate(rate_per_s=50.0, burst=10)
+    t, allowed = 0.0, 0
+    for gap in gaps:
+        t += gap
+        allowed += rate.allow(t)
+    assert allowed <= 10 + 50.0 * t + 1e-9
+    assert allowed + rate.dropped == len(gaps)
+
+
+def test_the_precise_selector_watches_descriptors_beyond_select_s_1024():
+    raise_open_file_limit()
+    a, b = socket.socketpair()
+    high = os.dup2(a.fileno(), 1500)
+    selector = PreciseEpollSelector()
+    try:
+        assert selector.precise
+        selector.register(high, selectors.EVENT_READ, "high")
+        assert selector.select(0.002) == []  # the timer ends the wait; nothing is ready
+        b.sendall(b"x")
+        ready = selector.select(1.0)
+        assert [(key.data, events) for key, events in ready] == [("high", selectors.EVENT_READ)]
+    finally:
+        selector.close()
+        os.close(high)
+        a.close()
+        b.close()

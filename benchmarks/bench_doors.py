@@ -1,0 +1,258 @@
+"""The control loop and the estop under each attack of issue 16, against the same service
+idle in the same run (the baseline): loop period p50/p99/max and error p99, overruns, and the
+estop's latency.
+
+The service runs as its own process (``pedestal serve``, simulated board, rotctld on, no
+viser); the attacks come from this process and from attacker processes
+(tests/backend/attackers.py). Each scenario is a window of ``BENCH_DOORS_S`` seconds
+(default 10) in which the loop statistics are restarted, the attack runs, and
+``ESTOP_PROBES`` times a goto is started and then stopped by ``POST /estop`` on a fresh
+connection. The estop's latency is bounded by its REST round trip plus one period (the estop
+is applied to the loop before the reply is written; the board gets it on the next tick), and
+is given in control periods. ``BENCH_SERVICE_PREFIX="chrt -f 20"`` runs the service at a real-time
+priority, as for bench_service.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+
+from benchmarks.bench_service import REST_RATE_HZ, WS_CLIENTS, _rest_client, _ws_client
+from benchmarks.console_process import console_process
+from benchmarks.timing import row
+
+WINDOW_S = float(os.environ.get("BENCH_DOORS_S", "10"))
+ESTOP_PROBES = 8
+REPO = Path(__file__).resolve().parents[1]
+TLE = (REPO / "tests" / "data" / "iss.tle").read_text()
+
+
+def _host_port(api: str) -> tuple[str, int]:
+    host, port = api.removeprefix("http://").split("/")[0].rsplit(":", 1)
+    return host, int(port)
+
+
+def _raw_post(api: str, path: str) -> float:
+    """POST with an empty body on a fresh connection; seconds to the reply's first byte."""
+    start = time.perf_counter()
+    with socket.create_connection(_host_port(api), timeout=30) as sock:
+        sock.sendall(f"POST /api/v1{path} HTTP/1.1\r\nHost: b\r\nContent-Length: 0\r\n"
+                     "Connection: close\r\n\r\n".encode())  # fmt: skip
+        sock.recv(1024)
+    return time.perf_counter() - start
+
+
+def _estop_probe(api: str, http: httpx.Client, k: int) -> float:
+    """A goto, then the estop on a fresh connection: seconds to its reply."""
+    http.post("/reset")
+    http.post("/goto", json={"pitch_deg": 60 + 10 * (k % 2), "azimuth_deg": 0,
+                             "max_rate_deg_s": 5})  # fmt: skip
+    time.sleep(0.3)
+    return _raw_post(api, "/estop")
+
+
+# ---- the attacks: context managers that run while the window is measured --------------
+
+
+@contextmanager
+def _attacker(*args: str):
+    proc = subprocess.Popen([sys.executable, "-m", "tests.backend.attackers", *args], cwd=REPO,
+                            stdout=subprocess.DEVNULL)  # fmt: skip
+    try:
+        yield
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+@contextmanager
+def _idle_connections(api: str, rotctld_port: int):
+    socks = [socket.create_connection(_host_port(api)) for _ in range(1100)]
+    socks += [socket.create_connection(("127.0.0.1", rotctld_port)) for _ in range(1100)]
+    try:
+        yield
+    finally:
+        for s in socks:
+            s.close()
+
+
+@contextmanager
+def _repeat(fn: Callable[[], Any]):
+    """``fn`` over and over in a thread for the whole window."""
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set():
+            try:
+                fn()
+            except (OSError, httpx.HTTPError):
+                pass
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(30)
+
+
+def _post_2mb(api: str) -> None:
+    with socket.create_connection(_host_port(api), timeout=30) as sock:
+        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: b\r\nContent-Type: application/json"
+                     b"\r\nContent-Length: 2097152\r\n\r\n" + b"[" + b"0," * 65536)  # fmt: skip
+        sock.recv(4096)
+
+
+def _post_1gb(api: str) -> None:
+    with socket.create_connection(_host_port(api), timeout=30) as sock:
+        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: b\r\nTransfer-Encoding: chunked\r\n"
+                     b"Content-Type: application/json\r\n\r\n")  # fmt: skip
+        chunk = b"%x\r\n%s\r\n" % (1 << 16, b" " * (1 << 16))
+        try:
+            for _ in range(1 << 14):  # 1 GB
+                sock.sendall(chunk)
+        except OSError:
+            pass  # cut by the server's 413
+
+
+def _lut_build(http: httpx.Client) -> None:
+    body = {**http.get("/controller").json(), "inference": "lut", "lut_size": 601}
+    http.put("/controller", json=body, timeout=60)
+    http.put("/controller", json={"preset": "table-iii"}, timeout=60)
+
+
+def _prediction(http: httpx.Client) -> None:
+    http.post("/track", json={"tle": TLE, "hours": 240, "start": False,
+                              "observer": {"latitude_deg": 51.5, "longitude_deg": 0.0}},
+              timeout=60)  # fmt: skip
+
+
+@contextmanager
+def _busy_processes():
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+def _scenarios(api: str, rotctld_port: int, http: httpx.Client
+               ) -> list[tuple[str, Callable[[], AbstractContextManager[Any]]]]:  # fmt: skip
+    ws = api.replace("http", "ws", 1) + "/ws"
+    return [
+        ("idle (baseline)", nullcontext),
+        (f"{WS_CLIENTS} WS + {REST_RATE_HZ} req/s", lambda: _load(api)),
+        ("rotctld pipeline, 200,000 lines x many",
+         lambda: _attacker("rotctld-pipeline", "127.0.0.1", str(rotctld_port), "2000000")),
+        ("WebSocket jog flood, 5 clients", lambda: _attacker("ws-flood", ws, "5", "10000000")),
+        ("2 MB bodies, back to back", lambda: _repeat(lambda: _post_2mb(api))),
+        ("1 GB streamed bodies, back to back", lambda: _repeat(lambda: _post_1gb(api))),
+        ("lookup-table builds (601), back to back", lambda: _repeat(lambda: _lut_build(http))),
+        ("240 h predictions, back to back", lambda: _repeat(lambda: _prediction(http))),
+        ("two busy processes beside it", _busy_processes),
+        # last: the service before issue 16 died here (select()'s 1024 descriptors)
+        ("1,100 idle connections per door", lambda: _idle_connections(api, rotctld_port)),
+    ]
+
+
+@contextmanager
+def _load(api: str):
+    """bench_service's load: 20 WebSocket clients at 50 Hz and 100 REST requests/s."""
+    stop_flag = threading.Event()
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        counts = [0] * WS_CLIENTS
+        async with httpx.AsyncClient(base_url=api, timeout=10.0) as client:
+            tasks = [asyncio.create_task(_ws_client(api.replace("http", "ws", 1) + "/ws",
+                                                    stop, counts, i))
+                     for i in range(WS_CLIENTS)]  # fmt: skip
+            tasks.append(asyncio.create_task(_rest_client(client, stop, [], ["/state", "/health"])))
+            while not stop_flag.is_set():
+                await asyncio.sleep(0.1)
+            stop.set()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
+    thread = threading.Thread(target=lambda: asyncio.run(main()), daemon=True)
+    thread.start()
+    time.sleep(1.0)
+    try:
+        yield
+    finally:
+        stop_flag.set()
+        thread.join(30)
+
+
+def _window(api: str, http: httpx.Client, attack) -> dict[str, Any]:
+    with attack():
+        time.sleep(0.5)
+        http.post("/loop/stats/reset")
+        probes = []
+        t_end = time.monotonic() + WINDOW_S
+        for k in range(ESTOP_PROBES):
+            probes.append(_estop_probe(api, http, k))
+            time.sleep(max(0.0, (t_end - time.monotonic()) / (ESTOP_PROBES - k) - 0.3))
+        state = http.get("/state").json()
+        http.post("/reset")
+    return {"loop": state["loop"], "faults": state["faults"], "probes": probes}
+
+
+def run() -> None:
+    prefix = os.environ.get("BENCH_SERVICE_PREFIX", "").split()
+    with console_process("--no-viser", "--rotctld-port", "0", prefix=prefix) as (proc, api), \
+            httpx.Client(base_url=api, timeout=30.0) as http:  # fmt: skip
+        rotctld_port = http.get("/rotctld").json()["port"]
+        print(f"   window {WINDOW_S:g} s per scenario, {ESTOP_PROBES} estops in each; "
+              f"service {' '.join(prefix) or 'at normal priority'}; targets: alive, estop "
+              "p99 <= 2 periods, period error p99 < 0.5 ms", flush=True)
+        base: dict[str, Any] | None = None
+        for name, attack in _scenarios(api, rotctld_port, http):
+            try:
+                result = _window(api, http, attack)
+            except (OSError, httpx.HTTPError) as exc:
+                print(f"   -- {name}: the service stopped answering ({exc!r})")
+                break
+            alive = proc.poll() is None
+            _report(name, result, base, alive)
+            base = base or result
+            if not alive:
+                break
+
+
+def _report(name: str, result: dict[str, Any], base: dict[str, Any] | None, alive: bool) -> None:
+    loop = result["loop"]
+    b = base["loop"] if base else None
+    rtt = np.array(result["probes"]) * 1e3
+    period_ms = 1e3 / loop["rate_hz"]
+    periods = (rtt + period_ms) / period_ms
+    print(f"   -- {name}: {'alive' if alive else 'DIED'}, faults {result['faults'] or 'none'}")
+    row("  period p50", loop["period_p50_ms"], "ms")
+    row("  period p99", loop["period_p99_ms"], "ms")
+    row("  period max", loop["period_max_ms"], "ms", b and b["period_max_ms"])
+    row("  period error p99", loop["period_error_p99_ms"], "ms", b and b["period_error_p99_ms"])
+    row("  overruns", loop["overruns"], "ticks")
+    row("  estop round trip p50", float(np.percentile(rtt, 50)), "ms")
+    row("  estop round trip max", float(rtt.max()), "ms")
+    row("  estop latency <= round trip + 1 period, p50", float(np.percentile(periods, 50)),
+        "periods")
+    row("  estop latency <= round trip + 1 period, max", float(periods.max()), "periods")
+
+
+if __name__ == "__main__":
+    run()
