@@ -10,7 +10,9 @@ viser); the attacks come from this process and from attacker processes
 connection. The estop's latency is bounded by its REST round trip plus one period (the estop
 is applied to the loop before the reply is written; the board gets it on the next tick), and
 is given in control periods. ``BENCH_SERVICE_PREFIX="chrt -f 20"`` runs the service at a real-time
-priority, as for bench_service.
+priority, as for bench_service. ``BENCH_DOORS_SKIP="1 GB,lookup"`` leaves out the scenarios
+whose names contain these words (for a run against an older service that reads a 1 GB body
+into memory).
 """
 
 from __future__ import annotations
@@ -222,7 +224,11 @@ def run() -> None:
               f"service {' '.join(prefix) or 'at normal priority'}; targets: alive, estop "
               "p99 <= 2 periods, period error p99 < 0.5 ms", flush=True)
         base: dict[str, Any] | None = None
+        skip = [w for w in os.environ.get("BENCH_DOORS_SKIP", "").split(",") if w]
         for name, attack in _scenarios(api, rotctld_port, http):
+            if any(w in name for w in skip):
+                print(f"   -- {name}: skipped (BENCH_DOORS_SKIP)")
+                continue
             try:
                 result = _window(api, http, attack)
             except (OSError, httpx.HTTPError) as exc:
