@@ -2,8 +2,8 @@
 client sends can crash the service or hold its event loop (and so the control loop) long.
 
 * HTTP (and the WebSockets upgraded from it): at most :data:`MAX_HTTP_CONNECTIONS` open
-  connections. A new one beyond it closes the connection that has been idle longest (no
-  request in progress), or is refused when none is idle; a connection with no request in
+  connections. A new one beyond it closes the idle connection (no request in progress)
+  opened last, or is refused when none is idle; a connection with no request in
   progress that sends nothing for :data:`HTTP_IDLE_TIMEOUT_S` is closed (also one that
   stalls in its headers or body); a request head larger than :data:`MAX_HEAD_BYTES` is
   refused with 431 (:func:`bounded_http_protocol`).
@@ -79,7 +79,7 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
     stats: DoorStats = DoorStats()
 
     def connection_made(self, transport: Any) -> None:  # type: ignore[override]
-        self._last_data_s = self.loop.time()
+        self._last_data_s = self._connected_s = self.loop.time()
         self._idle_timer: Any = None
         self._head_bytes = 0
         self._in_head = True
@@ -150,7 +150,9 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
         self._arm_idle(max(self.idle_timeout_s - quiet_s, 0.0) or self.idle_timeout_s)
 
     def _evict_idlest(self) -> bool:
-        """Close the open connection idle longest; False when every one is busy."""
+        """Close the idle connection opened last; False when every one is busy. The newest
+        goes, not the oldest: a flood of new sockets then displaces itself, and the
+        operator's established connection (and its estop) stays."""
         idle = [
             c for c in self.connections
             if isinstance(c, _BoundedHttpProtocol) and c is not self
@@ -159,9 +161,9 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
         ]  # fmt: skip
         if not idle:
             return False
-        oldest = min(idle, key=lambda c: c._last_data_s)
+        newest = max(idle, key=lambda c: c._connected_s)
         self.stats.evicted += 1
-        oldest.transport.abort()
+        newest.transport.abort()
         return True
 
 

@@ -6,7 +6,7 @@ client and ``rotctl -m 2`` point the pedestal with no change (protocol in
   goes through the :class:`~backend.services.commands.CommandService` (source ``rotctld``),
   the same path as REST.
 * At most :data:`~backend.doors.MAX_ROTCTLD_CLIENTS` clients: one more closes the client
-  quiet longest; a client silent for :data:`~backend.doors.ROTCTLD_IDLE_TIMEOUT_S` is closed.
+  connected last; a client silent for :data:`~backend.doors.ROTCTLD_IDLE_TIMEOUT_S` is closed.
   Pipelined lines are answered :data:`~backend.doors.ROTCTLD_LINES_PER_TURN` at a time, then
   the client's task yields to the event loop (a 200,000-line write cannot hold it).
 * Each line gets exactly one reply, written with one ``write`` (Gpredict reads it with one
@@ -95,7 +95,7 @@ class RotctldServer:
         self.config = config or RotctldConfig()
         self._server: asyncio.base_events.Server | None = None
         self._clients: set[asyncio.Task[None]] = set()
-        self._last_line_s: dict[asyncio.Task[None], float] = {}
+        self._connected_s: dict[asyncio.Task[None], float] = {}
         self.max_clients = MAX_ROTCTLD_CLIENTS
         self.idle_timeout_s = ROTCTLD_IDLE_TIMEOUT_S
         self.evicted = 0
@@ -145,18 +145,19 @@ class RotctldServer:
             self._server = None
 
     def _admit(self, task: asyncio.Task[None]) -> None:
-        """Count ``task`` in; beyond :attr:`max_clients`, the client quiet longest goes."""
+        """Count ``task`` in; beyond :attr:`max_clients`, the client connected last goes (a
+        flood of connections displaces itself; Gpredict's established one stays)."""
         loop = asyncio.get_running_loop()
         if len(self._clients) >= self.max_clients:
-            oldest = min(self._clients, key=lambda t: self._last_line_s.get(t, 0.0))
+            newest = max(self._clients, key=lambda t: self._connected_s.get(t, 0.0))
             self.evicted += 1
             if self.evicted & (self.evicted - 1) == 0:  # 1st, 2nd, 4th, ...: a flood logs little
-                log.warning("rotctld: %d clients, the most allowed; closed the one quiet "
-                            "longest (%d so far)", len(self._clients), self.evicted)
-            oldest.cancel()
-            self._clients.discard(oldest)
+                log.warning("rotctld: %d clients, the most allowed; closed the one connected "
+                            "last (%d so far)", len(self._clients), self.evicted)
+            newest.cancel()
+            self._clients.discard(newest)
         self._clients.add(task)
-        self._last_line_s[task] = loop.time()
+        self._connected_s[task] = loop.time()
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         task = asyncio.current_task()
@@ -164,7 +165,6 @@ class RotctldServer:
         self._admit(task)
         peer = writer.get_extra_info("peername")
         log.info("rotctld client %s connected", peer)
-        loop = asyncio.get_running_loop()
         answered = 0
         try:
             while True:
@@ -183,7 +183,6 @@ class RotctldServer:
                     writer.write(b"RPRT -8\n")
                     await writer.drain()
                     break
-                self._last_line_s[task] = loop.time()
                 request = parse_line(raw.decode("utf-8", errors="replace"))
                 if request is QUIT:
                     break
@@ -202,7 +201,7 @@ class RotctldServer:
             pass
         finally:
             self._clients.discard(task)
-            self._last_line_s.pop(task, None)
+            self._connected_s.pop(task, None)
             if self._jog_owner is task:
                 await self._cancel_jog(stop=True)
             writer.close()

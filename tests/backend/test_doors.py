@@ -74,8 +74,13 @@ def _response(sock: socket.socket) -> tuple[int, bytes]:
     return int(head.split(b" ")[1]), body
 
 
+HEALTH = b"GET /api/v1/health HTTP/1.1\r\nHost: t\r\n\r\n"
+ESTOP = b"POST /api/v1/estop HTTP/1.1\r\nHost: t\r\nContent-Length: 0\r\n\r\n"
+
+
 class Ticks:
-    """The loop's own tick samples (tick number, mode, faults) from a tick listener."""
+    """The loop's own tick samples (tick number, mode, faults) from a tick listener, and the
+    operator's connection: opened before the attack and kept alive (a dashboard's)."""
 
     def __init__(self, c: RunningConsole) -> None:
         self.loop = c.app.state.console.control_loop
@@ -85,16 +90,38 @@ class Ticks:
         self.remove = self.loop.add_tick_listener(
             lambda s: self.samples.append((s.tick, s.mode, s.faults))
         )
+        self.operator = socket.create_connection(_address(c), timeout=30)
+        self._lock = threading.Lock()
+        self._closed = threading.Event()
+        self._poller = threading.Thread(target=self._poll, daemon=True)
+        self._poller.start()
 
-    def estop_lag(self, c: RunningConsole) -> int:
-        """Ticks from the REST estop written on a fresh connection to the first tick that
-        sends estop to the board."""
-        sent = self.loop.ticks
-        sock = _request(c, "POST /api/v1/estop HTTP/1.1\r\nHost: t\r\nContent-Length: 0\r\n")
-        with sock:
+    def _poll(self) -> None:
+        """The dashboard polls /health every 2 s (its connection never goes idle)."""
+        while not self._closed.wait(2.0):
+            with self._lock:
+                self._ask(HEALTH)
+
+    def close(self) -> None:
+        self._closed.set()
+        self._poller.join(30)
+        self.remove()
+        self.operator.close()
+
+    def _ask(self, request: bytes) -> int:
+        self.operator.sendall(request)
+        return _response(self.operator)[0]
+
+    def estop_lag(self) -> int:
+        """Ticks from the estop written on the operator's connection to the first tick that
+        sends estop to the board (the connection is checked alive first)."""
+        with self._lock:
+            assert self._ask(HEALTH) == 200
+            sent = self.loop.ticks
+            self.operator.sendall(ESTOP)
             first = wait_for(lambda: next(
                 (t for t, mode, _ in list(self.samples) if mode == "estop" and t >= sent), None))
-            assert _response(sock)[0] == 202
+            assert _response(self.operator)[0] == 202
         return first - sent
 
     def faults(self) -> set[str]:
@@ -123,7 +150,7 @@ def door(console: RunningConsole) -> tuple[RunningConsole, Ticks]:
     ticks = Ticks(console)
     _moving(console)
     yield console, ticks
-    ticks.remove()
+    ticks.close()
 
 
 def test_1100_idle_connections_per_door_crash_nothing_and_an_estop_gets_through(door):
@@ -141,8 +168,10 @@ def test_1100_idle_connections_per_door_crash_nothing_and_an_estop_gets_through(
         wait_for(lambda: rotctld.evicted >= 1100 - MAX_ROTCTLD_CLIENTS, 120)
         assert len(c.server.server_state.connections) <= MAX_HTTP_CONNECTIONS
         assert rotctld.client_count <= MAX_ROTCTLD_CLIENTS
-        # a fresh connection still gets in (the connection idle longest makes room)
-        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        # the operator's established connection stays (the newest idle one makes room)
+        assert ticks.estop_lag() <= ESTOP_WITHIN_TICKS
+        with _request(c, "GET /api/v1/health HTTP/1.1\r\nHost: t\r\n") as fresh:
+            assert _response(fresh)[0] == 200  # and a newcomer still gets in
         with socket.create_connection(("127.0.0.1", rotctld.port), timeout=30) as rot:
             rot.sendall(b"p\n")
             assert rot.recv(100).count(b"\n") == 2  # rotctld answers a newcomer too
@@ -185,7 +214,7 @@ def test_a_2_mb_body_is_refused_before_it_is_read(door):
     detail = json.loads(body)["detail"][0]
     assert detail["loc"] == ["body"] and detail["ctx"]["limit_bytes"] == MAX_BODY_BYTES
     assert detail["input"] == size and str(MAX_BODY_BYTES) in detail["msg"]
-    assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+    assert ticks.estop_lag() <= ESTOP_WITHIN_TICKS
     _alive_and_latched(c, ticks)
 
 
@@ -204,7 +233,7 @@ def test_a_1_gb_streamed_body_is_cut_at_the_limit_and_an_estop_meanwhile_acts(do
                 sock.sendall(chunk)
                 sent[0] += 65536
                 if i == 4:  # the body is streaming in: the operator hits the estop
-                    threading.Thread(target=lambda: lag.append(ticks.estop_lag(c))).start()
+                    threading.Thread(target=lambda: lag.append(ticks.estop_lag())).start()
         except OSError:
             pass  # the server closed the connection after its 413
 
@@ -237,7 +266,7 @@ def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(d
     try:
         wait_for(lambda: rotctld.client_count >= 1 or proc.poll() is not None, 60)
         assert proc.poll() is None, "the pipeline ended before the estop: the test proves nothing"
-        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        assert ticks.estop_lag() <= ESTOP_WITHIN_TICKS
         out, _ = proc.communicate(timeout=300)
     finally:
         proc.kill()
@@ -254,7 +283,7 @@ def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(door)
         wait_for(lambda: any(m == "jog" for _, m, _ in list(ticks.samples))
                  or proc.poll() is not None, 60)  # fmt: skip
         assert proc.poll() is None, "the flood ended before the estop: the test proves nothing"
-        assert ticks.estop_lag(c) <= ESTOP_WITHIN_TICKS
+        assert ticks.estop_lag() <= ESTOP_WITHIN_TICKS
         out, _ = proc.communicate(timeout=300)
     finally:
         proc.kill()
@@ -291,14 +320,14 @@ def test_a_lookup_table_is_built_off_the_event_loop_while_an_estop_acts(console)
         builder = threading.Thread(target=put)
         builder.start()
         wait_for(lambda: any(t.name.startswith("asyncio_") for t in threading.enumerate()))
-        lag = ticks.estop_lag(console)
+        lag = ticks.estop_lag()
         order.append("estop")
         builder.join(120)
         assert http.get("/controller").json()["lut_size"] == MAX_LUT_SIZE
     assert order == ["estop", "put 200"], "the table was built before the estop: proves nothing"
     assert lag <= ESTOP_WITHIN_TICKS
     _alive_and_latched(console, ticks)
-    ticks.remove()
+    ticks.close()
 
 
 def test_a_240_h_prediction_runs_off_the_event_loop_and_beyond_it_is_a_422(door):
@@ -311,7 +340,7 @@ def test_a_240_h_prediction_runs_off_the_event_loop_and_beyond_it_is_a_422(door)
         predictor = threading.Thread(target=lambda: replies.append(http.post(
             "/track", json={"tle": TLE, "observer": LONDON, "hours": 240, "start": False})))
         predictor.start()
-        lag = ticks.estop_lag(c)
+        lag = ticks.estop_lag()
         predictor.join(120)
     assert replies[0].status_code == 202 and len(replies[0].json()["passes"]) > 20
     assert lag <= ESTOP_WITHIN_TICKS

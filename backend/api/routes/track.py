@@ -19,6 +19,7 @@ import asyncio
 from typing import Any
 
 from fastapi import APIRouter, status
+from fastapi.responses import JSONResponse
 from pydantic import Field
 
 from backend.api.deps import CommandsDep, SkyDep
@@ -27,7 +28,7 @@ from backend.services.commands import CommandInvalid
 from backend.services.fields import StrictBody, integer, number
 from backend.services.pointing import MAX_OFFSET_DEG
 from backend.services.tracking import pass_public
-from pedestal_core.orbits import Observer, OrbitError
+from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite
 
 router = APIRouter(tags=["tracking"])
 
@@ -94,16 +95,23 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     out: dict[str, Any] = {
         "satellite": satellite.tle.name,
         "element_set": age.public(),
-        "passes": [pass_public(p, satellite)
-                   | {"element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0}
-                   for p in passes],
+        # 240 h are ~60 passes with their paths: built in the worker thread too
+        "passes": await asyncio.to_thread(_passes_public, passes, satellite),
         "pass_index": body.pass_index,
         "now_unix_s": tracking.now_unix_s(),
     }
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
         out["job"] = job.public(tracking.now_unix_s())
-    return out
+    # plain JSON (json.dumps in C) rather than FastAPI's encoder, which walks every number
+    # in Python on the event loop (~0.25 s for 240 h of passes)
+    return JSONResponse(out, status_code=status.HTTP_202_ACCEPTED)  # type: ignore[return-value]
+
+
+def _passes_public(passes: list[Pass], satellite: Satellite) -> list[dict[str, Any]]:
+    return [pass_public(p, satellite)
+            | {"element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0}
+            for p in passes]  # fmt: skip
 
 
 @router.get("/track")
