@@ -5,6 +5,8 @@ attack takes effect within 2 control periods counted by the loop's own ticks, an
 The CPU-heavy attackers (the WebSocket flood, the rotctld pipeline) run as their own process
 (tests/backend/attackers.py), so that they do not share the test process's GIL with the
 in-process server; waits are bounds against hanging (wait_for), never timing assertions.
+The attacks are sized to be still running when the estop goes out and no larger: other test
+modules run beside this one (xdist), and some of them time a serial link.
 """
 
 from __future__ import annotations
@@ -259,7 +261,7 @@ def test_a_body_within_its_limit_is_still_read(console):
 def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(door):
     c, ticks = door
     rotctld = c.app.state.sky.rotctld
-    lines = 200_000
+    lines = 60_000  # the benchmark sends 2,000,000; here enough to be still running at the estop
     proc = subprocess.Popen(
         [sys.executable, "-m", "tests.backend.attackers", "rotctld-pipeline", "127.0.0.1",
          str(rotctld.port), str(lines)], cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip
@@ -277,7 +279,7 @@ def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(d
 def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(door):
     c, ticks = door
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tests.backend.attackers", "ws-flood", c.ws_url, "5", "4000"],
+        [sys.executable, "-m", "tests.backend.attackers", "ws-flood", c.ws_url, "5", "1500"],
         cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip
     try:
         wait_for(lambda: any(m == "jog" for _, m, _ in list(ticks.samples))
@@ -288,7 +290,7 @@ def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(door)
     finally:
         proc.kill()
     counts = json.loads(out)
-    assert counts["sent"] == 5 * 4000
+    assert counts["sent"] == 5 * 1500
     assert counts["refused_429"] >= 1  # told it is over its rate
     assert counts["acks"] + counts["errors"] < counts["sent"]  # the excess was dropped
     _alive_and_latched(c, ticks)
