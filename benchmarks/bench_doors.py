@@ -51,7 +51,7 @@ def _raw_post(api: str, path: str) -> float:
     """POST with an empty body on a fresh connection; seconds to the reply's first byte."""
     start = time.perf_counter()
     with socket.create_connection(_host_port(api), timeout=30) as sock:
-        sock.sendall(f"POST /api/v1{path} HTTP/1.1\r\nHost: b\r\nContent-Length: 0\r\n"
+        sock.sendall(f"POST /api/v1{path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 0\r\n"
                      "Connection: close\r\n\r\n".encode())  # fmt: skip
         sock.recv(1024)
     return time.perf_counter() - start
@@ -114,15 +114,16 @@ def _repeat(fn: Callable[[], Any]):
 
 def _post_2mb(api: str) -> None:
     with socket.create_connection(_host_port(api), timeout=30) as sock:
-        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: b\r\nContent-Type: application/json"
-                     b"\r\nContent-Length: 2097152\r\n\r\n" + b"[" + b"0," * 65536)  # fmt: skip
+        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                     b"Content-Type: application/json\r\nContent-Length: 2097152\r\n\r\n"
+                     + b"[" + b"0," * 65536)  # fmt: skip
         sock.recv(4096)
 
 
 def _post_1gb(api: str) -> None:
     with socket.create_connection(_host_port(api), timeout=30) as sock:
-        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: b\r\nTransfer-Encoding: chunked\r\n"
-                     b"Content-Type: application/json\r\n\r\n")  # fmt: skip
+        sock.sendall(b"POST /api/v1/goto HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                     b"Transfer-Encoding: chunked\r\nContent-Type: application/json\r\n\r\n")
         chunk = b"%x\r\n%s\r\n" % (1 << 16, b" " * (1 << 16))
         try:
             for _ in range(1 << 14):  # 1 GB

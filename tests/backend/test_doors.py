@@ -76,8 +76,8 @@ def _response(sock: socket.socket) -> tuple[int, bytes]:
     return int(head.split(b" ")[1]), body
 
 
-HEALTH = b"GET /api/v1/health HTTP/1.1\r\nHost: t\r\n\r\n"
-ESTOP = b"POST /api/v1/estop HTTP/1.1\r\nHost: t\r\nContent-Length: 0\r\n\r\n"
+HEALTH = b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
+ESTOP = b"POST /api/v1/estop HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 0\r\n\r\n"
 
 
 class Ticks:
@@ -172,7 +172,7 @@ def test_1100_idle_connections_per_door_crash_nothing_and_an_estop_gets_through(
         assert rotctld.client_count <= MAX_ROTCTLD_CLIENTS
         # the operator's established connection stays (the newest idle one makes room)
         assert ticks.estop_lag() <= ESTOP_WITHIN_TICKS
-        with _request(c, "GET /api/v1/health HTTP/1.1\r\nHost: t\r\n") as fresh:
+        with _request(c, "GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\n") as fresh:
             assert _response(fresh)[0] == 200  # and a newcomer still gets in
         with socket.create_connection(("127.0.0.1", rotctld.port), timeout=30) as rot:
             rot.sendall(b"p\n")
@@ -193,13 +193,14 @@ def test_idle_connections_are_closed_at_each_door(console):
         assert rot_sock.recv(10) == b""
     assert console.server.http_door.idle_closed >= 1
     # half a request head then silence: closed too (no slowloris)
-    with _request(console, "GET /api/v1/state HTTP/1.1\r\nHost: t") as slow:
+    with _request(console, "GET /api/v1/state HTTP/1.1\r\nHost: 127.0.0.1") as slow:
         assert slow.recv(10) == b""
 
 
 def test_a_request_head_beyond_its_limit_is_refused_with_431(console):
     filler = "X-Filler: " + "a" * 1000 + "\r\n"
-    head = "GET /api/v1/state HTTP/1.1\r\nHost: t\r\n" + filler * (MAX_HEAD_BYTES // 1000 + 2)
+    head = ("GET /api/v1/state HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            + filler * (MAX_HEAD_BYTES // 1000 + 2))
     with _request(console, head) as sock:
         status, body = _response(sock)
     assert status == 431 and str(MAX_HEAD_BYTES) in body.decode()
@@ -208,7 +209,7 @@ def test_a_request_head_beyond_its_limit_is_refused_with_431(console):
 def test_a_2_mb_body_is_refused_before_it_is_read(door):
     c, ticks = door
     size = 2 * 1024 * 1024
-    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\n"
+    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
             f"Content-Length: {size}\r\n")  # fmt: skip
     with _request(c, head) as sock:  # only the head is sent: the answer may not wait for more
         status, body = _response(sock)
@@ -222,7 +223,7 @@ def test_a_2_mb_body_is_refused_before_it_is_read(door):
 
 def test_a_1_gb_streamed_body_is_cut_at_the_limit_and_an_estop_meanwhile_acts(door):
     c, ticks = door
-    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\n"
+    head = ("POST /api/v1/goto HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
             "Transfer-Encoding: chunked\r\n")  # fmt: skip
     sock = _request(c, head)
     chunk = b"%x\r\n%s\r\n" % (65536, b" " * 65536)
