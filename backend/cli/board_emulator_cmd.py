@@ -2,8 +2,9 @@
 
 Opens a pty, prints its device path on stdout (first line, once the plant is ready) and with
 ``--link PATH`` points a symbolic link there, then serves the protocol until SIGTERM/SIGINT
-or ``--close-after``. The board runs the Step 3 plant and PD speed loops, the watchdog and the
-estop; the fault flags drop or corrupt frames, add latency, or make it go silent or close.
+or ``--close-after``. The board is the reference firmware (firmware/core: protocol, state
+machine, watchdog, PD speed loops) on the host HAL, the Step 3 plant; the fault flags drop
+or corrupt frames, add latency, or make it go silent or close.
 
     pedestal serve --board serial --serial-port /tmp/pedestal-board &
     pedestal board-emulator --link /tmp/pedestal-board --drop 0.01 --latency-ms 2
@@ -96,8 +97,8 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _make_board(args: argparse.Namespace):  # -> EmulatedBoard (import kept lazy)
-    from backend.emulator.board import BoardConfig, EmulatedBoard, counts_per_rev_of
+def _make_board(args: argparse.Namespace):  # -> FirmwareHost (import kept lazy)
+    from backend.emulator.host_hal import FirmwareHost
     from pedestal_core.drive import SpeedLoopDrive
     from pedestal_core.geometry import TABLE_IV, GeometryError, load_geometry
     from pedestal_core.kinematics import KinematicsError, inverse
@@ -115,7 +116,8 @@ def _make_board(args: argparse.Namespace):  # -> EmulatedBoard (import kept lazy
     except KinematicsError as exc:
         raise CliError(f"argument --start-pitch/--start-azimuth: {exc}") from exc
     drive = SpeedLoopDrive(geometry=geometry, seed=args.seed)
-    drive.advance(0.0, 0.0, 0.001, enabled=False)  # compile (numba cache) before serving
-    drive.reset(theta1_deg=math.degrees(theta1), theta2_deg=math.degrees(theta2))
-    config = BoardConfig(counts_per_rev=counts_per_rev_of(drive), watchdog_s=args.watchdog_ms / 1e3)
-    return EmulatedBoard(drive, config, now_s=time.monotonic())
+    start_deg = (math.degrees(theta1), math.degrees(theta2))
+    watchdog_ms = round(args.watchdog_ms)
+    FirmwareHost(drive, start_deg=start_deg).run_ticks(1)  # compile the plant before serving
+    return FirmwareHost(drive, start_deg=start_deg, watchdog_ms=watchdog_ms,
+                        now_s=time.monotonic())  # fmt: skip

@@ -1,8 +1,10 @@
 """The motor board emulator (``pedestal board-emulator``): a process behind a pseudo-terminal
-that speaks docs/serial-protocol.md like the real board, running the Step 3 plant and its PD
-speed loops (:class:`pedestal_core.drive.SpeedLoopDrive`), the watchdog and the estop.
+that runs the reference firmware (``firmware/core``: protocol, state machine, watchdog, PD
+speed loops of Eq. 15) on a host HAL backed by the Step 3 plant, so the emulator and a
+flashed Pico can never drift apart.
 
-Modules: :mod:`.board` the board's behaviour (pure, given the time), :mod:`.line` the serial
-line's timing at a baud rate and the fault injector, :mod:`.pty_port` the pseudo-terminal,
-:mod:`.server` the loop that ties them together.
+Modules: :mod:`.host_hal` the firmware's hardware layer on the simulated plant and the
+real-time runner, :mod:`.line` the serial line's timing at a baud rate and the fault
+injector, :mod:`.pty_port` the pseudo-terminal, :mod:`.server` the loop that ties them
+together.
 """

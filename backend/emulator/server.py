@@ -1,8 +1,10 @@
-"""The emulator's loop: pty bytes in -> line timing -> fault injection -> frame decoder ->
-board -> encoder -> fault injection -> line timing -> pty bytes out, plus the watchdog.
+"""The emulator's loop: pty bytes in -> line timing -> fault injection -> the firmware (its
+own frame decoder, state machine and replies) -> fault injection -> line timing -> pty bytes
+out, with the firmware's speed-loop interrupt and the plant run in real time in between.
 
 Single-threaded, ``select`` on the pty master with a timeout no longer than ``POLL_S`` so the
-plant keeps running in real time and the watchdog trips on time even when nothing arrives.
+speed loops and the plant keep up with the clock (one interrupt per millisecond, caught up
+after each wait) and the firmware's watchdog trips on time even when nothing arrives.
 Events are written to ``log`` (stderr) as one line each.
 """
 
@@ -14,16 +16,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
-from backend.boards.protocol import FrameDecoder, encode_frame
-from backend.emulator.board import EmulatedBoard
+from backend.emulator.host_hal import FirmwareHost
 from backend.emulator.line import FaultConfig, Manipulator, Wire
 from backend.emulator.pty_port import PtyPort
 
-STALL_S = 0.05
-"""A loop iteration later than this (POLL_S is 2 ms) is a stall of the emulator process."""
 POLL_S = 0.002
-"""Longest sleep between plant updates and watchdog checks (the trip itself is placed at its
-exact instant by :meth:`EmulatedBoard.advance_to`)."""
+"""Longest sleep between catching the speed loops and the plant up with the clock."""
 
 
 @dataclass
@@ -33,11 +31,11 @@ class ServerStats:
 
 
 class EmulatorServer:
-    """Serves one :class:`EmulatedBoard` on one :class:`PtyPort` until closed or told to stop."""
+    """Serves one :class:`FirmwareHost` on one :class:`PtyPort` until closed or told to stop."""
 
     def __init__(
         self,
-        board: EmulatedBoard,
+        board: FirmwareHost,
         port: PtyPort,
         *,
         baud: int,
@@ -53,10 +51,8 @@ class EmulatorServer:
         self.inbound = Wire(baud)
         self.outbound = Wire(baud)
         self.manipulator = Manipulator(faults)
-        self.decoder = FrameDecoder()
         self.stats = ServerStats()
         self._partial = bytearray()
-        self.stalls = 0
         self._stop = False
         self._silent = False
 
@@ -71,15 +67,9 @@ class EmulatorServer:
         """Serve until stopped or ``close_after_s``; returns why it ended."""
         start = self.clock()
         f = self.faults
-        previous = start
+        loops = self.board.board.loops
         while not self._stop:
             now = self.clock()
-            if now - previous > STALL_S:
-                # this process was not scheduled (a loaded machine); a board's MCU would have
-                # run: the watchdog must not count time in which the emulator read nothing
-                self.board.last_motion_s += now - previous
-                self.stalls += 1
-            previous = now
             elapsed = now - start
             if f.close_after_s is not None and elapsed >= f.close_after_s:
                 self._say(f"closing the port after {f.close_after_s:g} s (--close-after)")
@@ -95,6 +85,8 @@ class EmulatorServer:
                     timeout = min(timeout, max(0.0, due - now))
             readable, _, _ = select.select([self.port.master_fd], [], [], timeout)
             now = self.clock()
+            trips = (loops.watchdog_trips, loops.estop_trips)
+            self.board.advance_to(now)
             if readable:
                 data = self.port.read()
                 if data and not self._silent:
@@ -103,15 +95,18 @@ class EmulatorServer:
             out = self.outbound.due(now)
             if out:
                 self.port.write(out)
-            if self.board.advance_to(now):
+            if loops.watchdog_trips != trips[0]:
                 self._say(
-                    f"watchdog: no SPEED/ENABLE for {self.board.config.watchdog_s * 1e3:g} ms;"
+                    f"watchdog: no SPEED/ENABLE for {self.board.config.watchdog_ms} ms;"
                     " motors stopped"
                 )
+            if loops.estop_trips != trips[1]:
+                self._say("estop input open: motors cut, ESTOP latched")
         return "stopped"
 
     def _process(self, data: bytes, now: float) -> None:
-        """Split arrived bytes into frames, pass each through the manipulator, decode, obey."""
+        """Split arrived bytes into frames at each 0x00, pass each through the manipulator,
+        hand it to the firmware, and send its replies."""
         if not data:
             return
         self._partial += data
@@ -124,15 +119,16 @@ class EmulatorServer:
             mangled = self.manipulator.apply(chunk) if len(chunk) > 1 else chunk
             if mangled is None:
                 continue
-            for frame in self.decoder.feed(mangled):
-                self.stats.requests += 1
-                was_estop = self.board.estop_latched
-                reply = self.board.handle(frame, now)
-                if self.board.estop_latched and not was_estop:
-                    self._say("ESTOP: motors cut, latched until CLEAR")
-                if reply is None or self._silent:
-                    continue
-                wire = self.manipulator.apply(encode_frame(frame.seq, reply))
+            loops = self.board.board.loops
+            was_estop = loops.estop
+            self.stats.requests += 1
+            replies = self.board.receive(mangled)
+            if loops.estop and not was_estop:
+                self._say("ESTOP: motors cut, latched until CLEAR")
+            if self._silent:
+                continue
+            for reply in replies:
+                wire = self.manipulator.apply(reply)
                 if wire is not None:
                     self.stats.replies += 1
                     self.outbound.send(wire, now, self.faults.latency_s)

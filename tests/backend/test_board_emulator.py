@@ -257,23 +257,30 @@ def test_bad_flags_exit_2_naming_the_flag_and_the_limit(flags: list[str], messag
 
 
 def test_the_watchdog_trips_exactly_watchdog_ms_after_the_last_speed_command() -> None:
-    """The board's own clock, no pty: enabled and moving, the last SPEED at t = 1.0 s; at
-    1.199 s it still runs, at 1.201 s both motors are off and the trip is latched."""
-    from backend.emulator.board import BoardConfig, EmulatedBoard, counts_per_rev_of
+    """The firmware on its own clock, no pty: enabled and moving, the last SPEED at tick 1000
+    (1 kHz speed loop); at tick 1199 it still runs, at tick 1200 both motors are off and the
+    trip is latched."""
+    from backend.boards.protocol import FrameDecoder
+    from backend.emulator.host_hal import FirmwareHost
     from pedestal_core.drive import SpeedLoopDrive
 
-    drive = SpeedLoopDrive(seed=0)
-    drive.reset(theta1_deg=130.0, theta2_deg=-110.0)
-    board = EmulatedBoard(drive, BoardConfig(counts_per_rev_of(drive)), now_s=0.0)
-    board.handle(Frame(1, Enable()), 0.0)
-    t = 0.0
-    while t < 1.0:
-        t = round(t + 0.005, 3)
-        board.handle(Frame(2, Speed(10.0, 10.0)), t)
-    assert not board.advance_to(1.199)
-    assert board.enabled and board.feedback().voltage1_v != 0.0
-    assert board.advance_to(1.201)
-    fb = board.feedback()
-    assert not board.enabled and fb.status & StatusBit.WATCHDOG
+    host = FirmwareHost(SpeedLoopDrive(seed=0), start_deg=(130.0, -110.0))
+    decoder = FrameDecoder()
+
+    def ask(seq: int, message) -> Feedback:
+        replies = host.receive(encode_frame(seq, message))
+        (frame,) = [f for out in replies for f in decoder.feed(out)]
+        return frame.message
+
+    assert ask(1, Enable()).result == ResultCode.OK
+    for _ in range(200):
+        host.run_ticks(5)
+        assert ask(2, Speed(10.0, 10.0)).result == ResultCode.OK
+    host.run_ticks(199)
+    fb = ask(3, Query())
+    assert fb.status & StatusBit.ENABLED and fb.voltage1_v != 0.0
+    host.run_ticks(1)
+    fb = ask(4, Query())
+    assert not fb.status & StatusBit.ENABLED and fb.status & StatusBit.WATCHDOG
     assert fb.voltage1_v == fb.voltage2_v == 0.0
-    assert board.handle(Frame(3, Speed(10.0, 10.0)), 1.21).result == ResultCode.NOT_ENABLED
+    assert ask(5, Speed(10.0, 10.0)).result == ResultCode.NOT_ENABLED
