@@ -12,7 +12,8 @@ older than what :class:`~backend.boards.sim_board.SimulatedBoard` returns; see t
 document for the 200 Hz budget). Safety rules (docs/serial-protocol.md, "Host behaviour"):
 
 - no valid frame for ``link_timeout_s``, a port error, or a refusal by the board while the
-  loop wants motion (watchdog trip, NOT_ENABLED, LATCHED) raise
+  loop wants motion (watchdog trip, NOT_ENABLED, LATCHED; a CLEAR refused because the estop
+  switch is still open) raise
   :class:`~backend.boards.base.BoardLinkError`, so the control loop goes to ``fault``;
 - after a loss, motion needs a cycle with ``enabled=False`` first (the loop sends that in
   ``fault`` and after the operator's reset), then CLEAR, ENABLE and SPEED;
@@ -457,7 +458,7 @@ class SerialBoard(Board):
             self._latest = message
             if message.result is not ResultCode.OK:
                 self._counts["error_replies"] += 1
-                if request in ("Speed", "Enable"):
+                if request in ("Speed", "Enable", "Clear"):  # a CLEAR: estop switch open
                     why = ", ".join(sorted(status_names(message.status))) or "no status"
                     self._refusal = (
                         f"board refused {request.upper()}: {message.result.name} ({why})"

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 COMMAND_MODULES: tuple[str, ...] = (
     "kinematics", "board_emulator", "serve", "sessions", "ctl", "fuzzy", "simulate", "paper",
-    "tune", "config", "calibrate",
+    "tune", "config", "calibrate", "firmware",
 )
 
 

@@ -8,6 +8,9 @@ or corrupt frames, add latency, or make it go silent or close.
 
     pedestal serve --board serial --serial-port /tmp/pedestal-board &
     pedestal board-emulator --link /tmp/pedestal-board --drop 0.01 --latency-ms 2
+
+``kill -USR1 PID`` opens the board's emergency-stop switch (the firmware latches ESTOP in its
+next speed-loop period), ``kill -USR2 PID`` closes it again.
 """
 
 from __future__ import annotations
@@ -81,6 +84,9 @@ def _run(args: argparse.Namespace) -> int:
     server = EmulatorServer(board, port, baud=args.baud, faults=faults, log=sys.stderr)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: server.stop())
+    # the emergency-stop switch of the board: SIGUSR1 opens it, SIGUSR2 closes it
+    signal.signal(signal.SIGUSR1, lambda *_: server.set_estop_input(True))
+    signal.signal(signal.SIGUSR2, lambda *_: server.set_estop_input(False))
     sys.stdout.write(port.device_path + "\n")
     sys.stdout.flush()
     if args.link is not None:

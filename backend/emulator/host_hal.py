@@ -3,9 +3,10 @@
 :class:`PlantHal` is what ``firmware/hal_pico.py`` is on the Pico, backed by the Step 3
 plant of :mod:`pedestal_core.plant` (the plant a :class:`pedestal_core.drive.SpeedLoopDrive`
 packs): the encoders read the plant's quantised counts, a PWM duty becomes armature volts
-(``duty / 65535 x supply``), the estop input is a flag, and the current sensor reads the
-plant's current. The PD speed loops are *not* the drive's: they are the firmware's
-(:mod:`firmware.core.speed`), so the emulator and a flashed Pico run the same code.
+(``duty / 65535 x supply``), the estop input is a flag, and a current sensor (which the
+Pico board lacks) reads the plant's current. The PD speed loops are *not* the drive's: they
+are the firmware's (:mod:`firmware.core.speed`), so the emulator and a flashed Pico run the
+same code.
 
 :class:`FirmwareHost` is the board in real time: :meth:`FirmwareHost.advance_to` runs the
 speed-loop interrupt once per period, each followed by one plant step of the same length,
@@ -23,7 +24,7 @@ import numpy as np
 from firmware.core.board import Board
 from firmware.core.config import BoardConfig, prototype_feedforward_v_per_deg_s
 from firmware.core.speed import DUTY_MAX
-from firmware.core.wire import CAP_CURRENT, CAP_VOLTAGE, CAP_ZERO
+from firmware.core.wire import CAP_CURRENT, CAP_ZERO
 from pedestal_core.drive import DEFAULT_GAINS, SpeedLoopDrive
 from pedestal_core.plant import N_STATE, S_I, measured_rail_rad, plant_reset, plant_step
 
@@ -66,7 +67,7 @@ def config_of(drive: SpeedLoopDrive, watchdog_ms: int = 200) -> BoardConfig:
         speed_window_ticks=max(1, round(g.speed_window_s * rate_hz)),
         supply_v=p.motor.supply_v,
         watchdog_ms=watchdog_ms,
-        capabilities=CAP_ZERO | CAP_VOLTAGE | CAP_CURRENT,
+        capabilities=CAP_ZERO | CAP_CURRENT,  # voltages are commanded, currents measured
     )  # fmt: skip
 
 

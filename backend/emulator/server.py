@@ -55,9 +55,15 @@ class EmulatorServer:
         self._partial = bytearray()
         self._stop = False
         self._silent = False
+        self._estop_changed = False
 
     def stop(self) -> None:
         self._stop = True
+
+    def set_estop_input(self, is_open: bool) -> None:
+        """Open or close the board's emergency-stop switch (from a signal handler)."""
+        self.board.hal.estop_open = is_open
+        self._estop_changed = True
 
     def _say(self, text: str) -> None:
         self.log.write(f"board-emulator: {text}\n")
@@ -100,6 +106,10 @@ class EmulatorServer:
                     f"watchdog: no SPEED/ENABLE for {self.board.config.watchdog_ms} ms;"
                     " motors stopped"
                 )
+            if self._estop_changed:
+                self._estop_changed = False
+                state = "open" if self.board.hal.estop_open else "closed"
+                self._say(f"estop switch {state} (signal)")
             if loops.estop_trips != trips[1]:
                 self._say("estop input open: motors cut, ESTOP latched")
         return "stopped"

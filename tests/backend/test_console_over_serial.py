@@ -163,6 +163,41 @@ def test_a_board_killed_mid_move_faults_reconnects_and_stays_still_until_reset(
             second.terminate()
 
 
+def test_the_boards_estop_switch_cuts_a_move_and_blocks_motion_until_it_is_closed(
+    board_link, console_factory
+):
+    """The hardware switch of hardware.md's first moves: opened during a move the firmware
+    cuts both motors in its next period and latches ESTOP; the console faults. While it stays
+    open a new motion faults again at once (the board refuses CLEAR), nothing moves; closed,
+    reset and a goto move again."""
+    link, emu = board_link
+    console = console_factory(board="serial", serial_port=str(link))
+    with console.client() as http:
+        http.post("/goto", json={"pitch_deg": 70.0, "azimuth_deg": 0.0, "max_rate_deg_s": 3.0})
+        wait_for(lambda: abs(_state(http)["motors"]["voltage1_v"]) > 0.1)
+        emu.proc.send_signal(signal.SIGUSR1)  # the switch opens
+        faulted = wait_for(lambda: (s := _state(http))["mode"] == "fault" and s)
+        assert any("ESTOP" in f.upper() for f in faulted["faults"]), faulted["faults"]
+        stopped = wait_for(lambda: (s := _state(http))["motors"]["voltage1_v"] == 0.0 and s)
+        assert stopped["motors"]["voltage2_v"] == 0.0
+        assert http.post("/reset").json()["mode"] == "idle"
+        http.post("/goto", json={"pitch_deg": 50.0, "azimuth_deg": 0.0})
+        again = wait_for(lambda: (s := _state(http))["mode"] == "fault" and s)
+        assert any("CLEAR" in f for f in again["faults"]), again["faults"]
+        assert abs(_state(http)["pitch_deg"] - again["pitch_deg"]) < 0.05
+        emu.proc.send_signal(signal.SIGUSR2)  # closed again
+        assert http.post("/reset").json()["mode"] == "idle"
+        start = _state(http)["pitch_deg"]
+        assert http.post("/goto", json={"pitch_deg": start - 2.0, "azimuth_deg": 0.0}
+                         ).status_code == 202  # fmt: skip
+        wait_for(
+            lambda: (s := _state(http))["mode"] == "hold"
+            and abs(s["pitch_deg"] - (start - 2.0)) < SETTLE_TOLERANCE_DEG
+        )
+    log = emu.terminate()
+    assert "estop switch open (signal)" in log and "ESTOP latched" in log
+
+
 def test_a_killed_console_leaves_the_boards_watchdog_to_stop_the_motors(tmp_path: Path):
     link = tmp_path / "board"
     emu = Emulator(link=link)
