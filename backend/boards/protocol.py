@@ -10,8 +10,9 @@ payload length; a frame whose length does not match its type is refused, never d
 No query can be parsed as a motion command: type codes of the three classes (read-only,
 stopping/book-keeping, motion) differ in at least 4 bits, lengths are checked per type, the
 board only obeys speed references while enabled, and enabling is a separate message. This
-module is pure (no I/O, no clock); the board emulator and :mod:`backend.boards.serial_board`
-both use it.
+module is pure (no I/O, no clock); :mod:`backend.boards.serial_board` and the tests use it.
+The codes and the payload lengths are the reference firmware's (``firmware/core/wire.py``),
+so host and board share one table.
 """
 
 from __future__ import annotations
@@ -25,9 +26,11 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
-PROTOCOL_VERSION = 1
+from firmware.core import wire as board_wire
+
+PROTOCOL_VERSION = board_wire.PROTOCOL_VERSION
 DELIMITER = b"\x00"
-MAX_BODY_BYTES = 64
+MAX_BODY_BYTES = board_wire.MAX_BODY_BYTES
 """Longest frame body (type+seq+payload+crc) any message has, with room: longer is garbage."""
 
 SPEED_SCALE = 100.0
@@ -47,65 +50,31 @@ class ProtocolError(ValueError):
         self.limit = limit
 
 
-class MessageType(enum.IntEnum):
-    """Type byte of a frame. Host->board codes have bit 7 clear, board->host codes set."""
+def _codes(prefix: str, names: tuple[str, ...]) -> dict[str, int]:
+    return {name: getattr(board_wire, prefix + name) for name in names}
 
-    # read-only: never change anything on the board
-    QUERY = 0x01
-    HELLO = 0x02
-    # book-keeping and stopping: can stop the motors or clear latches, never start them
-    CLEAR = 0x03
-    ZERO = 0x0F
-    ESTOP = 0x12
-    DISABLE = 0x21
-    # motion: the only messages that can make a motor turn
-    SPEED = 0x5C
-    ENABLE = 0x6C
-    HOME = 0x74
-    # replies, board -> host
-    FEEDBACK = 0xC1
-    HELLO_INFO = 0xC2
-    ERROR = 0x8F
 
+MessageType = enum.IntEnum("MessageType", _codes("", board_wire.TYPE_NAMES), module=__name__)
+MessageType.__doc__ = """Type byte of a frame (``firmware/core/wire.py``'s table). Host->board
+codes have bit 7 clear, board->host codes set: read-only QUERY, HELLO; book-keeping and
+stopping CLEAR, ZERO, ESTOP, DISABLE (can stop the motors, never start them); motion SPEED,
+ENABLE, HOME (the only ones that can make a motor turn); replies FEEDBACK, HELLO_INFO, ERROR."""
 
 MOTION_TYPES = frozenset({MessageType.SPEED, MessageType.ENABLE, MessageType.HOME})
 READ_ONLY_TYPES = frozenset({MessageType.QUERY, MessageType.HELLO})
 REPLY_TYPES = frozenset({MessageType.FEEDBACK, MessageType.HELLO_INFO, MessageType.ERROR})
 
+ResultCode = enum.IntEnum("ResultCode", _codes("", board_wire.RESULT_NAMES), module=__name__)
+ResultCode.__doc__ = """``result`` of a FEEDBACK reply and ``code`` of an ERROR reply."""
 
-class ResultCode(enum.IntEnum):
-    """``result`` of a FEEDBACK reply and ``code`` of an ERROR reply."""
+StatusBit = enum.IntFlag("StatusBit", _codes("ST_", board_wire.STATUS_NAMES), module=__name__)
+StatusBit.__doc__ = """FEEDBACK ``status`` bits; their lower-case names are
+``BoardFeedback.status`` strings."""
 
-    OK = 0
-    BAD_LENGTH = 1
-    UNKNOWN_TYPE = 2
-    NOT_ENABLED = 3
-    LATCHED = 4
-    BAD_VALUE = 5
-    BUSY = 6
-    UNSUPPORTED = 7
-    VERSION = 8
-    WRONG_DIRECTION = 9
-
-
-class StatusBit(enum.IntFlag):
-    """FEEDBACK ``status`` bits; their lower-case names are ``BoardFeedback.status`` strings."""
-
-    ENABLED = 1 << 0
-    ESTOP = 1 << 1
-    WATCHDOG = 1 << 2
-    DRIVER_FAULT = 1 << 3
-    ZEROED = 1 << 4
-    HOMING = 1 << 5
-
-
-class Capability(enum.IntFlag):
-    """HELLO_INFO ``capabilities`` bits."""
-
-    ZERO = 1 << 0
-    HOME = 1 << 1
-    VOLTAGE = 1 << 2
-    CURRENT = 1 << 3
+Capability = enum.IntFlag(
+    "Capability", _codes("CAP_", board_wire.CAPABILITY_NAMES), module=__name__
+)
+Capability.__doc__ = """HELLO_INFO ``capabilities`` bits."""
 
 
 def status_names(status: int) -> frozenset[str]:
@@ -232,8 +201,8 @@ class Malformed:
 
 # ----------------------------------------------------------------------------- codecs
 
-_FEEDBACK = struct.Struct("<BHIiihhhhhh")
-_HELLO_INFO = struct.Struct("<BBBHfHH")
+_FEEDBACK = struct.Struct(board_wire.FEEDBACK_FORMAT)
+_HELLO_INFO = struct.Struct(board_wire.HELLO_INFO_FORMAT)
 _SPEED = struct.Struct("<hh")
 _ZERO = struct.Struct("<ii")
 _HELLO = struct.Struct("<B")

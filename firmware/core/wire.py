@@ -15,15 +15,19 @@ from array import array
 PROTOCOL_VERSION = 1
 
 # type codes: bit 7 clear host -> board, set board -> host
+# read-only: never change anything on the board
 QUERY = 0x01
 HELLO = 0x02
+# book-keeping and stopping: can stop the motors or clear latches, never start them
 CLEAR = 0x03
 ZERO = 0x0F
 ESTOP = 0x12
 DISABLE = 0x21
+# motion: the only messages that can make a motor turn
 SPEED = 0x5C
 ENABLE = 0x6C
 HOME = 0x74
+# replies
 FEEDBACK = 0xC1
 HELLO_INFO = 0xC2
 ERROR = 0x8F
@@ -73,6 +77,15 @@ CAP_ZERO = 1 << 0
 CAP_HOME = 1 << 1
 CAP_VOLTAGE = 1 << 2
 CAP_CURRENT = 1 << 3
+
+TYPE_NAMES = ("QUERY", "HELLO", "CLEAR", "ZERO", "ESTOP", "DISABLE", "SPEED", "ENABLE", "HOME",
+              "FEEDBACK", "HELLO_INFO", "ERROR")  # fmt: skip
+RESULT_NAMES = ("OK", "BAD_LENGTH", "UNKNOWN_TYPE", "NOT_ENABLED", "LATCHED", "BAD_VALUE", "BUSY",
+                "UNSUPPORTED", "VERSION", "WRONG_DIRECTION")  # fmt: skip
+STATUS_NAMES = ("ENABLED", "ESTOP", "WATCHDOG", "DRIVER_FAULT", "ZEROED", "HOMING")  # ST_*
+CAPABILITY_NAMES = ("ZERO", "HOME", "VOLTAGE", "CURRENT")  # CAP_*
+"""The names of the codes above: the host's codec (backend/boards/protocol.py) builds its
+enums from them, so the two ends share one table."""
 
 MAX_BODY_BYTES = 64
 """Longest body (type + seq + payload + CRC) accepted; a longer run of bytes is garbage."""

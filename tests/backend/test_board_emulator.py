@@ -254,33 +254,3 @@ def test_bad_flags_exit_2_naming_the_flag_and_the_limit(flags: list[str], messag
     assert proc.returncode == 2
     assert message in proc.stderr
     assert proc.stderr.count("\n") == 1
-
-
-def test_the_watchdog_trips_exactly_watchdog_ms_after_the_last_speed_command() -> None:
-    """The firmware on its own clock, no pty: enabled and moving, the last SPEED at tick 1000
-    (1 kHz speed loop); at tick 1199 it still runs, at tick 1200 both motors are off and the
-    trip is latched."""
-    from backend.boards.protocol import FrameDecoder
-    from backend.emulator.host_hal import FirmwareHost
-    from pedestal_core.drive import SpeedLoopDrive
-
-    host = FirmwareHost(SpeedLoopDrive(seed=0), start_deg=(130.0, -110.0))
-    decoder = FrameDecoder()
-
-    def ask(seq: int, message) -> Feedback:
-        replies = host.receive(encode_frame(seq, message))
-        (frame,) = [f for out in replies for f in decoder.feed(out)]
-        return frame.message
-
-    assert ask(1, Enable()).result == ResultCode.OK
-    for _ in range(200):
-        host.run_ticks(5)
-        assert ask(2, Speed(10.0, 10.0)).result == ResultCode.OK
-    host.run_ticks(199)
-    fb = ask(3, Query())
-    assert fb.status & StatusBit.ENABLED and fb.voltage1_v != 0.0
-    host.run_ticks(1)
-    fb = ask(4, Query())
-    assert not fb.status & StatusBit.ENABLED and fb.status & StatusBit.WATCHDOG
-    assert fb.voltage1_v == fb.voltage2_v == 0.0
-    assert ask(5, Speed(10.0, 10.0)).result == ResultCode.NOT_ENABLED

@@ -212,3 +212,23 @@ def test_the_board_clock_counts_speed_loop_ticks(host: FirmwareHost) -> None:
     t0 = wire.ask(1, Query()).t_us
     host.run_ticks(1234)
     assert wire.ask(2, Query()).t_us - t0 == 1_234_000
+
+
+def test_the_watchdog_trips_exactly_watchdog_ms_after_the_last_speed_command(host) -> None:
+    """Enabled and moving, the last SPEED at tick 1000 (1 kHz speed loop): at tick 1199 it
+    still runs, at tick 1200 both motors are off and the trip is latched; QUERY does not
+    feed it, and a SPEED after the trip is refused."""
+    wire = Wire(host)
+    assert wire.ask(1, Enable()).result == ResultCode.OK
+    for _ in range(200):
+        host.run_ticks(5)
+        assert wire.ask(2, Speed(10.0, 10.0)).result == ResultCode.OK
+    host.run_ticks(199)
+    fb = wire.ask(3, Query())
+    assert fb.status & StatusBit.ENABLED and fb.voltage1_v != 0.0
+    host.run_ticks(1)
+    fb = wire.ask(4, Query())
+    assert not fb.status & StatusBit.ENABLED and fb.status & StatusBit.WATCHDOG
+    assert fb.voltage1_v == fb.voltage2_v == 0.0 and host.hal.duty == [0, 0]
+    assert wire.ask(5, Speed(10.0, 10.0)).result == ResultCode.NOT_ENABLED
+    assert host.board.loops.watchdog_trips == 1
