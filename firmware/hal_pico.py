@@ -23,7 +23,9 @@ safe mode           GP15 [20]       tied to GND at power-up: firmware does not s
   rated speed). It keeps the count in its Y register, starting at ``COUNT_BIAS`` so the
   value pushed to the RX FIFO stays a positive small int: reading it in the interrupt then
   allocates nothing. The jump table must sit at instruction 0, so the program is padded to
-  the PIO block's 32 instructions; both encoders' state machines share it in PIO0.
+  the PIO block's 32 instructions; both encoders' state machines share it in PIO0. With A
+  leading B the count falls: if a slider's counts fall when it moves clockwise (seen from
+  above), swap that encoder's A and B wires (docs/hardware.md, section 2).
 * **PWM**: 20 kHz (above hearing) on PWMA/PWMB, direction on IN1/IN2; duty 0 with IN1 = IN2
   = 0 is the driver's "stop" (outputs off).
 * **Estop**: 3V3 -> normally-closed switch -> the TB6612FNG's STBY and GP22, with 10 kOhm
