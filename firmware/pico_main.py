@@ -11,7 +11,8 @@ Known traps, handled here:
 * ``sys.stdout.buffer`` writes bytes unchanged (``print`` and ``sys.stdout`` would turn
   ``\\n`` into ``\\r\\n``); nothing else may print while the firmware runs.
 * If the speed-loop interrupt stops (an exception in it disables it) the main loop sees the
-  tick counter stand still for ``ISR_STALL_MS``, cuts both motors and latches DRIVER_FAULT.
+  tick counter stand still for 20 ms (``Board.watch_interrupt``), cuts both motors and
+  latches DRIVER_FAULT.
   If the main loop itself hangs, the interrupt's own watchdog still stops the motors after
   ``watchdog_ms``, and the RP2040's hardware watchdog resets the board after ``WDT_MS``.
 """
@@ -27,8 +28,8 @@ from firmware.core.board import Board
 from firmware.core.config import PROTOTYPE
 from firmware.hal_pico import PicoHal, safe_mode_requested
 
-ISR_STALL_MS = 20
 WDT_MS = 2000
+MAX_BYTES_PER_PASS = 64
 
 
 def start(config=PROTOTYPE):
@@ -55,9 +56,7 @@ def run() -> None:
     rx = sys.stdin.buffer
     poller = select.poll()
     poller.register(sys.stdin, select.POLLIN)
-    loops = board.loops
-    seen = loops.ticks
-    seen_ms = time.ticks_ms()
+    last_ms = time.ticks_ms()
     micropython.kbd_intr(-1)
     wdt = machine.WDT(timeout=WDT_MS)
     try:
@@ -65,14 +64,13 @@ def run() -> None:
             wdt.feed()
             if poller.poll(1):
                 board.receive(rx.read(1))
-                while poller.poll(0):
+                budget = MAX_BYTES_PER_PASS
+                while budget and poller.poll(0):  # bounded: the watchdogs run between passes
                     board.receive(rx.read(1))
+                    budget -= 1
             now_ms = time.ticks_ms()
-            if loops.ticks != seen:
-                seen = loops.ticks
-                seen_ms = now_ms
-            elif time.ticks_diff(now_ms, seen_ms) > ISR_STALL_MS and not board.fault:
-                board.driver_fault()
+            board.watch_interrupt(time.ticks_diff(now_ms, last_ms))
+            last_ms = now_ms
     finally:
         hal.stop()
         micropython.kbd_intr(3)

@@ -15,6 +15,8 @@ from firmware.core import wire
 from firmware.core.speed import SpeedLoops
 
 _U32 = 0xFFFFFFFF
+INTERRUPT_STALL_MS = 20
+"""The speed-loop interrupt not running for this long (20 periods) is a DRIVER_FAULT."""
 
 
 class Board:
@@ -37,6 +39,8 @@ class Board:
         self.requests = 0
         self.clock_ticks = 0  # unwrapped speed-loop ticks (main loop; may grow past 2**30)
         self._seen_ticks = 0
+        self._watched_ticks = -1
+        self._stalled_ms = 0
         self.max_speed = round(config.max_speed_deg_s * 100.0)
         self.tick_us = 1000000 // config.loop_rate_hz
 
@@ -128,9 +132,22 @@ class Board:
         self.zeroed = 1
 
     def driver_fault(self) -> None:
-        """The speed-loop interrupt stopped (seen by the main loop): motors off, latched."""
+        """The board can no longer control its motors: both off, DRIVER_FAULT latched."""
         self.loops.disable()
         self.fault = 1
+
+    def watch_interrupt(self, elapsed_ms: int) -> None:
+        """Called by the main loop with the ms since its previous call: if the speed-loop
+        interrupt has not ticked for ``INTERRUPT_STALL_MS`` (an exception in it disables it
+        on MicroPython, leaving the PWM as it was), cut the motors and latch DRIVER_FAULT."""
+        ticks = self.loops.ticks
+        if ticks != self._watched_ticks:
+            self._watched_ticks = ticks
+            self._stalled_ms = 0
+            return
+        self._stalled_ms += elapsed_ms
+        if self._stalled_ms > INTERRUPT_STALL_MS and not self.fault:
+            self.driver_fault()
 
     # ---- state and clock ----------------------------------------------------------------
 

@@ -232,3 +232,22 @@ def test_the_watchdog_trips_exactly_watchdog_ms_after_the_last_speed_command(hos
     assert fb.voltage1_v == fb.voltage2_v == 0.0 and host.hal.duty == [0, 0]
     assert wire.ask(5, Speed(10.0, 10.0)).result == ResultCode.NOT_ENABLED
     assert host.board.loops.watchdog_trips == 1
+
+
+def test_an_interrupt_that_stops_ticking_is_a_driver_fault(host: FirmwareHost) -> None:
+    """The main loop watches the speed-loop interrupt: ticking, nothing happens however long
+    the main loop waits; standing still for more than 20 ms while moving, both motors are cut
+    and DRIVER_FAULT latches; ENABLE is refused from then on."""
+    wire = Wire(host)
+    wire.ask(1, Enable())
+    for _ in range(50):
+        wire.ask(2, Speed(10.0, 10.0))
+        host.run_ticks(5)
+        host.board.watch_interrupt(5)
+    assert not host.board.fault and host.hal.duty != [0, 0]
+    for _ in range(4):  # the interrupt has stopped: 4 x 6 ms without a tick
+        host.board.watch_interrupt(6)
+    assert host.hal.duty == [0, 0]
+    fb = wire.ask(3, Query())
+    assert fb.status & StatusBit.DRIVER_FAULT and not fb.status & StatusBit.ENABLED
+    assert wire.ask(4, Enable()).result == ResultCode.LATCHED
