@@ -85,7 +85,6 @@ class PlantHal:
         self.counts = [0, 0]
         self.estop_open = False
         self.sent: list[bytes] = []
-        self.t_s = 0.0
 
     def reset(self, theta1_deg: float, theta2_deg: float) -> None:
         """At rest at these rail angles; the encoders read them (a zeroed board)."""
@@ -99,7 +98,6 @@ class PlantHal:
             self.params, self.load_table, self.state,
             self.duty[0] * scale, self.duty[1] * scale, self.step_s,
         )  # fmt: skip
-        self.t_s += self.step_s
         self._read_encoders()
 
     def _read_encoders(self) -> None:
@@ -155,20 +153,22 @@ class FirmwareHost:
             self._start_s += (due - STALL_TICKS) / self.rate_hz
             due = STALL_TICKS
             self.stalls += 1
-        for _ in range(max(0, due)):
-            self.board.loops.tick()
-            self.hal.step()
-        if due > 0:
-            self.ticks += due
-        return max(0, due)
+        due = max(0, due)
+        self._periods(due)
+        return due
 
     def run_ticks(self, n: int) -> None:
         """Exactly ``n`` periods, whatever the clock (tests on the board's own time)."""
-        for _ in range(n):
-            self.board.loops.tick()
-            self.hal.step()
-        self.ticks += n
+        self._periods(n)
         self._start_s -= n / self.rate_hz
+
+    def _periods(self, n: int) -> None:
+        """``n`` speed-loop interrupts, each followed by one plant step of its length."""
+        tick, step = self.board.loops.tick, self.hal.step
+        for _ in range(n):
+            tick()
+            step()
+        self.ticks += n
 
     def receive(self, data: bytes) -> list[bytes]:
         """Hand received bytes to the firmware; the reply frames it wrote, in order."""
