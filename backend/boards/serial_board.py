@@ -127,6 +127,7 @@ class SerialBoard(Board):
         self._phase = "off"  # off -> [clearing ->] enabling -> on
         self._phase_seq: int | None = None  # seq of the phase's first CLEAR/ENABLE
         self._armed = False  # a cycle with enabled=False seen since the last loss
+        self._estop_sent = False  # an ESTOP went out since the last CLEAR took effect
         self._delimit = True
         self._stale_cycles = 0  # cycles whose feedback answers an older request
         self._late_cycles = 0  # ... older than the one before the previous
@@ -221,6 +222,7 @@ class SerialBoard(Board):
     ) -> Message:
         if command.estop:
             self._phase = "off"
+            self._estop_sent = True
             return Estop()
         if not command.enabled:
             self._phase = "off"
@@ -250,12 +252,16 @@ class SerialBoard(Board):
         # their effect: a lost frame delays the motion by a cycle instead of faulting it
         latches = StatusBit.ESTOP | StatusBit.WATCHDOG
         if self._phase == "off":
-            self._phase = "clearing" if latest.status & latches else "enabling"
+            # our own ESTOP needs a CLEAR even while the newest feedback predates it (replies
+            # running late): else the ENABLE would meet the latch and be refused
+            clear = latest.status & latches or self._estop_sent
+            self._phase = "clearing" if clear else "enabling"
             self._phase_seq = None
         if self._phase == "clearing":
             if not (self._answered_since(latest_seq) and not latest.status & latches):
                 return self._phase_request(Clear())
             self._phase, self._phase_seq = "enabling", None
+            self._estop_sent = False
         if self._phase == "enabling":
             if not (self._answered_since(latest_seq) and latest.status & StatusBit.ENABLED):
                 return self._phase_request(Enable())

@@ -101,6 +101,27 @@ def test_estop_reaches_the_board_and_a_later_enable_clears_it(emulator) -> None:
     assert "estop" not in again.status and "enabled" in again.status
 
 
+def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late(tmp_path) -> None:
+    """Replies 90 ms late (18 cycles): when motion resumes, the newest feedback still predates
+    the ESTOP and shows no latch; the host CLEARs anyway because it sent the ESTOP itself, so
+    the ENABLE is not refused and the motors run again."""
+    emu = Emulator("--latency-ms", "90", link=tmp_path / "b")
+
+    async def main() -> BoardFeedback:
+        async with _board(emu.path) as board:
+            await _cycles(board, DISABLED, 1)
+            await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
+            await _cycles(board, BoardCommand(False, 0.0, 0.0, estop=True), 10)
+            await _cycles(board, DISABLED, 3)
+            return await _cycles(board, BoardCommand(True, 5.0, 5.0), 60)
+
+    try:
+        again = asyncio.run(main())
+    finally:
+        emu.terminate()
+    assert "estop" not in again.status and "enabled" in again.status
+
+
 def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives(tmp_path) -> None:
     emu = Emulator("--drop", "0.03", "--corrupt", "0.03", "--seed", "5", link=tmp_path / "b")
 
