@@ -6,6 +6,13 @@ builds it with no allocation beyond the tuple and the writer hands it straight t
 every API boundary; the CSV header is these names and :data:`UNITS` spells the units out.
 ``*_ref_*`` is the desired value (the trajectory's or the goto's target, paper Eq. 22/25) and
 ``*_error_deg`` is desired minus actual; they are empty (NULL) while there is no target.
+
+``t_s`` counts from the session's first recorded tick (as the summary's ITAE, Eq. 23, counts
+it); ``loop_t_s`` is the control loop's own clock (the state's and the WebSocket frames'
+``t_s``) for matching a row with what was shown live. ``phase`` says what the pedestal was
+doing: ``approach`` (a trajectory driving to its first pose), ``running`` (on the trajectory's
+clock), else the mode (``hold``, ``estop``, ``goto``, ...). Both came after the first release:
+rows recorded before them have ``loop_t_s`` and ``phase`` empty and the loop clock in ``t_s``.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ class Column:
 
 
 SAMPLE_COLUMNS: tuple[Column, ...] = (
-    Column("t_s", "REAL", "s", "control-loop clock (the state's t_s)"),
+    Column("t_s", "REAL", "s", "time from the session's first recorded tick"),
     Column("tick", "INTEGER", "", "control-loop tick number (a gap: decimation or overruns)"),
     Column("pitch_ref_deg", "REAL", "deg", "desired pitch"),
     Column("azimuth_ref_deg", "REAL", "deg", "desired azimuth"),
@@ -42,6 +49,8 @@ SAMPLE_COLUMNS: tuple[Column, ...] = (
     Column("current2_a", "REAL", "A", "motor 2 current"),
     Column("mode", "TEXT", "", "idle|jog|goto|trajectory|hold|estop|fault"),
     Column("faults", "TEXT", "", "active faults, separated by '; '"),
+    Column("loop_t_s", "REAL", "s", "control-loop clock (the state's t_s)"),
+    Column("phase", "TEXT", "", "approach|running (a trajectory), else the mode"),
 )
 
 COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in SAMPLE_COLUMNS)

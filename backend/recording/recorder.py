@@ -11,7 +11,8 @@ When sessions open and close:
 * every trajectory run is recorded automatically: a session opens on the first tick in
   ``trajectory`` mode (the approach to the first pose included) and closes on the first tick
   in any other mode (``hold`` after it finished; ``goto``/``hold``/``estop``/``fault`` when
-  something preempted it) or when another trajectory replaces it;
+  something preempted it) or when another trajectory replaces it; that first tick is the
+  run's last row, and after an estop or a fault every tick until both motors report 0 V;
 * an operator opens one by hand (:meth:`Recorder.start_manual`, ``POST /api/v1/sessions``) and
   closes it (:meth:`Recorder.stop_manual`); a trajectory run while it is open is part of it;
 * one session at a time: asking for a second one while one is open is refused
@@ -48,6 +49,10 @@ WRITER_REPLY_TIMEOUT_S = 30.0
 """How long a route waits for the writer to open or close a session (it answers within one
 commit interval unless the disk hangs)."""
 MAX_NAME_LENGTH = 100
+STOP_MODES = ("estop", "fault")
+STOP_TAIL_TICKS = 100
+"""At most this many ticks after an estop or a fault are added to the run that it ended (it
+takes one or two for the motors to report 0 V)."""
 
 
 class RecordingConflict(Exception):
@@ -65,10 +70,11 @@ def software_version() -> str:
         return "unknown"
 
 
-def sample_row(s: Any) -> Sample:
-    """A :class:`backend.control_loop.TickSample` as a row in column order (NaN -> NULL)."""
+def sample_row(s: Any, t0_s: float, phase: str) -> Sample:
+    """A :class:`backend.control_loop.TickSample` as a row in column order (NaN -> NULL);
+    ``t0_s`` is the loop time of the session's first row, ``phase`` the tick's phase."""
     return (
-        s.t_s,
+        s.t_s - t0_s,
         s.tick,
         s.ref_pitch_deg,
         s.ref_azimuth_deg,
@@ -88,6 +94,8 @@ def sample_row(s: Any) -> Sample:
         s.current2_a,
         s.mode,
         "; ".join(s.faults),
+        s.t_s,
+        phase,
     )
 
 
@@ -99,6 +107,25 @@ class _OpenSession:
     trajectory_id: str | None
     future: Future[int]
     ticks: int = 0
+    t0_s: float | None = None
+    closing: str | None = None
+    """Set when an estop or a fault ended the run: the reason it closes with."""
+    tail_ticks: int = 0
+    running_trajectory: str | None = None
+    """The trajectory whose clock has started (its approach is over)."""
+
+    def row(self, sample: Any) -> Sample:
+        if self.t0_s is None:
+            self.t0_s = sample.t_s
+        return sample_row(sample, self.t0_s, self.phase(sample))
+
+    def phase(self, sample: Any) -> str:
+        """approach | running for a trajectory tick, else the mode."""
+        if sample.mode != "trajectory":
+            return str(sample.mode)
+        if sample.trajectory_elapsed_s > 0.0:
+            self.running_trajectory = sample.trajectory_id
+        return "running" if self.running_trajectory == sample.trajectory_id else "approach"
 
 
 class Recorder:
@@ -236,19 +263,44 @@ class Recorder:
         mode = sample.mode
         tid = sample.trajectory_id if mode == "trajectory" else None
         if tid != self._last_trajectory or mode != self._last_mode:
+            ending = self._open
+            if (
+                ending is not None
+                and ending.kind == "trajectory"
+                and tid is None
+                and ending.closing is None
+                and mode not in STOP_MODES
+            ):
+                # The tick that ended the run (the hold, the goto) is its last row, whatever
+                # the decimation.
+                self.writer.offer(ending.row(sample))
             self._transition(mode, tid)
             self._last_mode, self._last_trajectory = mode, tid
         session = self._open
         if session is None:
             return
+        if session.closing is not None:
+            # An estop or a fault ended the run: record every tick until both motors report
+            # 0 V (the board's feedback lags the command by a tick), so the stop is in the data.
+            self.writer.offer(session.row(sample))
+            session.tail_ticks -= 1
+            if _motors_off(sample) or session.tail_ticks <= 0:
+                self._close(session.closing)
+            return
         if session.ticks % session.decimation == 0:
-            self.writer.offer(sample_row(sample))
+            self.writer.offer(session.row(sample))
         session.ticks += 1
 
     def _transition(self, mode: str, tid: str | None) -> None:
         session = self._open
+        if session is not None and session.closing is not None:
+            self._close(session.closing)  # the mode changed again before the motors stopped
+            session = None
         if session is not None and session.kind == "trajectory" and tid != session.trajectory_id:
-            if tid is not None:
+            if mode in STOP_MODES and tid is None:
+                session.closing = f"trajectory ended: mode {mode}"
+                session.tail_ticks = STOP_TAIL_TICKS
+            elif tid is not None:
                 self._close(f"replaced by trajectory {tid}")
             elif mode == "hold":
                 self._close("trajectory finished or stopped; holding")
@@ -295,6 +347,11 @@ class Recorder:
     def _close(self, reason: str) -> Future[SessionRecord | None]:
         self._open = None
         return self.writer.end(reason)
+
+
+def _motors_off(sample: Any) -> bool:
+    """Both armature voltages at 0 (or not reported)."""
+    return all(not (abs(v) > 0.0) for v in (sample.voltage1_v, sample.voltage2_v))
 
 
 def _log_failed_begin(future: Future[int]) -> None:

@@ -69,6 +69,16 @@ _SELECT_SAMPLES = (
 )
 
 
+def _add_missing_sample_columns(conn: sqlite3.Connection) -> None:
+    """A file written by an older version lacks the newer sample columns: add them (empty in
+    the old rows), so that old and new sessions live in one file."""
+    have = {row[1] for row in conn.execute("PRAGMA table_info(samples)")}
+    for column in SAMPLE_COLUMNS:
+        if column.name not in have:
+            conn.execute(f"ALTER TABLE samples ADD COLUMN {column.name} {column.sql_type}")
+    conn.commit()
+
+
 class StoreUnavailable(RuntimeError):
     """The data directory or the database cannot be written (read-only, full, missing)."""
 
@@ -163,6 +173,7 @@ class SessionStore:
             if mode.lower() != "wal":
                 raise StoreUnavailable(f"{store.path}: journal_mode is {mode!r}, not WAL")
             conn.executescript(_SCHEMA)
+            _add_missing_sample_columns(conn)
         except sqlite3.Error as exc:
             store.close()
             raise StoreUnavailable(f"database {store.path}: {exc}") from exc

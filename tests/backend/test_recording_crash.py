@@ -102,7 +102,7 @@ def test_kill_9_mid_recording_leaves_an_interrupted_session_with_every_committed
         listed = http.get("/sessions").json()["items"]
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == record["sample_count"] == len(doc["samples"])
-    assert float(rows[-1]["t_s"]) >= last_shown_t_s - 0.5  # at most the last half second lost
+    assert float(rows[-1]["loop_t_s"]) >= last_shown_t_s - 0.5  # at most the last half second lost
     assert record["summary"]["samples"] == len(rows)
     assert record["summary"]["duration_s"] == pytest.approx(
         float(rows[-1]["t_s"]) - float(rows[0]["t_s"])

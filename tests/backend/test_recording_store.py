@@ -18,6 +18,7 @@ def row(t_s: float, pitch_error_deg: float | None = 0.0, mode: str = "trajectory
     values[INDEX["azimuth_error_deg"]] = None if pitch_error_deg is None else -pitch_error_deg
     values[INDEX["mode"]] = mode
     values[INDEX["faults"]] = ""
+    values[INDEX["phase"]] = "running" if mode == "trajectory" else mode
     return tuple(values)
 
 
@@ -146,3 +147,26 @@ def test_a_second_connection_reads_while_the_first_writes(store, tmp_path):
         assert next(reader) == [row(0.005)]
     finally:
         other.close()
+
+
+def test_a_file_from_before_loop_t_s_and_phase_gets_the_columns_and_keeps_its_rows(tmp_path):
+    old_columns = [c for c in SAMPLE_COLUMNS if c.name not in ("loop_t_s", "phase")]
+    with sqlite3.connect(tmp_path / DB_FILE_NAME) as conn:
+        conn.execute(
+            "CREATE TABLE samples (session_id INTEGER NOT NULL, seq INTEGER NOT NULL, "
+            + ", ".join(f"{c.name} {c.sql_type}" for c in old_columns)
+            + ", PRIMARY KEY (session_id, seq)) WITHOUT ROWID"
+        )
+        conn.execute(
+            "INSERT INTO samples (session_id, seq, t_s, mode) VALUES (99, 0, 12.5, 'hold')"
+        )
+    store = SessionStore.open(tmp_path)
+    try:
+        sid = store.create_session(SessionMeta(name="new", kind="manual"))
+        store.append_samples(sid, 0, [row(0.0)])
+        (new,) = [r for batch in store.iter_sample_batches(sid, 10) for r in batch]
+        assert new[INDEX["phase"]] == "running"
+        (old,) = [r for batch in store.iter_sample_batches(99, 10) for r in batch]
+        assert old[INDEX["t_s"]] == 12.5 and old[INDEX["phase"]] is None
+    finally:
+        store.close()

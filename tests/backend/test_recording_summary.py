@@ -27,6 +27,7 @@ def row(
     values[INDEX["azimuth_error_deg"]] = e_az
     values[INDEX["mode"]] = mode
     values[INDEX["faults"]] = faults
+    values[INDEX["phase"]] = mode
     return tuple(values)
 
 

@@ -67,8 +67,13 @@ def test_a_trajectory_run_is_recorded_and_its_csv_matches_the_websocket_telemetr
     rows = _csv_rows(resp.text)
     assert list(rows[0]) == list(COLUMN_NAMES)
     assert len(rows) == done_session["sample_count"] > 100  # one row per tick of the run
-    assert {r["mode"] for r in rows} == {"trajectory"}
-    by_t = {float(r["t_s"]): r for r in rows}
+    # ... and the tick that ended it (here the hold after the last pose) as the last row
+    assert {r["mode"] for r in rows[:-1]} == {"trajectory"} and rows[-1]["mode"] == "hold"
+    assert float(rows[0]["t_s"]) == 0.0  # from the run's start; loop_t_s is the loop clock
+    phases = [r["phase"] for r in rows]
+    assert set(phases) <= {"approach", "running", "hold"} and phases[-1] == "hold"
+    assert "running" in phases and phases == sorted(phases, key=["approach", "running", "hold"].index)
+    by_t = {float(r["loop_t_s"]): r for r in rows}
     first_t = min(by_t)
     # A command rebuilds the snapshot at once: frames right after the start show the new mode
     # with the last tick before it (one t_s, not part of the run); every later one is a tick.
@@ -232,7 +237,33 @@ def test_a_goto_that_preempts_a_trajectory_ends_its_session(console):
             lambda: (s := http.get(f"/sessions/{sid}").json())["state"] == "completed" and s
         )
     assert record["end_reason"] == "trajectory ended: mode goto"
-    assert record["summary"]["modes"] == ["trajectory"]
+    # the run's rows, then the tick that ended it (the goto's first)
+    assert record["summary"]["modes"] == ["trajectory", "goto"]
+
+
+def test_an_estopped_run_ends_with_the_estop_tick_in_its_data(console):
+    spec = {"kind": "waypoints", "points": [[0, 45, 0], [20, 60, 20]]}
+    with console.client() as http:
+        tid = http.post("/trajectories", json=spec).json()["id"]
+        http.post(f"/trajectories/{tid}/start")
+        sid = wait_for(lambda: (s := _newest(http, "trajectory")) and s["id"])
+        wait_for(lambda: http.get(f"/sessions/{sid}").json()["sample_count"] > 20)
+        assert http.post("/estop").status_code == 202
+        record = wait_for(
+            lambda: (s := http.get(f"/sessions/{sid}").json())["state"] == "completed" and s
+        )
+        rows = _csv_rows(http.get(f"/sessions/{sid}/download", params={"format": "csv"}).text)
+        http.post("/reset")
+    assert record["end_reason"] == "trajectory ended: mode estop"
+    assert record["summary"]["modes"] == ["trajectory", "estop"]
+    last = rows[-1]
+    assert last["mode"] == "estop" and last["phase"] == "estop"
+    assert float(last["voltage1_v"]) == 0.0 and float(last["voltage2_v"]) == 0.0
+    modes = [r["mode"] for r in rows]
+    stop = modes.index("estop")  # the run, then the estop ticks until the motors are off
+    assert set(modes[:stop]) == {"trajectory"} and set(modes[stop:]) == {"estop"}
+    assert all(float(r["voltage1_v"]) or float(r["voltage2_v"]) for r in rows[stop:-1])
+    assert len(rows) == record["sample_count"]
 
 
 def test_a_trajectory_run_during_a_hand_started_session_is_part_of_it(console):
