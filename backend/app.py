@@ -43,6 +43,7 @@ from backend.services.controller import (
 from backend.services.limits import motion_limits
 from backend.settings import Settings, SettingsError, check_exposure, is_loopback
 from backend.sky import run_sky
+from backend.viewer.client import router as viewer_client_router
 from backend.viewer.server import run_viewer
 from pedestal_core.geometry import (
     TABLE_IV,
@@ -189,6 +190,7 @@ def create_app(
     install_error_handlers(app)
     install_openapi(app, console)
     app.include_router(api_router, prefix=API_PREFIX)
+    app.include_router(viewer_client_router)
     _mount_frontend(app, settings.static_dir)
     app.add_middleware(BodyLimit)  # every route's body bounded before it is read
     app.add_middleware(DoorGuard, policy=policy_for(settings))

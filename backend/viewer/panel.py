@@ -1,6 +1,6 @@
-"""The viser GUI panel beside the 3D view: the live numbers and a go-to.
+"""The viser GUI panel beside the 3D view: ESTOP, the live numbers and a go-to.
 
-The go-to and stop buttons call the same :class:`~backend.services.commands.CommandService`
+The ESTOP, go-to and stop buttons call the same :class:`~backend.services.commands.CommandService`
 coroutines as the REST routes (``source="viser"``), scheduled onto the service's event loop
 with ``asyncio.run_coroutine_threadsafe``: viser runs button callbacks on its own thread pool,
 and the command service must only be entered from the loop it lives on. There is no other
@@ -69,6 +69,11 @@ class ViewerPanel:
         self._service_loop = service_loop
         env = geometry.envelope
         gui = server.gui
+        # First and alone at the top: an operator whose focus is in the 3D view stops from here.
+        self.estop_button = gui.add_button(
+            "ESTOP", color="red", icon=viser.Icon.HAND_STOP, disabled=not allow_commands
+        )
+        pose = commands.state()
         with gui.add_folder("Go to"):
             self.pitch, self.azimuth = (
                 gui.add_number(
@@ -80,12 +85,13 @@ class ViewerPanel:
                     disabled=not allow_commands,
                 )
                 for axis, initial, low, high in (
-                    ("pitch", 45.0, env.pitch_min_deg, env.pitch_max_deg),
-                    ("azimuth", 0.0, env.azimuth_min_deg, env.azimuth_max_deg),
+                    ("pitch", round(pose.pitch_deg, 1), env.pitch_min_deg, env.pitch_max_deg),
+                    ("azimuth", round(pose.azimuth_deg, 1), env.azimuth_min_deg,
+                     env.azimuth_max_deg),
                 )
             )
             self.goto_button = gui.add_button("Go to", disabled=not allow_commands)
-            self.stop_button = gui.add_button("Stop", color="red", disabled=not allow_commands)
+            self.stop_button = gui.add_button("Stop", color="orange", disabled=not allow_commands)
             self.status = gui.add_markdown(
                 ""
                 if allow_commands
@@ -97,8 +103,16 @@ class ViewerPanel:
             self.numbers = gui.add_markdown("waiting for the control loop")
         self._last_numbers = ""
         if allow_commands:
+            self.estop_button.on_click(lambda _event: self.estop())
             self.goto_button.on_click(lambda _event: self.goto())
             self.stop_button.on_click(lambda _event: self.stop())
+        server.on_client_connect(lambda _client: self.start_from_pose(commands.state()))
+
+    def start_from_pose(self, state: StatePublic) -> None:
+        """Put the go-to fields at the current pose (rounded to their 0.1 deg step), so that
+        pressing Go to without typing does not move the dish; done when a browser connects."""
+        self.pitch.value = round(state.pitch_deg, 1)
+        self.azimuth.value = round(state.azimuth_deg, 1)
 
     def show(self, state: StatePublic) -> None:
         """Refresh the numbers (sends only when the rounded text changed)."""
@@ -113,6 +127,13 @@ class ViewerPanel:
         return self._send(
             self._commands.goto(pitch, azimuth, source="viser"),
             f"goto {pitch:.2f} / {azimuth:.2f} deg accepted",
+        )
+
+    def estop(self) -> str:
+        """``CommandService.estop``: motors cut on the next tick, latched until reset."""
+        return self._send(
+            self._commands.estop(source="viser"),
+            "ESTOP accepted: motors off, latched; reset from the dashboard",
         )
 
     def stop(self) -> str:

@@ -84,7 +84,10 @@ class Viewer:
         self.port = self.server.get_port()
         if port and self.port != port:
             log.warning("viser port %d is taken; the 3D view is on port %d", port, self.port)
-        self.server.gui.configure_theme(control_width="small", show_share_button=False)
+        # Dark, as the console around it: a white view stood out of the dashboard.
+        self.server.gui.configure_theme(
+            control_width="small", show_share_button=False, dark_mode=True
+        )
         self.scene = MechanismScene(self.server, geometry, style or ViewStyle())
         self.panel = ViewerPanel(
             self.server,

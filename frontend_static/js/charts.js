@@ -5,12 +5,52 @@
 // redraw at most once per animation frame and only when new data came in. Pause freezes the
 // picture while the buffers keep filling, so resuming shows the present. A server restart
 // (its clock t_s going backwards) clears the buffers.
+//
+// The y axes never zoom in below a minimum span (1° for the angles, 0.1° for the errors), so a
+// pedestal at rest shows a flat line rather than its encoder's dither blown up to look like an
+// oscillation; the y axis is as wide as its longest label ("-123.40"), measured; while the link
+// is down the traces turn grey under a "stale" note.
 
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 import { $ } from "./dom.js";
 
 const MAX_WINDOW_S = 120;
 const CHART_HEIGHT_PX = 170;
+
+const ANGLE_MIN_SPAN_DEG = 1;
+const ERROR_MIN_SPAN_DEG = 0.1;
+
+/** A y axis as wide as its longest tick label, measured in the axis font (uPlot's fixed 50 px
+ *  cut "-123.40" to "123.4"). */
+export function fitLabels(u, values, axisIdx, cycleNum) {
+  const axis = u.axes[axisIdx];
+  if (cycleNum > 1) return axis._size;
+  let size = axis.ticks.size + axis.gap + 4;
+  const longest = (values ?? []).reduce((a, v) => (String(v).length > a.length ? String(v) : a), "");
+  if (longest) {
+    u.ctx.font = axis.font[0];
+    size += u.ctx.measureText(longest).width / devicePixelRatio;
+  }
+  return Math.ceil(size);
+}
+
+/** A y range at least `minSpan` wide, centred on the data's own range. */
+export function rangeWithMinSpan(minSpan) {
+  return (u, min, max) => {
+    if (min === null || max === null || !Number.isFinite(min) || !Number.isFinite(max)) {
+      return [-minSpan / 2, minSpan / 2];
+    }
+    const pad = (max - min) * 0.05;
+    let lo = min - pad;
+    let hi = max + pad;
+    if (hi - lo < minSpan) {
+      const mid = (min + max) / 2;
+      lo = mid - minSpan / 2;
+      hi = mid + minSpan / 2;
+    }
+    return [lo, hi];
+  };
+}
 
 const AXIS = { stroke: "#8a96a6", grid: { stroke: "#2c3542", width: 1 }, ticks: { stroke: "#2c3542" } };
 
@@ -74,7 +114,7 @@ function firstAtOrAfter(sorted, value) {
   return lo;
 }
 
-function makeChart(container, title, series, windowRef) {
+function makeChart(container, title, series, windowRef, minSpan) {
   const opts = {
     title,
     width: Math.max(200, container.clientWidth),
@@ -84,9 +124,9 @@ function makeChart(container, title, series, windowRef) {
     legend: { live: false },
     scales: {
       x: { time: false, range: (u, min, max) => [max - windowRef.seconds, max] },
-      y: { auto: true },
+      y: { auto: true, range: rangeWithMinSpan(minSpan) },
     },
-    axes: [{ ...AXIS, label: "t (s)", labelSize: 18 }, { ...AXIS, size: 50 }],
+    axes: [{ ...AXIS, label: "t (s)", labelSize: 18 }, { ...AXIS, size: fitLabels }],
     series: [{ label: "t" }, ...series],
   };
   const chart = new uPlot(opts, [[], ...series.map(() => [])], container);
@@ -109,13 +149,13 @@ export function initCharts(telemetry) {
   // Actual first and wider, desired dashed on top: where they coincide both stay visible.
   const pitchChart = makeChart($("chart-pitch"), "Pitch (°)", [
     line("actual", "#4aa3ff", undefined, 3), line("desired", "#f0b429", [5, 5]),
-  ], windowRef);
+  ], windowRef, ANGLE_MIN_SPAN_DEG);
   const azimuthChart = makeChart($("chart-azimuth"), "Azimuth (°)", [
     line("actual", "#4aa3ff", undefined, 3), line("desired", "#f0b429", [5, 5]),
-  ], windowRef);
+  ], windowRef, ANGLE_MIN_SPAN_DEG);
   const errorChart = makeChart($("chart-error"), "Tracking error (°)", [
     line("pitch", "#ff7b72"), line("azimuth", "#a5d6ff"),
-  ], windowRef);
+  ], windowRef, ERROR_MIN_SPAN_DEG);
 
   telemetry.on("state", (s) => {
     if (typeof s.t_s !== "number") return;
@@ -146,7 +186,12 @@ export function initCharts(telemetry) {
   pauseButton.addEventListener("click", () => {
     paused = !paused;
     pauseButton.setAttribute("aria-pressed", String(paused));
-    pauseButton.textContent = paused ? "Resume" : "Pause";
+    pauseButton.textContent = paused ? "Resume ▶" : "Pause";
+    $("charts-paused").hidden = !paused;
     dirty = true;
   });
+  telemetry.on("link", ({ connected }) => {
+    $("charts-stale").hidden = connected;
+  });
+  return { pitch: pitchChart, azimuth: azimuthChart, error: errorChart };
 }

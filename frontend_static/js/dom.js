@@ -30,12 +30,43 @@ export function setText(id, text) {
   if (el.textContent !== text) el.textContent = text;
 }
 
+/** A server's or the browser's words as an operator reads them: the API's own advice
+ *  ("POST /api/v1/reset") becomes the button to press, a browser's "Failed to fetch" says
+ *  what it means. */
+export function operatorText(text) {
+  return String(text)
+    .replaceAll("POST /api/v1/reset", "press Reset")
+    .replaceAll("POST /api/v1/stop first", "press Stop first")
+    .replace(/Failed to fetch|NetworkError when attempting to fetch resource\.?|Load failed/g,
+      "no answer from the console service (disconnected?)");
+}
+
+/** A refusal from `api()` as one line: the server's message, then its status, said once
+ *  ("goto refused: estop is latched; press Reset (409)"), or that the server is unreachable. */
+export function refusal(err, what = "refused") {
+  if (err?.status === undefined) return `${what}: ${operatorText(err?.message ?? err)}`;
+  const message = operatorText(err.message);
+  const prefix = /\brefused\b/.test(message) ? "" : `${what}: `;
+  return `${prefix}${message} (${err.status})`;
+}
+
 /** Show a message line: kind is "ok", "bad" or "" (neutral). */
 export function showMessage(id, text, kind = "") {
   const el = $(id);
-  el.textContent = text;
+  el.textContent = operatorText(text);
   el.classList.toggle("ok", kind === "ok");
   el.classList.toggle("bad", kind === "bad");
+}
+
+/** Clear every refusal on the page that `stale(text)` says no longer holds (after a reset,
+ *  after a reconnection): an old "estop is latched" must not outlive the estop. */
+export function clearStaleRefusals(stale) {
+  for (const el of document.querySelectorAll(".msg.bad, .field-error")) {
+    if (el.textContent && stale(el.textContent)) {
+      el.textContent = "";
+      el.classList.remove("bad");
+    }
+  }
 }
 
 /** Show (or clear, with "") the error beside a form field. */

@@ -1,9 +1,13 @@
 // Go-to: pitch, azimuth and an optional rate limit, checked against the server's envelope
 // (GET /api/v1/config) as the operator types. The server stays the judge: if POST /goto is
-// refused, its 422 message appears beside the field it names, a 409 under the form.
+// refused, its 422 message appears beside the field it names, a 409 under the form. Go is
+// disabled while the console is not connected; the form says when the move has arrived.
 
 import { api } from "./api.js";
-import { $, fmt, showFieldError, showMessage } from "./dom.js";
+import { $, fmt, refusal, showFieldError, showMessage } from "./dom.js";
+
+/** Within this of the goal on both axes a go-to that has ended counts as arrived. */
+const ARRIVED_DEG = 0.05;
 
 /** The fields of the form, keyed by the API's field names. */
 const FIELDS = {
@@ -13,9 +17,11 @@ const FIELDS = {
 };
 
 /** The error for one field's text, or "" when it is acceptable. */
-export function checkField(name, text, config) {
+export function checkField(name, text, config, badInput = false) {
   const spec = FIELDS[name];
   const trimmed = text.trim();
+  // A number field holding "1e" or "4-" reports "" as its value and flags badInput.
+  if (badInput) return `${spec.label} is not a number`;
   if (trimmed === "") return spec.required ? `${spec.label} is required` : "";
   const value = Number(trimmed);
   if (!Number.isFinite(value)) return `${spec.label} "${trimmed}" is not a number`;
@@ -42,17 +48,41 @@ export function initGoto(telemetry, config) {
   function validate() {
     let ok = true;
     for (const name of Object.keys(FIELDS)) {
-      const message = checkField(name, inputs[name].value, config);
+      const input = inputs[name];
+      const message = checkField(name, input.value, config, input.validity.badInput);
       // A required field nobody has typed into yet is not an error to shout about.
-      const quiet = message && inputs[name].value === "" && !inputs[name].dataset.touched;
-      showFieldError(inputs[name], errors[name], quiet ? "" : message);
+      const quiet = message && input.value === "" && !input.validity.badInput && !input.dataset.touched;
+      showFieldError(input, errors[name], quiet ? "" : message);
       if (message) ok = false;
     }
-    goButton.disabled = !ok;
+    goButton.disabled = !ok || !telemetry.connected;
+    goButton.title = telemetry.connected ? "" : "not connected to the console service";
     return ok;
   }
 
+  // Set after an accepted go-to; the state frames tell when it has ended, and how.
+  let pending = null;
+  telemetry.on("link", () => validate());
+  telemetry.on("state", (s) => {
+    if (!pending) return;
+    if (s.mode === "goto") {
+      pending.seen = true;
+      return;
+    }
+    if (!pending.seen) return;
+    const { pitch, azimuth } = pending;
+    pending = null;
+    const off = Math.max(Math.abs(s.pitch_deg - pitch), Math.abs(s.azimuth_deg - azimuth));
+    if (off <= ARRIVED_DEG) {
+      showMessage("goto-msg", `arrived at pitch ${fmt(s.pitch_deg)}°, azimuth ${fmt(s.azimuth_deg)}° (mode ${s.mode})`, "ok");
+    } else {
+      showMessage("goto-msg", `go-to ended ${fmt(off, 2)}° short of its goal: mode ${s.mode}`, "bad");
+    }
+  });
+
   for (const input of Object.values(inputs)) {
+    // Chromium fires no "input" while the text stays unparsable ("1" -> "1e"): check on keyup.
+    input.addEventListener("keyup", () => validate());
     input.addEventListener("input", () => {
       input.dataset.touched = "1";
       showMessage("goto-msg", "");
@@ -71,9 +101,10 @@ export function initGoto(telemetry, config) {
   $("stop-btn").addEventListener("click", async () => {
     try {
       await api("/stop", { method: "POST" });
+      pending = null;
       showMessage("goto-msg", "stopping", "ok");
     } catch (err) {
-      showMessage("goto-msg", err.message, "bad");
+      showMessage("goto-msg", refusal(err, "stop failed"), "bad");
     }
   });
 
@@ -89,11 +120,13 @@ export function initGoto(telemetry, config) {
     goButton.disabled = true;
     try {
       await api("/goto", { method: "POST", body });
+      pending = { pitch: body.pitch_deg, azimuth: body.azimuth_deg, seen: false };
       showMessage("goto-msg", `going to pitch ${fmt(body.pitch_deg)}°, azimuth ${fmt(body.azimuth_deg)}°`, "ok");
     } catch (err) {
+      pending = null;
       showServerRefusal(err, inputs, errors);
     } finally {
-      goButton.disabled = false;
+      validate();
     }
   });
   validate();
@@ -108,6 +141,6 @@ function showServerRefusal(err, inputs, errors) {
     }
     showMessage("goto-msg", rest.length ? rest.join("; ") : "refused by the server (422)", "bad");
   } else {
-    showMessage("goto-msg", `refused (${err.status ?? "network"}): ${err.message}`, "bad");
+    showMessage("goto-msg", refusal(err), "bad");
   }
 }

@@ -5,6 +5,12 @@
 // inside the API's 0.5 s dead-man, so the motion lasts exactly as long as the hold. Releasing,
 // the page losing focus or becoming hidden, and the link dropping all end the hold and send a
 // stop; if the stop cannot be delivered the dead-man stops the pedestal within 0.5 s.
+//
+// The arrow keys jog wherever the focus is except in a field being typed into (text, number):
+// a slider, a select or a radio button that has the focus does not take them (the rate or the
+// chart window changing silently was worse than useless). A pad button with the focus also
+// jogs while Space or Enter is held, and a key's hold lights its pad button. Jogging into the
+// envelope's edge says so.
 
 import { api } from "./api.js";
 import { $, showMessage } from "./dom.js";
@@ -18,9 +24,20 @@ const KEYS = {
   ArrowLeft: ["azimuth", -1],
 };
 
+/** The pad button each arrow key stands for. */
+const KEY_BUTTONS = {
+  ArrowUp: "jog-pitch-up", ArrowDown: "jog-pitch-down", ArrowRight: "jog-az-cw", ArrowLeft: "jog-az-ccw",
+};
+const HOLD_KEYS = new Set([" ", "Enter"]);
+const TEXT_INPUTS = new Set(["text", "number", "search", "email", "url", "tel", "password"]);
+/** How close to the envelope's edge a jog counts as having run into it. */
+const EDGE_DEG = 0.05;
+
+/** True when the arrow keys belong to the element: one being typed into. */
 function typingInto(target) {
-  return target instanceof HTMLElement
-    && (target.isContentEditable || ["INPUT", "SELECT", "TEXTAREA"].includes(target.tagName));
+  if (!(target instanceof HTMLElement)) return false;
+  if (target.isContentEditable || target.tagName === "TEXTAREA") return true;
+  return target.tagName === "INPUT" && TEXT_INPUTS.has(target.type);
 }
 
 export function initJog(telemetry, config) {
@@ -105,8 +122,12 @@ export function initJog(telemetry, config) {
   }
 
   function renderHeld() {
-    const sources = new Set(held.keys());
-    for (const button of buttons) button.classList.toggle("held", sources.has(`button:${button.id}`));
+    const lit = new Set();
+    for (const source of held.keys()) {
+      const [kind, name] = source.split(":");
+      lit.add(kind === "key" ? KEY_BUTTONS[name] : name);
+    }
+    for (const button of buttons) button.classList.toggle("held", lit.has(button.id));
   }
 
   for (const button of buttons) {
@@ -122,6 +143,15 @@ export function initJog(telemetry, config) {
       button.addEventListener(type, () => release(source));
     }
     button.addEventListener("contextmenu", (event) => event.preventDefault());
+    button.addEventListener("keydown", (event) => {
+      if (!HOLD_KEYS.has(event.key)) return;
+      event.preventDefault();
+      if (!event.repeat) press(source, axis, sign);
+    });
+    button.addEventListener("keyup", (event) => {
+      if (HOLD_KEYS.has(event.key)) release(source);
+    });
+    button.addEventListener("blur", () => release(source));
   }
 
   window.addEventListener("keydown", (event) => {
@@ -155,10 +185,32 @@ export function initJog(telemetry, config) {
       dropHolds();
       showMessage("jog-msg", `jog ended: ${s.mode}`, "bad");
     }
+    if (held.size && s.mode === "jog") {
+      const edge = edgeReached(s, rates(), config.limits);
+      if (edge) showMessage("jog-msg", edge, "bad");
+    }
   });
   telemetry.on("reply", (message) => {
     if (message.type === "error" && performance.now() - lastSendAt < 1000) {
       showMessage("jog-msg", `${message.status ?? ""} ${message.detail ?? ""}`.trim(), "bad");
     }
   });
+}
+
+/** "pitch stopped at its limit 90°" when a jog pushes an axis against the envelope's edge. */
+export function edgeReached(state, rates, limits) {
+  if (!limits) return "";
+  for (const axis of ["pitch", "azimuth"]) {
+    const rate = rates[`${axis}_rate_deg_s`];
+    const value = state[`${axis}_deg`];
+    const lo = limits[`${axis}_min_deg`];
+    const hi = limits[`${axis}_max_deg`];
+    if (rate > 0 && typeof hi === "number" && value >= hi - EDGE_DEG) {
+      return `${axis} stopped at its upper limit ${hi}°: jog the other way`;
+    }
+    if (rate < 0 && typeof lo === "number" && value <= lo + EDGE_DEG) {
+      return `${axis} stopped at its lower limit ${lo}°: jog the other way`;
+    }
+  }
+  return "";
 }

@@ -18,16 +18,34 @@ const telemetry = new Telemetry({ rateHz: 50 });
 const config = new Config(telemetry);
 
 initStatus(telemetry);
-initCharts(telemetry);
+const charts = initCharts(telemetry);
 initJog(telemetry, config);
 initGoto(telemetry, config);
-initTrajectory(telemetry);
+initTrajectory(telemetry, config);
 initController(telemetry);
 initSessions(telemetry);
 initPasses(telemetry);
-initView3d(config);
+initView3d(config, telemetry);
+keepScrolledContentBelowTheStickyBar();
 
-// Exposed for a curious operator's devtools console; nothing depends on it.
-window.pedestal = { telemetry, config };
+// Exposed for a curious operator's devtools console (and the browser tests' look at the
+// charts' scales); nothing in the page depends on it.
+window.pedestal = { telemetry, config, charts };
+
+/** Whatever is scrolled into view (a focused field, a link to a card) lands below the part of
+ *  the page that stays on screen: the status bar and readouts, or on a phone the bar alone. */
+function keepScrolledContentBelowTheStickyBar() {
+  const top = document.getElementById("top");
+  const bar = document.getElementById("statusbar");
+  const update = () => {
+    const sticky = getComputedStyle(top).display === "contents" ? bar : top;
+    document.documentElement.style.scrollPaddingTop = `${sticky.offsetHeight + 8}px`;
+  };
+  const observer = new ResizeObserver(update);
+  observer.observe(top);
+  observer.observe(bar);
+  window.addEventListener("resize", update);
+  update();
+}
 
 telemetry.start();

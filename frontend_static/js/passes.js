@@ -31,8 +31,9 @@ const HTML = `
     <div>
       <canvas id="passes-polar" width="320" height="320" aria-label="polar plot of the pass"></canvas>
       <div id="passes-countdown" class="countdown">—</div>
-      <div id="passes-legend" class="legend">path · <b style="color:#d33">target</b> ·
-        <b style="color:#2a7">command</b> · <b style="color:#36c">actual</b></div>
+      <div id="passes-legend" class="legend"><b style="color:#8a96a6">path</b> ·
+        <b style="color:#ff7b72">target</b> · <b style="color:#7ee787">command</b> ·
+        <b style="color:#4aa3ff">actual</b></div>
     </div>
   </div>`;
 
@@ -92,19 +93,25 @@ function draw() {
   const ctx = canvas.getContext("2d");
   const size = canvas.width;
   ctx.clearRect(0, 0, size, size);
-  ctx.strokeStyle = "#999";
+  ctx.strokeStyle = "#3a4553";
   ctx.lineWidth = 1;
   for (const el of [0, 30, 60]) {
     ctx.beginPath();
     ctx.arc(size / 2, size / 2, (size / 2 - 12) * (90 - el) / 90, 0, 2 * Math.PI);
     ctx.stroke();
   }
-  ctx.fillStyle = "#666";
-  ctx.fillText("N", size / 2 - 3, 10);
-  ctx.fillText("E", size - 10, size / 2 + 3);
+  // The four compass points, in the console's text colour on its dark ground.
+  ctx.fillStyle = "#dde3ea";
+  ctx.font = "bold 11px system-ui, sans-serif";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillText("N", size / 2, 6);
+  ctx.fillText("S", size / 2, size - 6);
+  ctx.fillText("E", size - 6, size / 2);
+  ctx.fillText("W", 6, size / 2);
   const p = state.passes[state.selected];
   if (p?.path) {
-    ctx.strokeStyle = "#888";
+    ctx.strokeStyle = "#8a96a6";
     ctx.lineWidth = 2;
     ctx.beginPath();
     p.path.azimuth_deg.forEach((az, i) => {
@@ -113,11 +120,11 @@ function draw() {
     });
     ctx.stroke();
     const now = pathAt(p.path, serverNowS());
-    if (now) dot(ctx, size, now.azimuth, now.elevation, "#d33");
+    if (now) dot(ctx, size, now.azimuth, now.elevation, "#ff7b72");
   }
   const s = state.snapshot;
-  if (s?.target) dot(ctx, size, s.target.azimuth_deg, s.target.pitch_deg, "#2a7");
-  if (s) dot(ctx, size, s.azimuth_deg, s.pitch_deg, "#36c");
+  if (s?.target) dot(ctx, size, s.target.azimuth_deg, s.target.pitch_deg, "#7ee787");
+  if (s) dot(ctx, size, s.azimuth_deg, s.pitch_deg, "#4aa3ff");
 }
 
 function countdown() {

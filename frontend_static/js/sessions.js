@@ -2,11 +2,40 @@
 // (GET /sessions/{id}/download?format=csv|json, a plain link the browser streams to disk, or a
 // fetched blob when a token is needed), and delete. The list reloads after every reconnection
 // and whenever a recording starts or ends.
+//
+// A run that an estop or a fault ended is listed as such ("estopped", "fault"), not as
+// "completed"; the end reason is under it. Delete asks again in the row itself (a second
+// press within a few seconds), never with a modal confirm(), which blocked the page (the
+// ESTOP button and Esc included) while it was open.
 
 import { api, apiGetRaw, apiUrl, authToken } from "./api.js";
-import { $, fmt, fmtDuration, showMessage } from "./dom.js";
+import { $, fmt, fmtDuration, refusal, showMessage } from "./dom.js";
 
 const FORMATS = ["csv", "json"];
+const CONFIRM_MS = 6000;
+
+/** What the list says of a session: an estop or a fault that ended it, else its state. */
+export function outcome(session) {
+  const ended = /\bmode (estop|fault)\b/.exec(session.end_reason ?? "")?.[1];
+  if (session.state === "completed" && ended) return ended === "estop" ? "estopped" : "fault";
+  return session.state ?? "—";
+}
+
+function stateCell(session) {
+  const td = document.createElement("td");
+  const label = outcome(session);
+  const main = document.createElement("span");
+  main.textContent = `${label}${session.kind ? ` (${session.kind})` : ""}`;
+  if (label === "estopped" || label === "fault" || label === "interrupted") main.className = "bad-text";
+  td.append(main);
+  if (session.end_reason) {
+    const reason = document.createElement("div");
+    reason.className = "end-reason";
+    reason.textContent = session.end_reason;
+    td.append(reason);
+  }
+  return td;
+}
 
 function cell(content) {
   const td = document.createElement("td");
@@ -64,13 +93,28 @@ export function initSessions(telemetry) {
     del.type = "button";
     del.className = "btn small";
     del.textContent = "Delete";
-    del.addEventListener("click", () => remove(session));
+    let armed = null;
+    del.addEventListener("click", () => {
+      if (armed === null) {
+        del.textContent = "Confirm delete";
+        del.classList.add("danger");
+        armed = setTimeout(() => {
+          armed = null;
+          del.textContent = "Delete";
+          del.classList.remove("danger");
+        }, CONFIRM_MS);
+        return;
+      }
+      clearTimeout(armed);
+      armed = null;
+      remove(session);
+    });
     tr.append(
       cell(String(session.id)),
       cell(session.name ?? ""),
       cell(session.start_utc ? new Date(session.start_utc).toLocaleString() : "—"),
       cell(session.state === "recording" ? "recording…" : fmtDuration(summary.duration_s)),
-      cell(`${session.state ?? "—"}${session.kind ? ` (${session.kind})` : ""}`),
+      stateCell(session),
       cell(perAxis(session.summary, "itae", 3)),
       cell(perAxis(session.summary, "error_band_deg", 2)),
       cell(links),
@@ -94,21 +138,20 @@ export function initSessions(telemetry) {
       rechecks = stale ? rechecks + 1 : 0;
       if (stale && rechecks <= 10) recheck = setTimeout(load, 500);
     } catch (err) {
-      showMessage("sessions-msg", `GET /sessions failed: ${err.message}`, "bad");
+      showMessage("sessions-msg", refusal(err, "the sessions list could not be read"), "bad");
     }
   }
 
   async function remove(session) {
-    if (!window.confirm(`Delete session ${session.id}${session.name ? ` (${session.name})` : ""}?`)) return;
-    let outcome;
+    let result;
     try {
       await api(`/sessions/${session.id}`, { method: "DELETE" });
-      outcome = [`deleted session ${session.id}`, "ok"];
+      result = [`deleted session ${session.id}`, "ok"];
     } catch (err) {
-      outcome = [`delete refused (${err.status ?? "network"}): ${err.message}`, "bad"];
+      result = [refusal(err, "delete refused"), "bad"];
     }
     await load();
-    showMessage("sessions-msg", ...outcome);
+    showMessage("sessions-msg", ...result);
   }
 
   const recordButton = $("record-btn");
@@ -125,7 +168,7 @@ export function initSessions(telemetry) {
         showMessage("sessions-msg", `recording session ${created?.id ?? ""}`, "ok");
       }
     } catch (err) {
-      showMessage("sessions-msg", `recording refused (${err.status ?? "network"}): ${err.message}`, "bad");
+      showMessage("sessions-msg", refusal(err, "recording refused"), "bad");
     }
   });
 

@@ -2,18 +2,20 @@
 // estop button (and its key, Escape), reset, the attitude and motor readouts and loop health.
 //
 // While the telemetry link is down every readout is blanked ("—") and the banner says so: the
-// page never shows a number the server has not just sent.
+// page never shows a number the server has not just sent. A latched estop gets a banner of its
+// own with the Reset to press; after a reset a notice says that the motors are still off
+// (mode idle) and the refusals the estop caused are cleared.
 
 import { api } from "./api.js";
-import { $, fmt, setText } from "./dom.js";
+import { $, clearStaleRefusals, fmt, refusal, setText } from "./dom.js";
 
 export const ESTOP_KEY = "Escape";
 
 const READOUT_IDS = [
   "ro-pitch", "ro-azimuth", "ro-pitch-target", "ro-azimuth-target", "ro-pitch-error",
-  "ro-azimuth-error", "ro-theta1", "ro-theta2", "ro-speed1", "ro-speed2", "ro-speed1-ref",
+  "ro-azimuth-error", "ro-pitch-togo", "ro-azimuth-togo", "ro-theta1", "ro-theta2", "ro-speed1", "ro-speed2", "ro-speed1-ref",
   "ro-speed2-ref", "ro-voltage1", "ro-voltage2", "hl-rate", "hl-p99", "hl-overruns",
-  "hl-link-errors", "hl-controller", "link-text", "mode-text",
+  "hl-link-errors", "hl-controller", "link-text", "mode-text", "mini-pitch", "mini-azimuth",
 ];
 
 export function initStatus(telemetry) {
@@ -21,13 +23,15 @@ export function initStatus(telemetry) {
   const resetButton = $("reset-btn");
 
   estopButton.addEventListener("click", () => estop(telemetry));
-  resetButton.addEventListener("click", async () => {
+  const reset = async () => {
     try {
       await api("/reset", { method: "POST" });
     } catch (err) {
-      showFaultNote(`reset refused: ${err.message}`);
+      showFaultNote(refusal(err, "reset refused"));
     }
-  });
+  };
+  resetButton.addEventListener("click", reset);
+  $("estop-banner-reset").addEventListener("click", reset);
   // Capture phase, so the key works whatever has the focus (an input, a button, the page).
   window.addEventListener("keydown", (event) => {
     if (event.key === ESTOP_KEY) {
@@ -36,17 +40,71 @@ export function initStatus(telemetry) {
     }
   }, { capture: true });
 
-  telemetry.on("state", renderState);
-  telemetry.on("link", renderLink);
+  let lastMode = null;
+  telemetry.on("state", (s) => {
+    renderState(s);
+    renderLatch(lastMode, s.mode);
+    lastMode = s.mode;
+  });
+  telemetry.on("link", (link) => {
+    if (!link.connected) lastMode = null;
+    renderLink(link);
+  });
+  telemetry.on("connected", () => {
+    // What failed while the server was away is not true of the server that answers now.
+    clearStaleRefusals((text) => text.includes("no answer from the console service"));
+  });
   renderLink({ connected: false, attempt: 0, reason: "" });
 }
 
 /** Estop over both roads at once: the socket is quicker, REST works without it. */
-function estop(telemetry) {
+export function estop(telemetry) {
   telemetry.send({ type: "estop" });
   api("/estop", { method: "POST" }).catch((err) => {
-    showFaultNote(`estop over HTTP failed: ${err.message}`);
+    showFaultNote(refusal(err, "estop over HTTP failed"));
   });
+}
+
+let noticeTimer = null;
+
+/** A short-lived line under the status bar (green): what just happened. */
+export function showNotice(text) {
+  const el = $("notice");
+  el.textContent = text;
+  el.hidden = false;
+  clearTimeout(noticeTimer);
+  noticeTimer = setTimeout(() => { el.hidden = true; }, 8000);
+}
+
+/** The estop banner while the latch holds; leaving it says where the machine is now. */
+function renderLatch(before, mode) {
+  const latched = mode === "estop" || mode === "fault";
+  const banner = $("estop-banner");
+  banner.hidden = !latched;
+  banner.querySelector("b").textContent = mode === "fault"
+    ? "FAULT latched: both motors are off."
+    : "ESTOP latched: both motors are off.";
+  if ((before === "estop" || before === "fault") && !latched) {
+    clearStaleRefusals((text) => /estop is latched|in fault/.test(text));
+    showNotice(`${before} cleared: mode ${mode}${mode === "idle" ? ", motors off" : ""}. `
+      + "Nothing moves until you command a jog, a go-to or a trajectory.");
+  }
+}
+
+/** How healthy the loop is: "ok", "warn" (period p99 above 1.5 periods) or "bad" (above 3). */
+export function loopHealth(loop) {
+  if (typeof loop?.rate_hz !== "number" || typeof loop.period_p99_ms !== "number") return "unknown";
+  const periodMs = 1000 / loop.rate_hz;
+  if (loop.period_p99_ms > 3 * periodMs) return "bad";
+  if (loop.period_p99_ms > 1.5 * periodMs) return "warn";
+  return "ok";
+}
+
+/** The rate the loop achieves (from its median period) against the one configured. */
+export function rateText(loop) {
+  if (typeof loop?.rate_hz !== "number") return "—";
+  const achieved = loop.period_p50_ms > 0 ? ` · ${fmt(1000 / loop.period_p50_ms, 1)} achieved` : "";
+  return `${fmt(loop.rate_hz, 0)} Hz set${achieved}`;
 }
 
 let faultNote = "";
@@ -96,6 +154,7 @@ function renderLink({ connected, attempt, reason, retryInMs }) {
   const retry = retryInMs ? ` next try in ${(retryInMs / 1000).toFixed(1)} s` : "";
   setText("banner-text", `Reconnecting (attempt ${attempt})…${retry}${reason ? ` — ${reason}` : ""}.`);
   blankReadouts();
+  $("estop-banner").hidden = true;
 }
 
 function blankReadouts() {
@@ -103,18 +162,24 @@ function blankReadouts() {
   setText("link-text", "board: —");
   $("link-status").dataset.state = "unknown";
   $("mode").dataset.mode = "unknown";
+  $("hl-p99").dataset.level = "unknown";
   renderFaults([]);
 }
 
 function renderState(s) {
   setText("ro-pitch", fmt(s.pitch_deg, 2));
   setText("ro-azimuth", fmt(s.azimuth_deg, 2));
-  // The goal of a goto when there is one, else the reference being tracked (a trajectory's).
+  setText("mini-pitch", fmt(s.pitch_deg, 2));
+  setText("mini-azimuth", fmt(s.azimuth_deg, 2));
+  // The goal of a goto when there is one, else the reference being tracked (a trajectory's),
+  // and how far there is still to go; apart from it, the tracking error (desired minus actual
+  // now, which is small along a goto's ramp however far the goal is).
   const aim = s.goal ?? s.target;
-  setText("ro-pitch-target", aim ? `${fmt(aim.pitch_deg, 2)}°` : "none");
-  setText("ro-azimuth-target", aim ? `${fmt(aim.azimuth_deg, 2)}°` : "none");
-  setText("ro-pitch-error", s.error ? `${fmt(s.error.pitch_deg, 3)}°` : "—");
-  setText("ro-azimuth-error", s.error ? `${fmt(s.error.azimuth_deg, 3)}°` : "—");
+  for (const axis of ["pitch", "azimuth"]) {
+    setText(`ro-${axis}-target`, aim ? `${fmt(aim[`${axis}_deg`], 2)}°` : "none");
+    setText(`ro-${axis}-togo`, aim ? `${fmt(aim[`${axis}_deg`] - s[`${axis}_deg`], 2)}°` : "—");
+    setText(`ro-${axis}-error`, s.error ? `${fmt(s.error[`${axis}_deg`], 3)}°` : "—");
+  }
   setText("ro-theta1", `${fmt(s.theta1_deg, 2)}°`);
   setText("ro-theta2", `${fmt(s.theta2_deg, 2)}°`);
   const m = s.motors ?? {};
@@ -137,8 +202,9 @@ function renderState(s) {
   setText("link-text", `board ${link.board ?? "?"}: ${link.connected ? "linked" : "NO LINK"}${rtt}`);
 
   const loop = s.loop ?? {};
-  setText("hl-rate", loop.rate_hz !== undefined ? `${loop.rate_hz} Hz` : "—");
+  setText("hl-rate", rateText(loop));
   setText("hl-p99", `${fmt(loop.period_p99_ms, 2)} ms`);
+  $("hl-p99").dataset.level = loopHealth(loop);
   setText("hl-overruns", loop.overruns !== undefined ? String(loop.overruns) : "—");
   setText("hl-link-errors", link.errors !== undefined ? String(link.errors) : "—");
   setText("hl-controller", s.controller?.mode ?? "—");

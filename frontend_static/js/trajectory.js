@@ -3,10 +3,34 @@
 // checks it against the envelope and the motors and answers with an id, a duration and a
 // preview of the path (or a 422 naming time, axis, value and limit). Only a checked trajectory
 // can be started. The progress bar and time left come from the state frames.
+//
+// Every run first drives from wherever the dish is to the trajectory's first pose (paper-exp's
+// is pitch 90°, the envelope's edge): the check result says so before Start, and the progress
+// line while it happens. The preview's colours are its own (pitch green, azimuth violet), not
+// the live charts' actual/desired blue and amber.
 
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 import { api } from "./api.js";
-import { $, fmt, fmtDuration, showFieldError, showMessage } from "./dom.js";
+import { fitLabels } from "./charts.js";
+import { $, fmt, fmtDuration, refusal, showFieldError, showMessage } from "./dom.js";
+
+export const PREVIEW_COLOURS = { pitch: "#7ee787", azimuth: "#d2a8ff" };
+
+/** What Start will do first: the approach from `here` to the trajectory's first pose. */
+export function approachText(start, here, limits) {
+  if (!start) return "";
+  const atEdge = [];
+  for (const axis of ["pitch", "azimuth"]) {
+    const v = start[`${axis}_deg`];
+    if (limits && (v >= limits[`${axis}_max_deg`] || v <= limits[`${axis}_min_deg`])) {
+      atEdge.push(axis);
+    }
+  }
+  const from = here ? ` from pitch ${fmt(here.pitch_deg)}°, azimuth ${fmt(here.azimuth_deg)}°` : "";
+  const edge = atEdge.length ? ` (${atEdge.join(" and ")} at the envelope's edge)` : "";
+  return `Start first drives${from} to the first pose, pitch ${fmt(start.pitch_deg)}°, `
+    + `azimuth ${fmt(start.azimuth_deg)}°${edge}, then runs the trajectory.`;
+}
 
 /** Parameters of a sine trajectory per axis (pedestal_core.trajectory.AxisSine):
  *  [API name, label, defaults per axis]. offset + amplitude * sin(omega t + phase). */
@@ -140,16 +164,21 @@ function clearParamErrors() {
   for (const el of document.querySelectorAll("#traj-params [aria-invalid]")) el.removeAttribute("aria-invalid");
 }
 
-export function initTrajectory(telemetry) {
+export function initTrajectory(telemetry, config) {
   const kindSelect = $("traj-kind");
   const startButton = $("traj-start");
   const previewBox = $("traj-preview");
   let checked = null;
   let preview = null;
 
+  let here = null;
   const invalidate = () => {
     checked = null;
     startButton.disabled = true;
+  };
+  const enableStart = () => {
+    startButton.disabled = !checked || !telemetry.connected;
+    startButton.title = telemetry.connected ? "" : "not connected to the console service";
   };
   kindSelect.addEventListener("change", () => {
     renderParams(kindSelect.value);
@@ -174,16 +203,18 @@ export function initTrajectory(telemetry) {
     try {
       const info = await api("/trajectories", { method: "POST", body: request.body, form: request.form });
       checked = info;
-      startButton.disabled = false;
+      enableStart();
       showMessage("traj-check-result",
-        `check passed: ${info.name ?? kindSelect.value}, duration ${fmtDuration(info.duration_s)} (id ${info.id})`, "ok");
+        `check passed: ${info.name ?? kindSelect.value}, duration ${fmtDuration(info.duration_s)} (id ${info.id})\n`
+        + approachText(info.start, here, config?.limits), "ok");
       preview = drawPreview(previewBox, preview, info.preview);
     } catch (err) {
       preview?.destroy();
       preview = null;
       previewBox.textContent = "no preview: the check failed";
       const rest = showParamErrors(err);
-      showMessage("traj-check-result", `check failed (${err.status ?? "network"}): ${rest.length ? rest.join("; ") : err.message}`, "bad");
+      showMessage("traj-check-result", rest.length
+        ? `check failed (${err.status}): ${rest.join("; ")}` : refusal(err, "check failed"), "bad");
     }
   });
 
@@ -193,7 +224,7 @@ export function initTrajectory(telemetry) {
       await api(`/trajectories/${encodeURIComponent(checked.id)}/start`, { method: "POST" });
       showMessage("traj-check-result", `started ${checked.name ?? checked.id}`, "ok");
     } catch (err) {
-      showMessage("traj-check-result", `start refused (${err.status ?? "network"}): ${err.message}`, "bad");
+      showMessage("traj-check-result", refusal(err, "start refused"), "bad");
     }
   });
 
@@ -201,7 +232,7 @@ export function initTrajectory(telemetry) {
     try {
       await api("/stop", { method: "POST" });
     } catch (err) {
-      showMessage("traj-check-result", `stop failed: ${err.message}`, "bad");
+      showMessage("traj-check-result", refusal(err, "stop failed"), "bad");
     }
   });
 
@@ -223,12 +254,14 @@ export function initTrajectory(telemetry) {
   let last = null;
   let fresh = true; // the first frame after (re)connecting always renders
   telemetry.on("state", (s) => {
+    here = s;
     const current = s.trajectory ?? null;
     if (current || last || fresh) renderProgress(current, last, s.mode);
     last = current;
     fresh = false;
   });
   telemetry.on("link", ({ connected }) => {
+    enableStart();
     if (!connected) {
       last = null;
       fresh = true;
@@ -259,6 +292,11 @@ function renderProgress(trajectory, last, mode) {
     text.textContent = `${trajectory.name}: finished after ${fmtDuration(trajectory.duration_s)}, holding its last pose`;
     return;
   }
+  if (trajectory.phase === "approach") {
+    bar.value = 0;
+    text.textContent = `${trajectory.name}: approaching its first pose before the run`;
+    return;
+  }
   const left = trajectory.duration_s - trajectory.elapsed_s;
   const phase = trajectory.phase && trajectory.phase !== "running" ? ` (${trajectory.phase})` : "";
   text.textContent = `${trajectory.name}${phase}: ${fmt(100 * (trajectory.progress ?? 0), 0)} %, `
@@ -282,14 +320,14 @@ function drawPreview(box, chart, previewData) {
   return new uPlot({
     title: "Preview (°)",
     width: Math.max(200, box.clientWidth),
-    height: 150,
+    height: 180,
     scales: { x: { time: false } },
     legend: { live: false },
-    axes: [{ ...axis, label: "t (s)", labelSize: 18 }, { ...axis, size: 46 }],
+    axes: [{ ...axis, label: "t (s)", labelSize: 18, space: 40 }, { ...axis, size: fitLabels, space: 24 }],
     series: [
       { label: "t" },
-      { label: "pitch", stroke: "#4aa3ff", width: 1.5 },
-      { label: "azimuth", stroke: "#f0b429", width: 1.5 },
+      { label: "pitch", stroke: PREVIEW_COLOURS.pitch, width: 1.5 },
+      { label: "azimuth", stroke: PREVIEW_COLOURS.azimuth, width: 1.5 },
     ],
   }, data, box);
 }

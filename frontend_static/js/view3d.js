@@ -1,44 +1,104 @@
-// The 3D view panel: embeds the service's viser page (a live model of the mechanism) in an
-// iframe. Where it is comes from GET /api/v1/config ("viser": {"enabled", "port"}); the page is
-// on the same host as the dashboard, on that port. With the view off (--no-viser) the panel
-// says so. The viser page talks to the service itself; this module only places it.
+// The 3D view panel: embeds the service's viser view (a live model of the mechanism) in an
+// iframe. The viser server runs on its own port (GET /api/v1/config: "viser": {"enabled",
+// "port"}); its browser client is served by the console at /view3d/ (the same origin as this
+// page) and pointed at that port with viser's ?websocket= parameter. Being same-origin is what
+// lets the dashboard hear the keys pressed while the view has the focus: Escape (the estop)
+// and the arrow keys are passed on to this page's own handlers, and the frame losing the focus
+// ends a held jog as the page losing it does.
+//
+// Like every readout, the view is marked stale while the console's link is down, and it is
+// reloaded once the link is back, so it never shows a pose from before a server restart.
 
 import { $ } from "./dom.js";
 
-/** The viser page's address for a config, or null when the view is off. */
+export const CLIENT_PATH = "/view3d/";
+/** Keys the dashboard acts on wherever the focus is: the estop and the jog arrows. */
+const PASSED_KEYS = new Set(["Escape", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight"]);
+
+/** The viser client's address for a config, or null when the view is off. */
 export function viewerUrl(raw, loc = window.location) {
   const viser = raw?.viser;
   if (!viser?.enabled || typeof viser.port !== "number") return null;
   const host = loc.hostname.includes(":") ? `[${loc.hostname}]` : loc.hostname;
-  return `${loc.protocol}//${host}:${viser.port}/`;
+  const scheme = loc.protocol === "https:" ? "wss:" : "ws:";
+  return `${CLIENT_PATH}?websocket=${scheme}//${host}:${viser.port}&darkMode`;
 }
 
-export function initView3d(config) {
+/** Re-dispatch the frame's key events on this window; the frame's own default (viser's
+ *  camera keys) is cancelled when a handler here took the key. */
+function passKeys(frame) {
+  const inner = frame.contentWindow;
+  const forward = (event) => {
+    if (!PASSED_KEYS.has(event.key)) return;
+    const copy = new KeyboardEvent(event.type, {
+      key: event.key, code: event.code, repeat: event.repeat, altKey: event.altKey,
+      ctrlKey: event.ctrlKey, metaKey: event.metaKey, shiftKey: event.shiftKey, cancelable: true,
+    });
+    if (!window.dispatchEvent(copy)) {
+      event.preventDefault();
+      event.stopPropagation();
+    }
+  };
+  inner.addEventListener("keydown", forward, { capture: true });
+  inner.addEventListener("keyup", forward, { capture: true });
+  // The focus leaving the frame for another window: end a held jog, as jog.js does on blur.
+  inner.addEventListener("blur", () => window.dispatchEvent(new Event("blur")));
+}
+
+export function initView3d(config, telemetry) {
   const body = $("view3d-body");
+  const card = $("view3d");
   let shown; // undefined until the first config: null (off) must still be drawn
-  config.onChange((cfg) => {
-    const url = viewerUrl(cfg.raw);
-    if (url === shown) return;
+  let stale = false;
+
+  function markStale(on) {
+    stale = on;
+    card.dataset.stale = String(on);
+    $("view3d-stale").hidden = !on;
+  }
+
+  function mount(url) {
     shown = url;
     body.replaceChildren();
     if (url === null) {
       body.className = "placeholder";
       body.textContent =
         "The 3D view is off: the service runs without its viser server (--no-viser).";
+      markStale(false);
       return;
     }
-    body.className = "";
+    body.className = "view3d-body";
     const frame = document.createElement("iframe");
     frame.id = "view3d-frame";
     frame.title = "3D view of the pedestal (viser)";
+    frame.dataset.loads = "0";
+    frame.addEventListener("load", () => {
+      frame.dataset.loads = String(Number(frame.dataset.loads) + 1);
+      try {
+        passKeys(frame);
+      } catch (err) {
+        console.warn("3D view: cannot listen to its keys", err);
+      }
+      if (telemetry.connected) markStale(false);
+    });
     frame.src = url;
-    frame.style.cssText = "width: 100%; height: 520px; border: 0; border-radius: 6px;";
     const link = document.createElement("a");
     link.href = url;
     link.target = "_blank";
     link.rel = "noopener";
-    link.textContent = `open the 3D view on its own (${url})`;
-    link.style.cssText = "display: inline-block; margin-top: 6px; font-size: 0.85em;";
+    link.className = "view3d-link";
+    link.textContent = "open the 3D view on its own";
     body.append(frame, link);
+  }
+
+  config.onChange((cfg) => {
+    const url = viewerUrl(cfg.raw);
+    // After a drop the page is reloaded even at the same address: a restarted service is a
+    // new viser server, and nothing from the old one may stay on show.
+    if (url === shown && !stale) return;
+    mount(url);
+  });
+  telemetry.on("link", ({ connected }) => {
+    if (!connected && shown) markStale(true);
   });
 }

@@ -72,7 +72,8 @@ def test_a_trajectory_run_is_recorded_and_its_csv_matches_the_websocket_telemetr
     assert float(rows[0]["t_s"]) == 0.0  # from the run's start; loop_t_s is the loop clock
     phases = [r["phase"] for r in rows]
     assert set(phases) <= {"approach", "running", "hold"} and phases[-1] == "hold"
-    assert "running" in phases and phases == sorted(phases, key=["approach", "running", "hold"].index)
+    order = ["approach", "running", "hold"]
+    assert "running" in phases and phases == sorted(phases, key=order.index)
     by_t = {float(r["loop_t_s"]): r for r in rows}
     first_t = min(by_t)
     # A command rebuilds the snapshot at once: frames right after the start show the new mode

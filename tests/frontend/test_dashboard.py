@@ -369,10 +369,11 @@ def test_a_recorded_session_downloads_as_csv_and_can_be_deleted(dashboard: Dashb
     assert any("pitch" in name for name in header)
     samples = [r for r in rows[1:] if r and not r[0].startswith("#")]
     assert len(samples) > 50
-    # Delete asks first; once confirmed the session is gone from the list and the server.
+    # Delete asks first (in the row); once confirmed the session is gone from the list and the
+    # server.
     session_id = row.get_attribute("data-session-id")
-    page.once("dialog", lambda dialog: dialog.accept())
     row.get_by_role("button", name="Delete").click()
+    row.get_by_role("button", name="Confirm delete").click()
     expect(page.locator("#sessions-msg")).to_have_text(f"deleted session {session_id}")
     expect(row).to_have_count(0)
     gone = httpx.get(f"{dashboard.server.api}/sessions/{session_id}", timeout=5)
