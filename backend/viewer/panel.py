@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 from collections.abc import Coroutine
 from typing import Any
 
@@ -73,7 +74,8 @@ class ViewerPanel:
         self.estop_button = gui.add_button(
             "ESTOP", color="red", icon=viser.Icon.HAND_STOP, disabled=not allow_commands
         )
-        pose = commands.state()
+        self._envelope = env
+        start = self._field_values(commands.state()) or (45.0, 0.0)
         with gui.add_folder("Go to"):
             self.pitch, self.azimuth = (
                 gui.add_number(
@@ -85,9 +87,8 @@ class ViewerPanel:
                     disabled=not allow_commands,
                 )
                 for axis, initial, low, high in (
-                    ("pitch", round(pose.pitch_deg, 1), env.pitch_min_deg, env.pitch_max_deg),
-                    ("azimuth", round(pose.azimuth_deg, 1), env.azimuth_min_deg,
-                     env.azimuth_max_deg),
+                    ("pitch", start[0], env.pitch_min_deg, env.pitch_max_deg),
+                    ("azimuth", start[1], env.azimuth_min_deg, env.azimuth_max_deg),
                 )
             )
             self.goto_button = gui.add_button("Go to", disabled=not allow_commands)
@@ -111,8 +112,21 @@ class ViewerPanel:
     def start_from_pose(self, state: StatePublic) -> None:
         """Put the go-to fields at the current pose (rounded to their 0.1 deg step), so that
         pressing Go to without typing does not move the dish; done when a browser connects."""
-        self.pitch.value = round(state.pitch_deg, 1)
-        self.azimuth.value = round(state.azimuth_deg, 1)
+        pose = self._field_values(state)
+        if pose is not None:
+            self.pitch.value, self.azimuth.value = pose
+
+    def _field_values(self, state: StatePublic) -> tuple[float, float] | None:
+        """The pose rounded to the fields' 0.1 deg step and kept within their limits (a jog
+        can end a hair past the edge); None before the control loop's first tick."""
+        env = self._envelope
+        pose = (state.pitch_deg, state.azimuth_deg)
+        if not all(math.isfinite(v) for v in pose):
+            return None
+        return (
+            min(max(round(pose[0], 1), env.pitch_min_deg), env.pitch_max_deg),
+            min(max(round(pose[1], 1), env.azimuth_min_deg), env.azimuth_max_deg),
+        )
 
     def show(self, state: StatePublic) -> None:
         """Refresh the numbers (sends only when the rounded text changed)."""

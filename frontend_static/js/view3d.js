@@ -50,6 +50,7 @@ export function initView3d(config, telemetry) {
   const card = $("view3d");
   let shown; // undefined until the first config: null (off) must still be drawn
   let stale = false;
+  let loads = 0; // pages loaded into the view since this page opened (a reload counts)
 
   function markStale(on) {
     stale = on;
@@ -71,9 +72,10 @@ export function initView3d(config, telemetry) {
     const frame = document.createElement("iframe");
     frame.id = "view3d-frame";
     frame.title = "3D view of the pedestal (viser)";
-    frame.dataset.loads = "0";
+    frame.dataset.loads = String(loads);
     frame.addEventListener("load", () => {
-      frame.dataset.loads = String(Number(frame.dataset.loads) + 1);
+      loads += 1;
+      frame.dataset.loads = String(loads);
       try {
         passKeys(frame);
       } catch (err) {

@@ -4,6 +4,7 @@ real service through CommandService, and a screenshot of the moving scene is sav
 
 from __future__ import annotations
 
+import io
 import os
 import shutil
 from pathlib import Path
@@ -125,6 +126,31 @@ def test_panel_goto_refused_in_estop_then_moves_the_pedestal_and_the_screenshot_
     assert all(n > 100 for n in counts.values()), counts
 
 
+def test_the_panels_go_to_starts_at_the_current_pose_in_a_dark_view(browser, console):
+    with console.client() as http:
+        assert http.post("/goto", json={"pitch_deg": 30, "azimuth_deg": 60}).status_code == 202
+    wait_for(lambda: _state(console)["mode"] == "hold", timeout_s=60)
+    page = _open_view(browser, console)
+    try:
+        # Pressing Go to without typing must not move the dish: the fields hold the pose.
+        pitch = page.get_by_label("pitch (deg)")
+        azimuth = page.get_by_label("azimuth (deg)")
+        page.wait_for_function(
+            "([p, a]) => p.value === '30' && a.value === '60'",
+            arg=[pitch.element_handle(), azimuth.element_handle()],
+            timeout=60_000,
+        )
+        page.get_by_role("button", name="ESTOP").wait_for(timeout=60_000)
+        page.add_style_tag(content=".mantine-Notification-root { display: none; }")
+        shot = io.BytesIO(page.screenshot(timeout=120_000))
+        img = np.round(mpimg.imread(shot, format="png") * 255)
+    finally:
+        page.close()
+    # dark like the console around it: the scene's background, away from the model
+    corner = img[:60, :200, :3]
+    assert corner.mean() < 80, corner.mean()
+
+
 def test_the_dashboard_embeds_the_view_from_the_configured_port(browser, console):
     with console.client() as http:
         port = http.get("/config").json()["viser"]["port"]
@@ -133,7 +159,9 @@ def test_the_dashboard_embeds_the_view_from_the_configured_port(browser, console
         page.goto(console.base_url + "/", wait_until="load")
         frame = page.locator("#view3d iframe")
         frame.wait_for(timeout=30_000)
-        assert frame.get_attribute("src") == f"http://127.0.0.1:{port}/"
+        # viser's client served by the console (same origin: the dashboard hears its keys),
+        # pointed at the viser server's own port
+        assert frame.get_attribute("src") == f"/view3d/?websocket=ws://127.0.0.1:{port}&darkMode"
         # Chromium pauses animation frames in an off-screen cross-origin frame: look at it.
         frame.scroll_into_view_if_needed()
         viser_page = page.frame_locator("#view3d iframe")

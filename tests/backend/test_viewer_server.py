@@ -141,7 +141,9 @@ def test_beyond_loopback_the_panel_cannot_command(tmp_path):
             service_loop=loop,
             allow_commands=False,
         )
-        for handle in (panel.goto_button, panel.stop_button, panel.pitch, panel.azimuth):
+        handles = (panel.estop_button, panel.goto_button, panel.stop_button, panel.pitch,
+                   panel.azimuth)
+        for handle in handles:
             assert handle.disabled is True
         assert "Commands are off" in panel.status.content
     finally:

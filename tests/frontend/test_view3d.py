@@ -1,0 +1,153 @@
+"""The dashboard with its embedded 3D view (issue 19, items 1, 3 and 12), in Debian's chromium
+with software WebGL against a real console with its viser server: Esc and the arrow keys act
+while the focus is inside the view; the view is marked stale while the console is away and
+reloads itself once it is back; the rest of the page (charts, Go, Start, old errors) follows
+the link the same way.
+
+Waits are for conditions on the page with generous bounds against hanging (software WebGL on a
+loaded 2-core machine is slow), never assertions about how long something took.
+"""
+
+from __future__ import annotations
+
+import re
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, FrameLocator, Page, expect, sync_playwright
+
+from tests.backend.conftest import RunningConsole, run_console, wait_for
+from tests.frontend.conftest import CHROMIUM_ARGS, _chromium_or_skip
+from tests.frontend.test_dashboard import goto_via_form
+
+DESKTOP = {"width": 1366, "height": 768}
+VIEW_MS = 120_000
+"""Bound for the viser client to come up under software WebGL."""
+WEBGL_ARGS = [
+    arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"
+] + ["--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+SETTINGS = {"rotctld": False}
+
+
+@pytest.fixture(scope="module")
+def webgl_browser() -> Iterator[Browser]:
+    executable = _chromium_or_skip()
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=executable, args=WEBGL_ARGS)
+        yield browser
+        browser.close()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, FrameLocator]:
+    page = browser.new_page(viewport=DESKTOP)
+    page.set_default_timeout(VIEW_MS)
+    page.goto(console.base_url + "/")
+    expect(page.locator("#conn-text")).to_have_text("connected")
+    frame = page.locator("#view3d-frame")
+    frame.scroll_into_view_if_needed()  # chromium pauses frames that are off screen
+    view = page.frame_locator("#view3d-frame")
+    # the viser client inside built its panel from the service's messages
+    expect(view.get_by_role("button", name="ESTOP")).to_be_visible(timeout=VIEW_MS)
+    expect(view.get_by_text("theta1 (D)")).to_be_visible(timeout=VIEW_MS)
+    return page, view
+
+
+def mode(console: RunningConsole) -> str:
+    return httpx.get(console.api + "/state", timeout=5).json()["mode"]
+
+
+def test_esc_and_the_arrow_keys_act_while_the_focus_is_inside_the_3d_view(
+    webgl_browser: Browser, tmp_path: Path
+) -> None:
+    with run_console(tmp_path / "data", viser=True, viser_port=0, **SETTINGS) as console:
+        page, view = open_with_view(webgl_browser, console)
+        try:
+            # One click in the scene to turn the camera: the focus is in the frame now.
+            view.locator("canvas[data-engine]").click(position={"x": 200, "y": 200})
+            assert page.evaluate("document.activeElement.id") == "view3d-frame"
+            page.keyboard.down("ArrowUp")
+            expect(page.locator("#mode-text")).to_have_text("jog")
+            expect(page.locator("#jog-pitch-up")).to_have_class(re.compile(r"\bheld\b"))
+            page.keyboard.up("ArrowUp")
+            expect(page.locator("#mode-text")).to_have_text("hold")
+            goto_via_form(page, 80, 90, 2)  # a long, slow move
+            expect(page.locator("#mode-text")).to_have_text("goto")
+            view.locator("canvas[data-engine]").click(position={"x": 200, "y": 200})
+            page.keyboard.press("Escape")
+            expect(page.locator("#mode-text")).to_have_text("estop")
+            assert mode(console) == "estop"
+            # It works because the console serves the view (same origin), pointed at viser.
+            src = page.locator("#view3d-frame").get_attribute("src") or ""
+            port = httpx.get(console.api + "/config", timeout=5).json()["viser"]["port"]
+            assert src == f"/view3d/?websocket=ws://127.0.0.1:{port}&darkMode"
+        finally:
+            page.close()
+
+
+def test_the_view_panels_estop_button_stops_through_the_command_service(
+    webgl_browser: Browser, tmp_path: Path
+) -> None:
+    with run_console(tmp_path / "data", viser=True, viser_port=0, **SETTINGS) as console:
+        page, view = open_with_view(webgl_browser, console)
+        try:
+            goto_via_form(page, 80, 90, 2)
+            expect(page.locator("#mode-text")).to_have_text("goto")
+            view.get_by_role("button", name="ESTOP").dispatch_event("click")
+            expect(page.locator("#mode-text")).to_have_text("estop")
+            expect(view.get_by_text("ESTOP accepted: motors off, latched")).to_be_visible()
+            expect(page.locator("#estop-banner")).to_be_visible()
+        finally:
+            page.close()
+
+
+def test_after_a_restart_the_view_is_stale_then_reloads_and_the_page_follows_the_link(
+    webgl_browser: Browser, tmp_path: Path
+) -> None:
+    ports = {"port": free_port(), "viser_port": free_port()}
+    with run_console(tmp_path / "first", viser=True, **ports, **SETTINGS) as first:
+        page, view = open_with_view(webgl_browser, first)
+        goto_via_form(page, 60, 120, 2)  # still moving when the server goes
+        expect(page.locator("#mode-text")).to_have_text("goto")
+        expect(view.get_by_text("goto", exact=True)).to_be_visible()
+    try:
+        # The console is gone: the view is marked stale as the readouts are blanked.
+        expect(page.locator("#view3d")).to_have_attribute("data-stale", "true")
+        expect(page.locator("#view3d-stale")).to_be_visible()
+        expect(page.locator("#charts-stale")).to_be_visible()
+        expect(page.locator("#goto-btn")).to_be_disabled()
+        page.fill("#goto-pitch", "50")
+        page.fill("#goto-azimuth", "5")
+        expect(page.locator("#goto-btn")).to_be_disabled()  # not while disconnected
+        page.click("#sessions-refresh")
+        expect(page.locator("#sessions-msg")).to_contain_text(
+            "no answer from the console service"
+        )
+        loads = int(page.locator("#view3d-frame").get_attribute("data-loads") or "0")
+        with run_console(tmp_path / "second", viser=True, **ports, **SETTINGS) as second:
+            expect(page.locator("#conn-text")).to_have_text("connected")
+            # reloaded by itself, showing the new server's state (idle at its start pose)
+            page.wait_for_function(
+                "n => Number(document.getElementById('view3d-frame').dataset.loads) > n",
+                arg=loads,
+                timeout=VIEW_MS,
+            )
+            expect(page.locator("#view3d")).to_have_attribute("data-stale", "false")
+            expect(page.locator("#view3d-stale")).to_be_hidden()
+            view = page.frame_locator("#view3d-frame")
+            expect(view.get_by_text("idle", exact=True)).to_be_visible(timeout=VIEW_MS)
+            assert wait_for(lambda: mode(second) == "idle")
+            expect(page.locator("#charts-stale")).to_be_hidden()
+            expect(page.locator("#goto-btn")).to_be_enabled()
+            # an error from while it was away does not outlive the outage
+            expect(page.locator("#sessions-msg")).not_to_contain_text("no answer")
+    finally:
+        page.close()
