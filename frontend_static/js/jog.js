@@ -187,7 +187,7 @@ export function initJog(telemetry, config) {
     }
     if (held.size && s.mode === "jog") {
       const edge = edgeReached(s, rates(), config.limits);
-      if (edge) showMessage("jog-msg", edge, "bad");
+      if (edge && $("jog-msg").textContent !== edge) showMessage("jog-msg", edge, "bad");
     }
   });
   telemetry.on("reply", (message) => {

@@ -2,6 +2,7 @@
 // A panel is a module with an init function taking what it needs; to add one (the 3D view of
 // Step 9, say), write frontend_static/js/<panel>.js and call its init here.
 
+import { initActivity } from "./activity.js";
 import { Config } from "./config.js";
 import { initCharts } from "./charts.js";
 import { initController } from "./controller.js";
@@ -9,6 +10,7 @@ import { initGoto } from "./goto.js";
 import { initJog } from "./jog.js";
 import { initPasses } from "./passes.js";
 import { initSessions } from "./sessions.js";
+import { initSky } from "./sky.js";
 import { initStatus } from "./status.js";
 import { Telemetry } from "./telemetry.js";
 import { initTrajectory } from "./trajectory.js";
@@ -18,6 +20,7 @@ const telemetry = new Telemetry({ rateHz: 50 });
 const config = new Config(telemetry);
 
 initStatus(telemetry);
+initSky(telemetry);
 const charts = initCharts(telemetry);
 initJog(telemetry, config);
 initGoto(telemetry, config);
@@ -26,6 +29,7 @@ initController(telemetry);
 initSessions(telemetry);
 initPasses(telemetry);
 initView3d(config, telemetry);
+initActivity(telemetry);
 keepScrolledContentBelowTheStickyBar();
 
 // Exposed for a curious operator's devtools console (and the browser tests' look at the

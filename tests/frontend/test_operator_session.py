@@ -394,3 +394,49 @@ def test_desktop_screenshot(page: Page, artifacts_dir: Path) -> None:
     page.evaluate("window.scrollTo(0, 0)")
     page.screenshot(path=str(artifacts_dir / "dashboard-1366x768.png"))
     page.screenshot(path=str(artifacts_dir / "dashboard-1366x768-full.png"), full_page=True)
+
+
+# -- beyond the issue: an activity log and a sky plot of the pointing ------------------------
+
+
+def test_the_activity_log_holds_the_estop_the_refusal_and_the_reset_in_order(
+    page: Page, server: RunningConsole
+) -> None:
+    page.click("#activity-clear")
+    page.click("#estop-btn")
+    goto_via_form(page, 30, 10, 10)
+    expect(page.locator("#goto-msg")).to_contain_text("estop is latched")
+    page.click("#reset-btn")
+    expect(page.locator("#notice")).to_contain_text("estop cleared")
+    lines = page.locator("#activity-list li")
+    expect(lines.first).to_contain_text("estop cleared: mode idle, motors off")
+    texts = [t.split(maxsplit=1)[1] for t in lines.all_inner_texts()][::-1]  # oldest first
+    assert re.fullmatch(r"mode\s+(idle|hold) → estop", texts[0]), texts
+    assert any(re.search(r"go to\s+goto refused: estop is latched; press Reset", t) for t in texts)
+    assert re.fullmatch(r"mode\s+estop → idle", texts[-2]), texts
+    with page.expect_download() as info:
+        page.click("#activity-save")
+    saved = Path(info.value.path()).read_text().splitlines()
+    assert len(saved) == len(texts)
+    _, kind, text = saved[-1].split("\t")
+    assert kind == "status" and text.startswith("estop cleared: mode idle")
+
+
+def test_the_sky_plot_puts_the_dish_where_it_points(page: Page) -> None:
+    settle_at(page, 10, 90)  # low in the east
+    # polarXY: the horizon 12 px inside the rim, the zenith at the centre; east to the right
+    size = 120
+    r = (size / 2 - 12) * (90 - 10) / 90
+    blue = page.evaluate(
+        """([x, y]) => {
+            const d = document.getElementById('sky').getContext('2d')
+              .getImageData(Math.round(x) - 1, Math.round(y) - 1, 3, 3).data;
+            return [d[0], d[1], d[2]];
+        }""",
+        [size / 2 + r, size / 2],
+    )
+    assert blue[2] > 200 and blue[0] < 120, blue  # the dish's blue (#4aa3ff)
+    centre = page.evaluate(
+        "() => [...document.getElementById('sky').getContext('2d').getImageData(59, 59, 3, 3).data]"
+    )
+    assert max(centre[2::4]) < 100  # nothing at the zenith

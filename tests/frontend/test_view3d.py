@@ -17,7 +17,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from playwright.sync_api import Browser, FrameLocator, Page, expect, sync_playwright
+from playwright.sync_api import Browser, FrameLocator, Page, expect
 
 from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.frontend.conftest import CHROMIUM_ARGS, _chromium_or_skip
@@ -33,12 +33,11 @@ SETTINGS = {"rotctld": False}
 
 
 @pytest.fixture(scope="module")
-def webgl_browser() -> Iterator[Browser]:
-    executable = _chromium_or_skip()
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=executable, args=WEBGL_ARGS)
-        yield browser
-        browser.close()
+def webgl_browser(browser: Browser) -> Iterator[Browser]:
+    """A second chromium from the session's Playwright, with software WebGL for viser."""
+    webgl = browser.browser_type.launch(executable_path=_chromium_or_skip(), args=WEBGL_ARGS)
+    yield webgl
+    webgl.close()
 
 
 def free_port() -> int:
@@ -80,6 +79,7 @@ def test_esc_and_the_arrow_keys_act_while_the_focus_is_inside_the_3d_view(
             page.keyboard.up("ArrowUp")
             expect(page.locator("#mode-text")).to_have_text("hold")
             goto_via_form(page, 80, 90, 2)  # a long, slow move
+            expect(page.locator("#goto-msg")).to_contain_text("going to pitch 80.00°")
             expect(page.locator("#mode-text")).to_have_text("goto")
             view.locator("canvas[data-engine]").click(position={"x": 200, "y": 200})
             page.keyboard.press("Escape")

@@ -1,0 +1,76 @@
+// Where the dish points, at a glance: a small sky plot beside the digits (as Gpredict's rotator
+// controller and a telescope mount's INDI/ASCOM client show it). North up, east right, the
+// horizon at the rim and the zenith (pitch 90°) at the centre; the dish is the blue dot, the
+// goal or reference it is driven to the amber ring, and the last 30 s leave a faint trail.
+
+import { $ } from "./dom.js";
+import { polarXY } from "./passes.js";
+
+const TRAIL_S = 30;
+
+export function initSky(telemetry) {
+  const canvas = $("sky");
+  const ctx = canvas.getContext("2d");
+  const trail = [];
+  let latest = null;
+  let dirty = true;
+
+  function draw() {
+    requestAnimationFrame(draw);
+    if (!dirty) return;
+    dirty = false;
+    const size = canvas.width;
+    ctx.clearRect(0, 0, size, size);
+    ctx.strokeStyle = "#3a4553";
+    ctx.lineWidth = 1;
+    for (const el of [0, 30, 60]) {
+      ctx.beginPath();
+      ctx.arc(size / 2, size / 2, (size / 2 - 12) * (90 - el) / 90, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
+    ctx.fillStyle = "#8a96a6";
+    ctx.font = "10px system-ui, sans-serif";
+    ctx.textAlign = "center";
+    ctx.textBaseline = "middle";
+    for (const [label, x, y] of [["N", size / 2, 5], ["S", size / 2, size - 5], ["E", size - 5, size / 2], ["W", 5, size / 2]]) {
+      ctx.fillText(label, x, y);
+    }
+    if (!latest) return;
+    ctx.fillStyle = "rgba(74, 163, 255, 0.35)";
+    for (const [az, el] of trail) {
+      const [x, y] = polarXY(az, el, size);
+      ctx.fillRect(x - 1, y - 1, 2, 2);
+    }
+    const aim = latest.goal ?? latest.target;
+    if (aim) {
+      const [x, y] = polarXY(aim.azimuth_deg, aim.pitch_deg, size);
+      ctx.strokeStyle = "#f0b429";
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.arc(x, y, 6, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
+    const [x, y] = polarXY(latest.azimuth_deg, latest.pitch_deg, size);
+    ctx.fillStyle = "#4aa3ff";
+    ctx.beginPath();
+    ctx.arc(x, y, 4.5, 0, 2 * Math.PI);
+    ctx.fill();
+  }
+  requestAnimationFrame(draw);
+
+  telemetry.on("state", (s) => {
+    if (!Number.isFinite(s.pitch_deg) || !Number.isFinite(s.azimuth_deg)) return;
+    latest = s;
+    trail.push([s.azimuth_deg, s.pitch_deg, s.t_s]);
+    while (trail.length && (trail[0][2] < s.t_s - TRAIL_S || trail[0][2] > s.t_s)) trail.shift();
+    canvas.dataset.azimuthDeg = String(s.azimuth_deg);
+    canvas.dataset.pitchDeg = String(s.pitch_deg);
+    dirty = true;
+  });
+  telemetry.on("link", ({ connected }) => {
+    if (connected) return;
+    latest = null; // nothing stale: the plot keeps its grid only
+    trail.length = 0;
+    dirty = true;
+  });
+}
