@@ -88,10 +88,9 @@ function dot(ctx, size, az, el, color) {
   ctx.fill();
 }
 
-function draw() {
-  const canvas = document.getElementById("passes-polar");
-  const ctx = canvas.getContext("2d");
-  const size = canvas.width;
+/** The empty sky plot: elevation rings at 0, 30 and 60 degrees and the four compass points
+ *  (in `labelColour` on the console's dark ground). Shared with the readouts' sky plot. */
+export function drawSkyGrid(ctx, size, { labelColour = "#dde3ea", font = "bold 11px system-ui, sans-serif" } = {}) {
   ctx.clearRect(0, 0, size, size);
   ctx.strokeStyle = "#3a4553";
   ctx.lineWidth = 1;
@@ -100,15 +99,22 @@ function draw() {
     ctx.arc(size / 2, size / 2, (size / 2 - 12) * (90 - el) / 90, 0, 2 * Math.PI);
     ctx.stroke();
   }
-  // The four compass points, in the console's text colour on its dark ground.
-  ctx.fillStyle = "#dde3ea";
-  ctx.font = "bold 11px system-ui, sans-serif";
+  ctx.fillStyle = labelColour;
+  ctx.font = font;
   ctx.textAlign = "center";
   ctx.textBaseline = "middle";
-  ctx.fillText("N", size / 2, 6);
-  ctx.fillText("S", size / 2, size - 6);
-  ctx.fillText("E", size - 6, size / 2);
-  ctx.fillText("W", 6, size / 2);
+  const edge = 6;
+  for (const [label, x, y] of [["N", size / 2, edge], ["S", size / 2, size - edge],
+    ["E", size - edge, size / 2], ["W", edge, size / 2]]) {
+    ctx.fillText(label, x, y);
+  }
+}
+
+function draw() {
+  const canvas = document.getElementById("passes-polar");
+  const ctx = canvas.getContext("2d");
+  const size = canvas.width;
+  drawSkyGrid(ctx, size);
   const p = state.passes[state.selected];
   if (p?.path) {
     ctx.strokeStyle = "#8a96a6";

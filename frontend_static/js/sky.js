@@ -4,7 +4,7 @@
 // goal or reference it is driven to the amber ring, and the last 30 s leave a faint trail.
 
 import { $ } from "./dom.js";
-import { polarXY } from "./passes.js";
+import { drawSkyGrid, polarXY } from "./passes.js";
 
 const TRAIL_S = 30;
 
@@ -20,21 +20,7 @@ export function initSky(telemetry) {
     if (!dirty) return;
     dirty = false;
     const size = canvas.width;
-    ctx.clearRect(0, 0, size, size);
-    ctx.strokeStyle = "#3a4553";
-    ctx.lineWidth = 1;
-    for (const el of [0, 30, 60]) {
-      ctx.beginPath();
-      ctx.arc(size / 2, size / 2, (size / 2 - 12) * (90 - el) / 90, 0, 2 * Math.PI);
-      ctx.stroke();
-    }
-    ctx.fillStyle = "#8a96a6";
-    ctx.font = "10px system-ui, sans-serif";
-    ctx.textAlign = "center";
-    ctx.textBaseline = "middle";
-    for (const [label, x, y] of [["N", size / 2, 5], ["S", size / 2, size - 5], ["E", size - 5, size / 2], ["W", 5, size / 2]]) {
-      ctx.fillText(label, x, y);
-    }
+    drawSkyGrid(ctx, size, { labelColour: "#8a96a6", font: "10px system-ui, sans-serif" });
     if (!latest) return;
     ctx.fillStyle = "rgba(74, 163, 255, 0.35)";
     for (const [az, el] of trail) {

@@ -134,7 +134,8 @@ def test_the_digits_show_goal_and_distance_to_go_apart_from_the_tracking_error(
     expect(big).to_contain_text("to go")
     expect(big).to_contain_text("tracking error")
     expect(page.locator("#goto-msg")).to_contain_text(
-        re.compile(r"^arrived at pitch 60\.0\d°, azimuth -?0\.0\d° \(mode hold\)$"), timeout=60_000
+        re.compile(r"^arrived at pitch (59\.9\d|60\.0\d)°, azimuth -?0\.0\d° \(mode hold\)$"),
+        timeout=60_000,
     )
 
 

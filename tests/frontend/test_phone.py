@@ -53,6 +53,7 @@ def sticky_height(page: Page) -> float:
 
 def test_on_a_phone_the_sticky_bar_is_small_and_keeps_estop_and_the_pose(phone: Page) -> None:
     height = sticky_height(phone)
+    print(f"phone: {height:.0f} of {PHONE['height']} px stay on screen")
     assert 0 < height <= STICKY_MAX_PX, height
     estop = phone.locator("#estop-btn")
     expect(estop).to_be_in_viewport()
