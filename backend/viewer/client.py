@@ -15,7 +15,7 @@ from functools import cache
 from pathlib import Path
 
 import viser
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse
 
 CLIENT_PATH = "/view3d/"
@@ -30,6 +30,12 @@ def _client_html() -> str:
 
 
 @router.get(CLIENT_PATH, response_class=HTMLResponse, include_in_schema=False)
-def viewer_client() -> HTMLResponse:
-    """viser's client page (no data in it: the scene comes over viser's WebSocket)."""
+def viewer_client(request: Request) -> HTMLResponse:
+    """viser's client page (no data in it: the scene comes over viser's WebSocket). The origin
+    it was served at (a Host the door policy let in) is the one whose handshake viser's guard
+    lets through (:func:`backend.viewer.guard.guard_viser`)."""
+    viewer = getattr(request.app.state, "viewer", None)
+    host = request.headers.get("host")
+    if viewer is not None and host:
+        viewer.page_origins.add(f"{request.url.scheme}://{host.lower()}")
     return HTMLResponse(_client_html())

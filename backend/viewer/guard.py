@@ -21,15 +21,25 @@ from backend.api.security import DoorPolicy
 log = logging.getLogger(__name__)
 
 
-def guard_viser(server: viser.ViserServer, policy: DoorPolicy) -> None:
-    """Refuse viser clients whose handshake the policy refuses (see the module docstring)."""
+def guard_viser(
+    server: viser.ViserServer, policy: DoorPolicy, page_origins: set[str] | None = None
+) -> None:
+    """Refuse viser clients whose handshake the policy refuses (see the module docstring).
+
+    ``page_origins`` are the console's own page origins that served viser's client
+    (``/view3d/``, :mod:`backend.viewer.client`): the dashboard embeds the view from there, one
+    port away from viser's, and its handshake is let through the Origin check (the Host check
+    still applies)."""
     infra: Any = server._websock_server
+    own_pages = page_origins if page_origins is not None else set()
 
     async def check(client: Any) -> None:
         connection = infra._live_connections.get(client.client_id)
         if connection is None:
             return
         headers = {k.lower(): v for k, v in connection.request.headers.raw_items()}
+        if headers.get("origin") in own_pages:
+            headers.pop("origin")
         refusal = policy.refuse_browser("GET", headers, websocket=True)
         if refusal is not None:
             log.warning("3D view: a connection refused: %s", refusal.detail)

@@ -78,8 +78,10 @@ class Viewer:
         if not is_loopback(host):
             raise ValueError(f"the 3D view binds to loopback only (asked: {host!r})")
         self.server = viser.ViserServer(host=host, port=port, label="pedestal", verbose=False)
+        self.page_origins: set[str] = set()
+        """Origins of the console's pages that served viser's client (``/view3d/``)."""
         if policy is not None:
-            guard_viser(self.server, policy)
+            guard_viser(self.server, policy, self.page_origins)
         self.host = host
         self.port = self.server.get_port()
         if port and self.port != port:
