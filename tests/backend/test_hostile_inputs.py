@@ -8,10 +8,13 @@ import json
 
 import httpx
 import pytest
-from websockets.exceptions import InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
+from backend.doors import WS_MAX_MESSAGE_BYTES, body_limit_for
 from tests.backend.conftest import run_console
+
+API = "/api/v1"
 
 BIG = "1" + "0" * 400
 DEEP = "[" * 100_000 + "]" * 100_000
@@ -122,9 +125,13 @@ def test_a_hostile_rest_input_gets_a_short_422_naming_the_field_and_nothing_move
     with httpx.Client(base_url=console.api, timeout=60) as http:
         reply = http.request(method, path, content=body,
                              headers={"content-type": ctype} if ctype else {})
-        assert reply.status_code == 422, reply.text[:500]
+        # a body beyond the route's limit is refused before it is read (backend/doors.py)
+        too_large = isinstance(body, str) and len(body) > body_limit_for(API + path)
+        assert reply.status_code == (413 if too_large else 422), reply.text[:500]
         assert len(reply.content) < 2000  # an excerpt, not an echo of a 4 MB body
         detail = reply.json()["detail"]
+        if too_large:
+            assert detail[0]["ctx"]["limit_bytes"] == body_limit_for(API + path), detail
         if field is not None:
             assert any(field in map(str, d["loc"]) for d in detail), detail
         assert http.get("/state").json()["mode"] == "idle"
@@ -217,6 +224,8 @@ def _reply(ws) -> dict:
 def test_every_hostile_websocket_frame_gets_a_short_error_reply_and_the_socket_stays(console):
     with connect(console.ws_url, max_size=None) as ws:
         for frame in WS_CASES:
+            if len(frame.encode()) > WS_MAX_MESSAGE_BYTES:
+                continue  # the next test: closed by the protocol's size limit
             ws.send(frame)
             reply = _reply(ws)
             assert reply["type"] == "error" and reply["status"] == 422, (frame[:60], reply)
@@ -226,6 +235,26 @@ def test_every_hostile_websocket_frame_gets_a_short_error_reply_and_the_socket_s
         ws.send('{"type": "set_rate", "rate_hz": 20}')
         assert _reply(ws) == {"type": "ack", "command": "set_rate"}
         assert json.loads(ws.recv(timeout=20))["type"] == "state"  # telemetry still flows
+    with console.client() as http:
+        assert http.get("/state").json()["mode"] == "idle"
+
+
+def test_a_frame_beyond_the_message_limit_closes_with_1009_and_nothing_moves(console):
+    """Frames beyond WS_MAX_MESSAGE_BYTES are not read: the socket closes with 1009 (message
+    too big, RFC 6455) naming the limit; a new connection works."""
+    for frame in (f for f in WS_CASES if len(f.encode()) > WS_MAX_MESSAGE_BYTES):
+        ws = connect(console.ws_url, max_size=None)
+        # the server closes (1009) and drops the TCP connection, maybe while the frame is
+        # still being sent: either the send or the next receive fails, never a reply
+        with pytest.raises((ConnectionClosed, OSError)):
+            ws.send(frame)
+            _reply(ws)
+        ws.close()
+        received = ws.protocol.close_rcvd
+        if received is not None:
+            assert received.code == 1009, received
+    with connect(console.ws_url) as ws:
+        assert json.loads(ws.recv(timeout=20))["type"] == "state"
     with console.client() as http:
         assert http.get("/state").json()["mode"] == "idle"
 
