@@ -177,6 +177,27 @@ class Pass:
         return self.los_unix_s - self.aos_unix_s
 
 
+CULMINATION_XATOL_S = 1e-3
+"""The culmination is refined to 1 ms (the elevation changes by < 1e-6 deg in that)."""
+
+
+def _culmination_unix_s(satellite: Satellite, aos_unix_s: float, los_unix_s: float) -> float:
+    """The time of the highest elevation between AOS and LOS: the best of a 1 s grid, refined
+    by bounded minimisation on the *offset* from that grid point. (On absolute POSIX seconds,
+    about 1.8e9, scipy's relative tolerance is some 27 s and the search stopped after one
+    evaluation: culminations were up to 27 s and 0.3 deg off near the zenith.)"""
+    grid = np.linspace(aos_unix_s, los_unix_s, max(int(los_unix_s - aos_unix_s), 3))
+    k = int(np.argmax(satellite.look_angles(grid).elevation_deg))
+    centre = float(grid[k])
+    low = float(grid[max(k - 1, 0)]) - centre
+    high = float(grid[min(k + 1, grid.size - 1)]) - centre
+    if high - low <= CULMINATION_XATOL_S:
+        return centre
+    best = minimize_scalar(lambda dt: -satellite.elevation_deg(centre + dt), bounds=(low, high),
+                           method="bounded", options={"xatol": CULMINATION_XATOL_S})
+    return centre + float(best.x)
+
+
 def predict_passes(
     satellite: Satellite,
     start_unix_s: float,
@@ -189,7 +210,7 @@ def predict_passes(
     start is included, with its true AOS). Elevation is sampled every ``step_s`` (30 s is
     short enough for LEO: the shortest pass worth tracking lasts minutes) and each crossing
     is refined with Brent's method to 1 ms; the culmination is the best of a 1 s grid refined
-    by bounded minimisation."""
+    to 1 ms by bounded minimisation on the offset from it (:func:`_culmination_unix_s`)."""
     if not (math.isfinite(duration_s) and 0.0 < duration_s <= 30 * 86400.0):
         raise OrbitError(f"duration_s = {duration_s!r} is outside (0, 2592000] s (30 days)")
     if not -10.0 <= min_elevation_deg < 90.0:
@@ -215,12 +236,7 @@ def predict_passes(
         los = float(brentq(height, t[j], t[j + 1], xtol=1e-3))
         if los < start_unix_s or aos > start_unix_s + duration_s:
             continue
-        grid = np.linspace(aos, los, max(int(los - aos), 3))
-        k = int(np.argmax(satellite.look_angles(grid).elevation_deg))
-        low, high = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-        best = minimize_scalar(lambda x: -satellite.elevation_deg(x), bounds=(low, high),
-                               method="bounded", options={"xatol": 1e-2})
-        culm = float(best.x)
+        culm = _culmination_unix_s(satellite, aos, los)
         look = satellite.look_angles(np.array([aos, culm, los]))
         passes.append(Pass(aos, los, culm, float(look.elevation_deg[1]),
                            float(look.azimuth_deg[0]), float(look.azimuth_deg[1]),

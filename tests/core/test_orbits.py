@@ -3,6 +3,7 @@ called directly and against geometry any pass must obey."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -149,3 +150,36 @@ def test_prediction_arguments_are_checked(iss) -> None:
         predict_passes(iss, iss.epoch_unix_s, -1.0)
     with pytest.raises(OrbitError, match="min_elevation_deg"):
         predict_passes(iss, iss.epoch_unix_s, 3600.0, min_elevation_deg=95.0)
+
+
+SKYFIELD = json.loads((DATA / "skyfield_passes.json").read_text())
+
+
+def _direction_error_deg(el1: float, az1: float, el2: float, az2: float) -> float:
+    """Great-circle angle between two directions (an azimuth near the zenith means little)."""
+    e1, e2, da = math.radians(el1), math.radians(el2), math.radians(az2 - az1)
+    h = math.sin((e2 - e1) / 2) ** 2 + math.cos(e1) * math.cos(e2) * math.sin(da / 2) ** 2
+    return math.degrees(2 * math.asin(math.sqrt(min(max(h, 0.0), 1.0))))
+
+
+@pytest.mark.parametrize("case", SKYFIELD["cases"],
+                         ids=[f"{c['tle']}@{c['observer'][0]},{c['observer'][1]}"
+                              for c in SKYFIELD["cases"]])
+def test_every_pass_agrees_with_skyfield_within_0_1_s_and_0_02_deg(case) -> None:
+    # tests/data/skyfield_passes.json was computed once by tests/data/make_skyfield_passes.py
+    # with skyfield (an independent propagator and frame chain), near-zenith passes included
+    sat = Satellite(parse_tle((DATA / case["tle"]).read_text()), Observer(*case["observer"]))
+    passes = predict_passes(sat, sat.epoch_unix_s, case["hours"] * 3600.0)
+    expected = [r for r in case["passes"] if r["aos_unix_s"] >= sat.epoch_unix_s]
+    ours = [p for p in passes if p.aos_unix_s >= sat.epoch_unix_s]
+    assert len(ours) == len(expected)
+    for p, ref in zip(ours, expected, strict=True):
+        for name in ("aos_unix_s", "culmination_unix_s", "los_unix_s"):
+            assert getattr(p, name) == pytest.approx(ref[name], abs=0.1), name
+        assert p.max_elevation_deg == pytest.approx(ref["max_elevation_deg"], abs=0.02)
+        assert _direction_error_deg(p.max_elevation_deg, p.culmination_azimuth_deg,
+                                    ref["max_elevation_deg"],
+                                    ref["culmination_azimuth_deg"]) <= 0.02
+        for name in ("aos_azimuth_deg", "los_azimuth_deg"):  # on the horizon: azimuth is all
+            assert abs((getattr(p, name) - ref[name] + 180.0) % 360.0 - 180.0) <= 0.02, name
+    assert any(r["max_elevation_deg"] > 89.5 for c in SKYFIELD["cases"] for r in c["passes"])
