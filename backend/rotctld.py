@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass
 
 from backend.doors import MAX_ROTCTLD_CLIENTS, ROTCTLD_IDLE_TIMEOUT_S, ROTCTLD_LINES_PER_TURN
+from backend.logs import event
 from backend.rotctld_protocol import (
     QUIT,
     ArgumentError,
@@ -49,7 +50,13 @@ from backend.rotctld_protocol import (
     parse_number,
 )
 from backend.services.commands import CommandInvalid, CommandRejected, CommandService
-from backend.services.pointing import PointingCalibration
+from backend.services.pointing import (
+    PointingCalibration,
+    goto_duration_s,
+    unwind_deg,
+    wrap_azimuth_deg,
+)
+from backend.services.state import UnwindPublic
 from backend.settings import is_loopback
 
 log = logging.getLogger(__name__)
@@ -64,6 +71,36 @@ MOVING_RATE_DEG_S = 0.05
 """A reference rate above this counts as moving for ``get_status``."""
 INFO = "Parallel antenna pedestal, 2-DOF (two sliders on a rail)"
 """Under 64 characters: Hamlib's NET rotctl reads get_info into a 64-byte buffer."""
+
+
+@dataclass(frozen=True, slots=True)
+class Unwind:
+    """A goto the long way round that a ``P`` forced (the short way leaves the envelope)."""
+
+    from_azimuth_deg: float
+    goal: tuple[float, float]
+    short_way_deg: float
+    rate_deg_s: float
+    started_t_s: float
+    expected_duration_s: float
+
+    @property
+    def turn_deg(self) -> float:
+        return self.goal[1] - self.from_azimuth_deg
+
+    def active(self, mode: str, goal: tuple[float, float] | None) -> bool:
+        """Still running: the loop is on this goto (a new command ends it)."""
+        return (mode == "goto" and goal is not None
+                and math.isclose(goal[0], self.goal[0], abs_tol=1e-6)
+                and math.isclose(goal[1], self.goal[1], abs_tol=1e-6))
+
+    def public(self, t_s: float) -> UnwindPublic:
+        elapsed = max(t_s - self.started_t_s, 0.0)
+        return UnwindPublic(
+            source=SOURCE, from_azimuth_deg=self.from_azimuth_deg, to_azimuth_deg=self.goal[1],
+            turn_deg=self.turn_deg, short_way_deg=self.short_way_deg, rate_deg_s=self.rate_deg_s,
+            expected_duration_s=self.expected_duration_s, elapsed_s=elapsed,
+            remaining_s=max(self.expected_duration_s - elapsed, 0.0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,6 +139,7 @@ class RotctldServer:
         self._jog_task: asyncio.Task[None] | None = None
         self._jog_owner: object | None = None
         self._move_speed = DEFAULT_MOVE_SPEED
+        self._unwind: Unwind | None = None
         env = commands.control_loop.geometry.envelope
         self._envelope = env
         # Advertise 0..360 as well as the envelope, so that clients with a 0..360 rotator
@@ -251,18 +289,70 @@ class RotctldServer:
         if not lim.min_az_deg <= az <= lim.max_az_deg:
             raise ArgumentError(f"Azimuth = {az:g} deg is outside [{lim.min_az_deg:g}, "
                                 f"{lim.max_az_deg:g}] deg", RigError.ELIMIT)
-        # sky -> mechanical (sync offset), azimuth modulo 360 into the envelope (270 -> -90);
-        # a pose the offset pushes out of the envelope is refused by goto (RPRT -21)
-        pitch, azimuth = self._calibration.to_mechanical(el, az)
-        await self._cancel_jog(stop=False)
+        # sky -> mechanical (sync offset); of the azimuths pointing that way, the short way
+        # from where the pedestal is if the envelope allows it (at +180, P -180 stays put),
+        # else the in-envelope one nearest (an unwind); a pose the offset pushes out of the
+        # envelope is refused by goto (RPRT -21)
         state = self._commands.state()
+        pitch, azimuth = self._calibration.to_mechanical(
+            el, az, near_azimuth_deg=state.azimuth_deg)
+        await self._cancel_jog(stop=False)
         goal = state.goal
         if (goal is not None and state.mode in ("goto", "hold")
                 and math.isclose(goal.pitch_deg, pitch, abs_tol=1e-6)
                 and math.isclose(goal.azimuth_deg, azimuth, abs_tol=1e-6)):
             return ()  # the same P again (Gpredict, SatNOGS repeat theirs): nothing changes
+        if unwind_deg(state.azimuth_deg, azimuth) > 1e-6 or self._continues_unwind(
+                state.azimuth_deg, azimuth):
+            await self._start_unwind(state.t_s, state.pitch_deg, state.azimuth_deg,
+                                     (pitch, azimuth))
+            return ()
         await self._commands.goto(pitch, azimuth, source=SOURCE)
         return ()
+
+    async def _start_unwind(
+        self, t_s: float, pitch_deg: float, azimuth_deg: float, goal: tuple[float, float]
+    ) -> None:
+        """The short way leaves the envelope: turn the long way at the console's rate limit
+        (both sliders within their speed limit whatever the pitch), log it, and show it in
+        the state (``unwind``) and in ``get_status`` until it ends."""
+        rate = self._commands.max_rate_deg_s
+        accel = self._commands.limits.accel_deg_s2
+        duration = max(goto_duration_s(goal[1] - azimuth_deg, rate, accel),
+                       goto_duration_s(goal[0] - pitch_deg, rate, accel))
+        previous = self._unwind
+        same_way = self._continues_unwind(azimuth_deg, goal[1])
+        await self._commands.goto(goal[0], goal[1], rate, source=SOURCE)
+        if same_way and previous is not None:  # a client's next step during the unwind
+            elapsed = t_s - previous.started_t_s
+            self._unwind = Unwind(previous.from_azimuth_deg, goal, previous.short_way_deg, rate,
+                                  previous.started_t_s, elapsed + duration)
+            return
+        short = wrap_azimuth_deg(goal[1] - azimuth_deg)
+        self._unwind = Unwind(azimuth_deg, goal, short, rate, t_s, duration)
+        log.warning(
+            "rotctld: azimuth %.2f -> %.2f leaves the envelope the short way (%+.1f deg); "
+            "unwinding %+.1f deg at %.1f deg/s, about %.1f s off target",
+            azimuth_deg, goal[1], short, goal[1] - azimuth_deg, rate, duration,
+            extra=event("unwind", source=SOURCE, from_azimuth_deg=azimuth_deg,
+                        to_azimuth_deg=goal[1], turn_deg=goal[1] - azimuth_deg,
+                        short_way_deg=short, rate_deg_s=rate, expected_duration_s=duration))
+
+    def _continues_unwind(self, azimuth_deg: float, to_azimuth_deg: float) -> bool:
+        """An unwind runs and this goal lies further on in its direction (the client's next
+        step while the pedestal is still on its way round)."""
+        unwind, loop = self._unwind, self._commands.control_loop
+        return (unwind is not None and unwind.active(loop.mode, loop.goal)
+                and (to_azimuth_deg - azimuth_deg) * unwind.turn_deg > 0.0)
+
+    def unwind_public(
+        self, t_s: float, mode: str, goal: tuple[float, float] | None
+    ) -> UnwindPublic | None:
+        """The forced unwind in progress for the state snapshot, else None."""
+        unwind = self._unwind
+        if unwind is None or not unwind.active(mode, goal):
+            return None
+        return unwind.public(t_s)
 
     async def _do_get_pos(self, request: Request, owner: object) -> tuple[str, ...]:
         state = self._commands.state()
@@ -322,6 +412,11 @@ class RotctldServer:
                 flags.update(("MOVING_AZ", "MOVING_RIGHT" if az_rate > 0 else "MOVING_LEFT"))
             if abs(pitch_rate) > MOVING_RATE_DEG_S:
                 flags.update(("MOVING_EL", "MOVING_UP" if pitch_rate > 0 else "MOVING_DOWN"))
+        if state.unwind is not None:
+            # the long way round: its direction from the first instant, whatever the ramp-up
+            flags -= {"MOVING_LEFT", "MOVING_RIGHT"}
+            flags.update(("MOVING", "MOVING_AZ",
+                          "MOVING_RIGHT" if state.unwind.turn_deg > 0 else "MOVING_LEFT"))
         env = self._envelope
         if state.pitch_deg >= env.pitch_max_deg - 0.01:
             flags.add("LIMIT_UP")

@@ -54,9 +54,11 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
             host=settings.rotctld_host, port=settings.rotctld_port,
             park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg))
         await rotctld.start()
+        console.commands.snapshots.unwind = rotctld.unwind_public
     try:
         yield Sky(calibration, tracking, rotctld)
     finally:
         await tracking.cancel()
         if rotctld is not None:
+            console.commands.snapshots.unwind = lambda t_s, mode, goal: None
             await rotctld.close()

@@ -20,6 +20,7 @@ from backend.services.state import (
     RecordingPublic,
     StatePublic,
     TrajectoryProgress,
+    UnwindPublic,
 )
 
 
@@ -41,6 +42,10 @@ class SnapshotCache:
         """Problems of other components (the recorder: a read-only or full data directory)
         reported in the state's faults next to the loop's; they do not stop the loop."""
         self.trajectory_names: Callable[[str], str] = lambda trajectory_id: trajectory_id
+        self.unwind: Callable[[float, str, tuple[float, float] | None], UnwindPublic | None] = (
+            lambda t_s, mode, goal: None)
+        """A forced unwind in progress (set by the sky component: rotctld), given the loop's
+        time, mode and goal."""
         self._generation = 0
 
     def invalidate(self) -> None:
@@ -131,4 +136,5 @@ class SnapshotCache:
             ),
             trajectory=trajectory,
             recording=RecordingPublic(session_id=session) if session is not None else None,
+            unwind=self.unwind(s.t_s if s else 0.0, loop.mode, loop.goal),
         )

@@ -70,6 +70,21 @@ class TrajectoryProgress(BaseModel):
     progress: float = Field(ge=0, le=1)
 
 
+class UnwindPublic(BaseModel):
+    """A turn the long way round that a client's command forced (the short way leaves the
+    azimuth envelope): the pedestal is off target until it ends."""
+
+    source: str = Field(description="who commanded it (rotctld)")
+    from_azimuth_deg: float
+    to_azimuth_deg: float
+    turn_deg: float = Field(description="signed azimuth travel, the long way")
+    short_way_deg: float = Field(description="the signed turn the sky direction asked for")
+    rate_deg_s: float = Field(description="azimuth rate of the unwind (the console's limit)")
+    expected_duration_s: float
+    elapsed_s: float
+    remaining_s: float
+
+
 class RecordingPublic(BaseModel):
     session_id: int
 
@@ -95,3 +110,5 @@ class StatePublic(BaseModel):
     link: LinkPublic
     trajectory: TrajectoryProgress | None
     recording: RecordingPublic | None = None
+    unwind: UnwindPublic | None = Field(
+        None, description="a forced unwind in progress (rotctld), else null")

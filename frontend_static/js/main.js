@@ -14,6 +14,7 @@ import { initSky } from "./sky.js";
 import { initStatus } from "./status.js";
 import { Telemetry } from "./telemetry.js";
 import { initTrajectory } from "./trajectory.js";
+import { initUnwind } from "./unwind.js";
 import { initView3d } from "./view3d.js";
 
 const telemetry = new Telemetry({ rateHz: 50 });
@@ -30,6 +31,7 @@ initSessions(telemetry);
 initPasses(telemetry);
 initView3d(config, telemetry);
 initActivity(telemetry);
+initUnwind(telemetry);
 keepScrolledContentBelowTheStickyBar();
 
 // Exposed for a curious operator's devtools console (and the browser tests' look at the

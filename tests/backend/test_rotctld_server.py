@@ -277,3 +277,86 @@ def test_with_a_token_rotctld_is_off_unless_turned_on_explicitly(tmp_path) -> No
         with console.client(headers=auth) as http:
             status = http.get("/rotctld").json()
         assert status["enabled"] is True and status["host"] == "127.0.0.1"
+
+
+def _go_and_settle(console, client: RawClient, azimuth_deg: float, pitch_deg: float) -> None:
+    assert client.ask(f"P {azimuth_deg:.2f} {pitch_deg:.2f}\n".encode()) == b"RPRT 0\n"
+    wait_for(lambda: _state(console)["mode"] == "hold"
+             and abs(_state(console)["azimuth_deg"] - azimuth_deg) < 0.2, timeout_s=60)
+
+
+def test_rotctl_at_the_seam_stays_put_for_the_same_direction(pedestal) -> None:
+    console, port = pedestal
+    client = RawClient(port)
+    try:
+        _go_and_settle(console, client, 180.0, 20.0)
+    finally:
+        client.close()
+    # -180 is where the pedestal points already: no 360 deg turn
+    assert _rotctl(port, "P", "-180", "20").returncode == 0
+    state = _state(console)
+    assert state["goal"] is None or state["goal"]["azimuth_deg"] == pytest.approx(180.0)
+    assert state["unwind"] is None
+    # 0.3 deg past the seam is held at the envelope's edge (0.3 deg off), not unwound
+    assert _rotctl(port, "P", "-179.7", "20").returncode == 0
+    state = _state(console)
+    assert state["unwind"] is None
+    assert state["goal"] is None or state["goal"]["azimuth_deg"] == pytest.approx(180.0)
+    got = _rotctl(port, "p")
+    az = float(got.stdout.split()[0])
+    assert -180.0 <= az <= 180.0 and abs(abs(az) - 180.0) < 0.2  # p reports -180..180
+
+
+def test_a_p_across_the_seam_unwinds_at_the_rate_limit_logged_shown_and_flagged(
+        pedestal, caplog) -> None:
+    console, port = pedestal
+    caplog.set_level(logging.INFO, logger="backend.rotctld")
+    client = RawClient(port)
+    try:
+        _go_and_settle(console, client, 179.0, 30.0)
+        assert client.ask(b"P 181.00 30.00\n") == b"RPRT 0\n"  # 2 deg on, outside -180..180
+        status = client.ask(b"s\n").decode().split()
+        assert {"MOVING", "MOVING_AZ", "MOVING_LEFT"} <= set(status)  # the long way: left
+        assert "MOVING_RIGHT" not in status
+        unwind = _state(console)["unwind"]
+        assert unwind is not None and unwind["source"] == "rotctld"
+        assert unwind["to_azimuth_deg"] == pytest.approx(-179.0)
+        assert unwind["turn_deg"] == pytest.approx(-358.0, abs=0.3)
+        assert unwind["short_way_deg"] == pytest.approx(2.0, abs=0.3)
+        rate = unwind["rate_deg_s"]
+        assert rate > 10.0  # the rate limit, not the 10 deg/s goto rate
+        assert unwind["expected_duration_s"] == pytest.approx(358.0 / rate, rel=0.1, abs=1.5)
+        # the client's next step on the same side continues the unwind, same start
+        assert client.ask(b"P 183.00 30.00\n") == b"RPRT 0\n"
+        again = _state(console)["unwind"]
+        assert again is not None and again["to_azimuth_deg"] == pytest.approx(-177.0)
+        assert again["from_azimuth_deg"] == pytest.approx(unwind["from_azimuth_deg"])
+        wait_for(lambda: _state(console)["mode"] == "hold", timeout_s=90)
+        assert _state(console)["unwind"] is None
+        assert _state(console)["azimuth_deg"] == pytest.approx(-177.0, abs=0.2)
+    finally:
+        client.close()
+    events = [r for r in caplog.records
+              if getattr(r, "pedestal_event", {}).get("event") == "unwind"]
+    assert len(events) == 1 and "-179.00" in events[0].getMessage()
+
+
+def test_an_overlapping_envelope_takes_the_short_way_and_dump_state_says_so(
+        console_factory) -> None:
+    console = console_factory(limits={"azimuth_min_deg": -270.0, "azimuth_max_deg": 270.0})
+    port = _rotctld_port(console)
+    dumped = _rotctl(port, "dump_state")
+    assert dumped.returncode == 0, dumped.stderr
+    # the envelope in force, and 0..360 which clients with a 0..360 rotator send
+    assert "min_az=-270.000000" in dumped.stdout and "max_az=360.000000" in dumped.stdout
+    client = RawClient(port)
+    try:
+        _go_and_settle(console, client, 179.0, 30.0)
+        assert client.ask(b"P 181.00 30.00\n") == b"RPRT 0\n"
+        state = _state(console)
+        assert state["unwind"] is None and state["goal"]["azimuth_deg"] == pytest.approx(181.0)
+        wait_for(lambda: _state(console)["mode"] == "hold", timeout_s=30)
+        az = float(client.ask(b"p\n", lines=2).split()[0])
+        assert az == pytest.approx(-179.0, abs=0.2)  # p reports -180..180: 181 is -179
+    finally:
+        client.close()
