@@ -157,8 +157,9 @@ class Settings(BaseModel):
     )
     observer_height_m: float = Field(0.0, ge=-500, le=10000, description="height above WGS-84")
     track_lead_s: float = Field(
-        0.5, ge=0, le=5,
-        description="satellite tracking leads the target by the loop's lag (0.5 s simulated)",
+        0.0, ge=0, le=5,
+        description="satellite tracking leads the target by this much; the reported pose then "
+        "leads the satellite by it (0: the pose reported is on the target)",
     )
     antenna_beamwidth_deg: float = Field(
         10.0, gt=0, le=90,

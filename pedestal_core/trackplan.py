@@ -30,21 +30,26 @@ duration, worst error and cause (``zenith keyhole``, ``azimuth wrap`` or ``slide
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core.geometry import TABLE_IV, Geometry
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
 from pedestal_core.kinematics import dtheta_dpitch, inverse, slider_rates
 from pedestal_core.orbits import OrbitError, Pass, Satellite
 
-DEFAULT_LEAD_S = 0.5
-"""How far the command leads the target: the closed loop (Table III PI and FPI, simulated)
-lags a slow ramp by about 0.5 s. Measured on a low ISS pass (pedestal_core.tracksim): RMS
-pointing error 0.10 deg with no lead, 0.046 at 0.3 s, 0.021 at 0.45 s, 0.017 at 0.5 s, 0.023
-at 0.6 s."""
+DEFAULT_LEAD_S = 0.0
+"""How far the command leads the target: none by default. The encoders follow the command
+within 0.01 s, so a lead shows in every reported pose (the state, rotctld's ``p``) as an error
+of lead x rate ahead of the satellite. What a lead would cancel is the dish's lag behind the
+encoders, the tooth gap they cannot see (plant backlash 0.2 deg on the rail). Measured on the
+simulated plant (pedestal_core.tracksim, dish = true slider positions, ISS over London): with
+no lead the dish trails the satellite by 0.10 deg RMS on a 10 deg and a 24 deg pass, which is
+a time lag of 0.45 s and 0.30 s fitted; a 0.5 s lead brings that to 0.037 and 0.082 deg RMS
+but puts every reported pose 0.1-0.5 deg ahead. A lab that measures its pedestal's lag (a
+Sun drift scan) may set ``track_lead_s``; the reported pose then leads the dish by it."""
 KEYHOLE_ELEVATION_DEG = 75.0
 """A departure that happens above this elevation is blamed on the zenith keyhole."""
 
@@ -300,3 +305,66 @@ def plan_track(
         max_slider_rate_deg_s=max_rate, slider_rate_limit_deg_s=limits.plan_rate_deg_s,
         deviations=tuple(deviations), preposition_s=preposition_s,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class PassUnwind:
+    """One pass under one envelope: how long the plan is off target to unwind (0: none)."""
+
+    aos_unix_s: float
+    max_elevation_deg: float
+    unwind_s: float
+    max_unwind_error_deg: float
+
+
+@dataclass(frozen=True, slots=True)
+class EnvelopeCost:
+    """What an azimuth envelope costs over a list of passes: the passes that cross its edge
+    need a 360 deg unwind, off target for ``unwind_s`` each (the plan's ``azimuth wrap``
+    departures)."""
+
+    azimuth_min_deg: float
+    azimuth_max_deg: float
+    passes: tuple[PassUnwind, ...]
+
+    @property
+    def passes_with_unwind(self) -> int:
+        return sum(1 for p in self.passes if p.unwind_s > 0.0)
+
+    @property
+    def unwind_s(self) -> float:
+        return float(sum(p.unwind_s for p in self.passes))
+
+    def summary(self) -> dict[str, Any]:
+        return {"azimuth_min_deg": self.azimuth_min_deg, "azimuth_max_deg": self.azimuth_max_deg,
+                "passes": len(self.passes), "passes_with_unwind": self.passes_with_unwind,
+                "unwind_s": self.unwind_s, "per_pass": [asdict(p) for p in self.passes]}
+
+
+def envelope_cost(
+    satellite: Satellite,
+    passes: list[Pass],
+    limits: TrackLimits,
+    *,
+    geometry: Geometry = TABLE_IV,
+    azimuth_range_deg: tuple[float, float] | None = None,
+) -> EnvelopeCost:
+    """Plan every pass under the geometry's envelope, or with its azimuth range replaced by
+    ``azimuth_range_deg`` (min, max), each pass on its own (the wrap nearest the envelope's
+    middle), and add up the unwinds (:func:`plan_track`'s ``azimuth wrap`` departures)."""
+    if azimuth_range_deg is not None:
+        low, high = azimuth_range_deg
+        try:
+            envelope = replace(geometry.envelope, azimuth_min_deg=low, azimuth_max_deg=high)
+        except GeometryError as exc:
+            raise OrbitError(f"azimuth_range_deg: {exc}") from exc
+        geometry = replace(geometry, envelope=envelope)
+    rows = []
+    for p in passes:
+        plan = plan_track(satellite, p, limits, geometry=geometry, lead_s=0.0, step_s=0.5)
+        wraps = [d for d in plan.deviations if d.cause == "azimuth wrap"]
+        rows.append(PassUnwind(p.aos_unix_s, p.max_elevation_deg,
+                               float(sum(d.duration_s for d in wraps)),
+                               max((d.max_error_deg for d in wraps), default=0.0)))
+    env = geometry.envelope
+    return EnvelopeCost(env.azimuth_min_deg, env.azimuth_max_deg, tuple(rows))

@@ -38,6 +38,9 @@ PITCH_EDGE_DEG = 0.01
 """Waypoints stay this far inside the pitch envelope (the cubic spline must not overshoot)."""
 EVAL_STEP_S = 0.1
 """The error is evaluated every 0.1 s of the pass (the satellite moves < 0.2 deg in that)."""
+LAG_SEARCH_S = (-1.0, 2.0, 0.01)
+"""The dish's lag behind the satellite is fitted over this range of time shifts (start,
+stop, step)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +51,10 @@ class TrackSimResult:
     outside_departures: NDArray[np.bool_]
     sim_s: float
     wall_s: float
+    dish_lag_s: float | None = None
+    """The time shift that best aligns the dish with the satellite outside the departures
+    (least RMS): how far the dish trails the satellite (a lead would cancel it; the encoders
+    follow the command within 0.01 s). None without samples outside the departures."""
 
     def summary(self) -> dict[str, Any]:
         err = self.pointing_error_deg
@@ -62,6 +69,7 @@ class TrackSimResult:
                 "rms_outside_planned_departures": (
                     float(np.sqrt(np.mean(clean**2))) if clean.size else None),
             },
+            "dish_lag_s": self.dish_lag_s,
             "plan": plan,
             "sim_s": self.sim_s,
             "wall_s": self.wall_s,
@@ -110,4 +118,26 @@ def simulate_pass(
     clean = np.ones(t_eval.size, dtype=bool)
     for d in plan.deviations:
         clean &= ~((t_eval >= d.start_unix_s) & (t_eval <= d.end_unix_s))
-    return TrackSimResult(plan, t_eval, error, clean, result.sim_s, result.wall_s)
+    lag = _fitted_lag_s(satellite, t_eval[clean], pitch[clean], azimuth[clean])
+    return TrackSimResult(plan, t_eval, error, clean, result.sim_s, result.wall_s, lag)
+
+
+def _fitted_lag_s(
+    satellite: Satellite, t_unix_s: NDArray[np.float64], pitch_deg: NDArray[np.float64],
+    azimuth_deg: NDArray[np.float64],
+) -> float | None:
+    """The shift ``s`` minimising the RMS angle between the dish at ``t`` and the satellite at
+    ``t - s`` (on a grid of LAG_SEARCH_S)."""
+    if t_unix_s.size < 10:
+        return None
+    start, stop, step = LAG_SEARCH_S
+    shifts = np.arange(start, stop + 0.5 * step, step)
+    # the look angles once on a fine grid, then interpolated per shift
+    grid = np.arange(t_unix_s[0] - stop - 1.0, t_unix_s[-1] - start + 1.0, 0.05)
+    look = satellite.look_angles(grid)
+    el = look.elevation_deg
+    az = np.unwrap(look.azimuth_deg, period=360.0)
+    rms = [float(np.sqrt(np.mean(angular_separation_deg(
+        pitch_deg, azimuth_deg, np.interp(t_unix_s - s, grid, el),
+        np.interp(t_unix_s - s, grid, az)) ** 2))) for s in shifts]
+    return float(shifts[int(np.argmin(rms))])

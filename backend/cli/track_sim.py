@@ -24,7 +24,7 @@ from pedestal_core.element_age import DEFAULT_BEAMWIDTH_DEG, ElementAge, Element
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Observer, OrbitError, Satellite, parse_tle, predict_passes
 from pedestal_core.plant import DEFAULT_PLANT, PlantParams, slider_speed_capacity_deg_s
-from pedestal_core.trackplan import DEFAULT_LEAD_S, TrackLimits
+from pedestal_core.trackplan import DEFAULT_LEAD_S, TrackLimits, envelope_cost
 from pedestal_core.tracksim import simulate_pass
 from pedestal_core.trajectory import TrajectoryError
 
@@ -45,6 +45,21 @@ def add_track_arguments(p: argparse.ArgumentParser) -> None:
                         f"the element set may be ({DEFAULT_BEAMWIDTH_DEG:g} deg)")
     p.add_argument("--accept-stale", action="store_true",
                    help="with --track: use an element set past its age limit")
+    p.add_argument("--compare-envelope", metavar="MIN,MAX",
+                   help="with --track: also cost the passes' azimuth unwinds under this "
+                        "azimuth range (e.g. -270,270)")
+
+
+def parse_azimuth_range(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        low, high = (float(x) for x in text.replace(" ", "").split(","))
+    except ValueError as exc:
+        raise CliError(f"argument --compare-envelope: {text!r} is not MIN,MAX degrees") from exc
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise CliError(f"argument --compare-envelope: {text!r} needs finite MIN < MAX")
+    return low, high
 
 
 def parse_observer(text: str | None) -> Observer:
@@ -96,15 +111,22 @@ def run_track(
     if age.status == "stale":
         sys.stderr.write(f"warning: {age.message()}\n")
     capacity = slider_speed_capacity_deg_s(plant or DEFAULT_PLANT, geometry)
+    compare = parse_azimuth_range(args.compare_envelope)
     try:
         result = simulate_pass(satellite, chosen, TrackLimits(capacity),
                                controller, geometry=geometry, plant=plant, lead_s=args.lead,
                                seed=args.seed, controller_rate_hz=args.controller_rate)
+        costs = [envelope_cost(satellite, passes, TrackLimits(capacity), geometry=geometry)]
+        if compare is not None:
+            costs.append(envelope_cost(satellite, passes, TrackLimits(capacity),
+                                       geometry=geometry, azimuth_range_deg=compare))
     except (OrbitError, TrajectoryError) as exc:
         raise CliError(f"argument --pass: {exc}") from exc
     summary = {"satellite": satellite.tle.name, "observer": [observer.latitude_deg,
                observer.longitude_deg, observer.height_m], "controller": controller.mode,
-               "element_set": age.public(), **result.summary()}
+               "element_set": age.public(), **result.summary(),
+               "envelope_cost": {"hours": args.hours, "configured": costs[0].summary(),
+                                 "compared": costs[1].summary() if compare else None}}
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -118,4 +140,14 @@ def run_track(
         out.write(f"  planned departure ({d['cause']}): {d['duration_s']:.1f} s, up to "
                   f"{d['max_error_deg']:.2f} deg\n")
     out.write(f"  pointing error: max {err['max']:.3f} deg, RMS {err['rms']:.3f} deg\n")
+    if err["rms_outside_planned_departures"] is not None:
+        out.write(f"  outside the departures: max {err['max_outside_planned_departures']:.3f} "
+                  f"deg, RMS {err['rms_outside_planned_departures']:.3f} deg\n")
+    if summary["dish_lag_s"] is not None:
+        out.write(f"  dish behind the satellite (fitted, outside departures): "
+                  f"{summary['dish_lag_s']:.2f} s with a {args.lead:g} s lead\n")
+    for cost, label in zip(costs, ("configured", "compared"), strict=False):
+        out.write(f"  azimuth {cost.azimuth_min_deg:g}..{cost.azimuth_max_deg:g} ({label}): "
+                  f"{cost.passes_with_unwind} of {len(cost.passes)} passes in {args.hours:g} h "
+                  f"need a 360 deg unwind, {cost.unwind_s:.1f} s off target\n")
     return 0

@@ -29,7 +29,7 @@ from backend.services.pointing import PointingCalibration
 from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle, predict_passes
-from pedestal_core.trackplan import TrackLimits, TrackPlan, plan_track
+from pedestal_core.trackplan import TrackLimits, TrackPlan, envelope_cost, plan_track
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,9 @@ class TrackJob:
     phase: Phase = "waiting"
     trajectory_id: str | None = None
     joined_late_s: float = 0.0
+    trajectory_start_unix_s: float | None = None
+    """The UTC time of the trajectory's t = 0: its ``elapsed_s`` in the state is the command
+    for satellite time ``start + elapsed_s + lead_s``."""
     detail: str = ""
     task: asyncio.Task[None] | None = field(default=None, repr=False)
 
@@ -77,6 +80,7 @@ class TrackJob:
             "detail": self.detail,
             "trajectory_id": self.trajectory_id,
             "joined_late_s": self.joined_late_s,
+            "trajectory_start_unix_s": self.trajectory_start_unix_s,
             "seconds_to_aos": self.pass_.aos_unix_s - now_unix_s,
             "seconds_to_los": self.pass_.los_unix_s - now_unix_s,
             "plan": self.plan.summary(),
@@ -155,6 +159,27 @@ class TrackingService:
         if age.status != "fresh":
             log.warning("%s: %s", satellite.tle.name, age.message())
         return age
+
+    async def envelope_cost(
+        self, satellite: Satellite, passes: list[Pass],
+        compare_azimuth_deg: tuple[float, float] | None = None,
+    ) -> dict[str, Any]:
+        """How many of ``passes`` need a 360 deg unwind, and for how long, under the configured
+        azimuth envelope and (``compare_azimuth_deg``: min, max) under another one
+        (:func:`pedestal_core.trackplan.envelope_cost`)."""
+        def both() -> dict[str, Any]:
+            out: dict[str, Any] = {"configured": envelope_cost(
+                satellite, passes, self.limits, geometry=self._geometry).summary(),
+                "compared": None}
+            if compare_azimuth_deg is not None:
+                out["compared"] = envelope_cost(
+                    satellite, passes, self.limits, geometry=self._geometry,
+                    azimuth_range_deg=compare_azimuth_deg).summary()
+            return out
+        try:
+            return await asyncio.to_thread(both)
+        except OrbitError as exc:
+            raise orbit_invalid(exc) from exc
 
     async def track(self, satellite: Satellite, pass_: Pass) -> TrackJob:
         """Plan ``pass_``, pre-position now, and follow it at its time (see module doc)."""
@@ -237,6 +262,7 @@ class TrackingService:
                 self._waypoints(job.plan, begin, (state.pitch_deg, state.azimuth_deg))})
             await asyncio.sleep(max(begin - self._clock(), 0.0))
             await self._commands.start_trajectory(info.id, source=SOURCE)
+            job.trajectory_start_unix_s = begin
             job.trajectory_id = info.id
             job.phase = "tracking"
             log.info("tracking %s until LOS in %.0f s", job.satellite,

@@ -66,3 +66,24 @@ def test_a_stale_element_set_warns_and_one_past_its_limit_runs_only_when_accepte
     accepted = run(*late, "--accept-stale")
     assert accepted.returncode == 0, accepted.stderr
     assert json.loads(accepted.stdout)["element_set"]["status"] == "too_stale"
+
+
+def test_track_reports_what_the_envelope_costs_and_what_a_wider_one_changes() -> None:
+    out = run("--track", TLE, "--observer", LONDON, "--pass", "5", "--controller", "pi",
+              "--compare-envelope=-270,270")
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    configured = next(line for line in lines if "(configured)" in line)
+    compared = next(line for line in lines if "(compared)" in line)
+    assert "azimuth -180..180" in configured and "need a 360 deg unwind" in configured
+    assert "azimuth -270..270" in compared and "0 of " in compared
+    data = json.loads(run("--track", TLE, "--observer", LONDON, "--pass", "5",
+                          "--controller", "pi", "--compare-envelope=-270,270",
+                          "--json").stdout)
+    cost = data["envelope_cost"]
+    assert cost["configured"]["passes_with_unwind"] >= 1
+    assert cost["configured"]["unwind_s"] > 10.0
+    assert cost["compared"]["passes_with_unwind"] == 0
+    assert 0.0 <= data["dish_lag_s"] < 1.0  # measured: the tooth gap behind the encoders
+    bad = run("--track", TLE, "--observer", LONDON, "--compare-envelope=90,-90")
+    assert bad.returncode == 2 and "argument --compare-envelope" in bad.stderr

@@ -11,7 +11,12 @@ import pytest
 from pedestal_core.geometry import TABLE_IV
 from pedestal_core.kinematics import slider_rates
 from pedestal_core.orbits import Observer, OrbitError, Satellite, parse_tle, predict_passes
-from pedestal_core.trackplan import TrackLimits, angular_separation_deg, plan_track
+from pedestal_core.trackplan import (
+    TrackLimits,
+    angular_separation_deg,
+    envelope_cost,
+    plan_track,
+)
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 LIMITS = TrackLimits(max_slider_rate_deg_s=32.8)  # the plant's 85 rpm through an 8 mm pinion
@@ -114,3 +119,31 @@ def test_bad_plan_arguments_are_refused_by_name(iss, passes) -> None:
         TrackLimits(max_slider_rate_deg_s=0.0)
     with pytest.raises(OrbitError, match="rate_fraction"):
         TrackLimits(max_slider_rate_deg_s=30.0, rate_fraction=1.5)
+
+
+def _path_crosses_compass_deg(iss, p, edge_deg: float) -> bool:
+    """Whether the pass's sky path (sampled every second) crosses this compass bearing."""
+    t = np.arange(p.aos_unix_s, p.los_unix_s, 1.0)
+    az = np.unwrap(iss.look_angles(t).azimuth_deg, period=360.0)
+    turns = np.floor((az - edge_deg) / 360.0)
+    return bool(np.any(np.diff(turns) != 0))
+
+
+def test_the_envelope_cost_counts_the_passes_crossing_its_edge(iss, passes) -> None:
+    narrow = envelope_cost(iss, passes, LIMITS)
+    assert (narrow.azimuth_min_deg, narrow.azimuth_max_deg) == (-180.0, 180.0)
+    crossing = [_path_crosses_compass_deg(iss, p, 180.0) for p in passes]
+    assert any(crossing) and not all(crossing)
+    for row, crosses in zip(narrow.passes, crossing, strict=True):
+        # an unwind at the plan's rate (26 deg/s) and its ramps: 14-17 s off target
+        assert (row.unwind_s > 0.0) == crosses
+        assert row.unwind_s == 0.0 or 13.0 < row.unwind_s < 18.0
+    assert narrow.passes_with_unwind == sum(crossing)
+    assert narrow.unwind_s == pytest.approx(sum(r.unwind_s for r in narrow.passes))
+    # 540 deg of cable wrap holds any pass (an LEO pass turns less than 180 deg in azimuth)
+    wide = envelope_cost(iss, passes, LIMITS, azimuth_range_deg=(-270.0, 270.0))
+    assert wide.passes_with_unwind == 0 and wide.unwind_s == 0.0
+    summary = wide.summary()
+    assert summary["passes"] == len(passes) and len(summary["per_pass"]) == len(passes)
+    with pytest.raises(OrbitError, match="azimuth_range_deg"):
+        envelope_cost(iss, passes, LIMITS, azimuth_range_deg=(90.0, -90.0))

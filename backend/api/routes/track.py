@@ -4,7 +4,9 @@
   accept_stale}``: the next passes (AOS, LOS, max elevation) and, with ``start`` (default),
   tracks pass ``pass_index``: 202 with the plan (pre-position pose, departures from the
   target: keyhole, wrap) and ``element_set`` (epoch, age at the selected pass, limits,
-  status fresh/stale; a set past its limit is refused with a 422 on ``tle``).
+  status fresh/stale; a set past its limit is refused with a 422 on ``tle``) and
+  ``envelope_cost``: how many of the passes need a 360 deg unwind and for how long under the
+  configured azimuth envelope, and under ``compare_envelope`` when given.
 * ``GET /track``: the job in force (phase, countdown to AOS/LOS, plan), or null.
 * ``DELETE /track``: ends the job; a motion it started decelerates and holds.
 * ``GET /rotctld``: whether the rotctld server runs, its address and client count.
@@ -20,7 +22,7 @@ from typing import Any
 
 from fastapi import APIRouter, status
 from fastapi.responses import JSONResponse
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from backend.api.deps import CommandsDep, SkyDep
 from backend.api.responses import responses
@@ -39,6 +41,17 @@ class ObserverIn(StrictBody):
     height_m: number("above the WGS-84 ellipsoid", ge=-500, le=10000) = 0.0
 
 
+class AzimuthRangeIn(StrictBody):
+    azimuth_min_deg: number("low end of the azimuth range", ge=-720, le=0)
+    azimuth_max_deg: number("high end of the azimuth range", ge=0, le=720)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> AzimuthRangeIn:
+        if not self.azimuth_max_deg > self.azimuth_min_deg:
+            raise ValueError("azimuth_max_deg must be above azimuth_min_deg")
+        return self
+
+
 class TrackRequest(StrictBody):
     tle: str = Field(max_length=1000, description="two or three TLE lines (name first)")
     observer: ObserverIn | None = Field(None, description="default: the configured observer")
@@ -52,6 +65,9 @@ class TrackRequest(StrictBody):
                     "selected pass is still tracked at its real time")
     accept_stale: bool = Field(
         False, description="use an element set older than its limit (element_set.max_age_days)")
+    compare_envelope: AzimuthRangeIn | None = Field(
+        None, description="also cost the passes under this azimuth range (e.g. -270..270 for "
+                          "more cable wrap): envelope_cost.compared")
 
 
 class OffsetIn(StrictBody):
@@ -99,6 +115,9 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
         "passes": await asyncio.to_thread(_passes_public, passes, satellite),
         "pass_index": body.pass_index,
         "now_unix_s": tracking.now_unix_s(),
+        "envelope_cost": await tracking.envelope_cost(
+            satellite, passes, None if (c := body.compare_envelope) is None
+            else (c.azimuth_min_deg, c.azimuth_max_deg)),
     }
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])

@@ -1,0 +1,113 @@
+"""A satellite pass tracked live on a real console (uvicorn, simulated pedestal) whose UTC
+clock the test sets (``ClockFrom``): the pose the state reports is compared with where the
+satellite is at the instant of each tick, and no lead shows in it.
+
+Each state sample carries the loop's time ``t_s``; the test reads the service's UTC clock and
+the loop's clock back to back in this process once, so every sample's UTC instant is exact
+(no HTTP latency in it). The true pose of the simulated dish (the sliders behind the tooth
+gap, which no board can read) is sampled beside it and reported, not asserted on."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from backend.clock import ClockFrom
+from pedestal_core.kinematics import forward
+from pedestal_core.orbits import Satellite, parse_tle
+from pedestal_core.trackplan import angular_separation_deg
+from tests.backend.conftest import RunningConsole, run_console, wait_for
+from tests.backend.test_track_api import (
+    CLOCK_START_UNIX_S,
+    LONDON,
+    TLE,
+    _observer_under_the_track,
+)
+
+SAMPLES = 300
+"""State samples taken while tracking (every 0.1 s: about 30 s of the pass)."""
+TARGET_RMS_DEG = 0.02
+"""The issue's target for the reported pose outside the plan's departures."""
+
+
+@pytest.fixture(scope="module")
+def console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningConsole]:
+    with run_console(tmp_path_factory.mktemp("live"), clock=ClockFrom(CLOCK_START_UNIX_S),
+                     rotctld=False) as running:
+        yield running
+
+
+def test_post_track_costs_the_envelope_and_a_wider_one(console) -> None:
+    with console.client() as http:
+        reply = http.post("/track", json={"tle": TLE, "observer": LONDON, "hours": 24,
+                                          "start": False, "compare_envelope": {
+                                              "azimuth_min_deg": -270, "azimuth_max_deg": 270}})
+        assert reply.status_code == 202, reply.text
+        body = reply.json()
+        cost = body["envelope_cost"]
+        configured, compared = cost["configured"], cost["compared"]
+        assert (configured["azimuth_min_deg"], configured["azimuth_max_deg"]) == (-180, 180)
+        assert configured["passes"] == len(body["passes"]) >= 4
+        # the ISS from London crosses due south on some passes of a day, never on all
+        assert 0 < configured["passes_with_unwind"] < configured["passes"]
+        for row, p in zip(configured["per_pass"], body["passes"], strict=True):
+            assert row["aos_unix_s"] == pytest.approx(p["aos_unix_s"])
+            assert row["unwind_s"] == 0.0 or 13.0 < row["unwind_s"] < 18.0
+        assert compared["passes_with_unwind"] == 0 and compared["unwind_s"] == 0.0
+        alone = http.post("/track", json={"tle": TLE, "observer": LONDON, "start": False})
+        assert alone.json()["envelope_cost"]["compared"] is None
+        bad = http.post("/track", json={"tle": TLE, "observer": LONDON, "start": False,
+                                        "compare_envelope": {"azimuth_min_deg": 0,
+                                                             "azimuth_max_deg": 0}})
+        assert bad.status_code == 422 and "azimuth_max_deg must be above" in bad.text
+        worse = http.post("/track", json={"tle": TLE, "observer": LONDON, "start": False,
+                                          "compare_envelope": {"azimuth_min_deg": -900,
+                                                               "azimuth_max_deg": 270}})
+        assert worse.status_code == 422
+        assert "azimuth_min_deg" in worse.json()["detail"][0]["loc"]
+
+
+def test_the_reported_pose_is_on_the_satellite_within_0_02_deg_rms(console) -> None:
+    site = _observer_under_the_track(console.clock() + 120.0, offset_deg=6.0)
+    loop = console.app.state.console.control_loop
+    board = loop.board
+    unix_minus_loop_s = console.clock() - loop.now_s()
+    with console.client() as http:
+        reply = http.post("/track", json={"tle": TLE, "hours": 1, "observer": {
+            "latitude_deg": site.latitude_deg, "longitude_deg": site.longitude_deg}})
+        assert reply.status_code == 202, reply.text
+        assert reply.json()["job"]["plan"]["lead_s"] == 0.0
+        wait_for(lambda: http.get("/track").json()["phase"] == "tracking", timeout_s=90)
+        departures = http.get("/track").json()["plan"]["deviations"]
+        rows = []
+        for _ in range(SAMPLES):
+            state = http.get("/state").json()
+            t1, t2 = board._drive.true_rail_deg()
+            if state["mode"] == "trajectory" and state["trajectory"]["phase"] == "running":
+                rows.append((state["t_s"] + unix_minus_loop_s, state["pitch_deg"],
+                             state["azimuth_deg"], t1, t2, state["trajectory"]["elapsed_s"]))
+            time.sleep(0.1)
+        http.delete("/track")
+    data = np.array(rows)
+    t = data[:, 0]
+    keep = data[:, 5] > 4.0  # the join (2 s from the pre-positioned pose) and its settling
+    for d in departures:
+        keep &= ~((t >= d["start_unix_s"] - 5.0) & (t <= d["end_unix_s"] + 5.0))
+    assert keep.sum() > SAMPLES // 2
+    sat = Satellite(parse_tle(TLE), site)
+    look = sat.look_angles(t[keep])
+    reported = angular_separation_deg(data[keep, 1], data[keep, 2], look.elevation_deg,
+                                      look.azimuth_deg)
+    dish = np.array([[math.degrees(v) for v in forward(math.radians(a), math.radians(b))]
+                     for a, b in data[keep][:, 3:5]])
+    true_error = angular_separation_deg(dish[:, 0], dish[:, 1], look.elevation_deg,
+                                        look.azimuth_deg)
+    rms = float(np.sqrt(np.mean(reported**2)))
+    print(f"reported pose vs satellite: max {reported.max():.4f} deg, RMS {rms:.4f} deg; "
+          f"true dish: max {true_error.max():.4f} deg, "
+          f"RMS {float(np.sqrt(np.mean(true_error**2))):.4f} deg ({keep.sum()} samples)")
+    assert rms <= TARGET_RMS_DEG
