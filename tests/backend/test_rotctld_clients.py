@@ -1,0 +1,93 @@
+"""Gpredict-like and SatNOGS-like clients (tests/backend/hamlib_clients.py: real sockets, their
+documented timing and thresholds) replaying 35 s of an ISS pass against a real console's
+rotctld: one pass crossing due north, one due south, under the default -180..180 envelope and
+an overlapping -270..270 one. The replay's satellite time is the client's own clock, set to
+the pass, so the run is the same whatever the day.
+
+What the client sees is asserted: every P answered RPRT 0 and every reply in one recv,
+positions in -180..180 and 0..90, and an error to the satellite within the client's own
+tolerance plus what the pedestal needs to follow a step (the pedestal slews at 10 deg/s;
+3 deg of margin). Only the south crossing under -180..180 forces an unwind: it is the one
+event logged, the pedestal turns the long way at the rate limit, and the client is back
+within that bound for the last 5 s of the replay."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from backend.clock import ClockFrom
+from pedestal_core.orbits import Observer, Satellite, parse_tle, predict_passes
+from tests.backend.conftest import RunningConsole, run_console
+from tests.backend.hamlib_clients import CLIENTS, crossing_unix_s, preposition, satellite_sky
+
+TLE = (Path(__file__).resolve().parent.parent / "data" / "iss.tle").read_text()
+PASSES = {
+    # ISS pass 1 after the epoch from London: 41 deg, crosses due south at 38 deg, -0.74 deg/s
+    "south": (Observer(51.5074, -0.1278, 35.0), 1, 180.0),
+    # ISS pass 1 from 42.45 N, 0.14 W: 39 deg, crosses due north at 36 deg, +0.68 deg/s
+    "north": (Observer(42.45, -0.14, 0.0), 1, 0.0),
+}
+BEFORE_S, AFTER_S = 5.0, 30.0
+"""The replay: from 5 s before the crossing to 30 s after it."""
+MARGIN_DEG = 3.0
+TOLERANCE_DEG = {"gpredict": 5.0, "satnogs": 4.0}
+ENVELOPES = {"-180..180": None, "-270..270": {"azimuth_min_deg": -270.0,
+                                              "azimuth_max_deg": 270.0}}
+
+
+@pytest.fixture(scope="module", params=list(ENVELOPES))
+def pedestal(request, tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
+    limits = ENVELOPES[request.param]
+    with run_console(tmp_path_factory.mktemp("clients"), viser=False,
+                     **({} if limits is None else {"limits": limits})) as running:
+        with running.client() as http:
+            port = int(http.get("/rotctld").json()["port"])
+        yield request.param, running, port
+
+
+def _window(name: str) -> tuple[Satellite, float]:
+    observer, index, bearing = PASSES[name]
+    sat = Satellite(parse_tle(TLE), observer)
+    p = predict_passes(sat, sat.epoch_unix_s, 86400.0)[index]
+    return sat, crossing_unix_s(satellite_sky(sat), p.aos_unix_s, p.los_unix_s, bearing)
+
+
+@pytest.mark.parametrize("client", list(CLIENTS))
+@pytest.mark.parametrize("crossing", list(PASSES))
+def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, client,
+                                                        caplog) -> None:
+    envelope, console, port = pedestal
+    sat, t_cross = _window(crossing)
+    sky = satellite_sky(sat)
+    start = t_cross - BEFORE_S
+
+    def at_rest_on_start() -> bool:
+        with console.client() as http:
+            return http.get("/state").json()["mode"] in ("hold", "idle")
+
+    preposition(port, sky(start), at_rest_on_start)
+    caplog.set_level(logging.INFO, logger="backend.rotctld")
+    before = len(caplog.records)  # pre-positioning may have unwound too
+    run = CLIENTS[client](port, sky, ClockFrom(start), BEFORE_S + AFTER_S)
+
+    assert run.set_replies and all(r == b"RPRT 0\n" for r in run.set_replies)
+    assert all(n == 1 for n in run.recvs_per_reply)  # Gpredict reads a reply with one recv
+    assert all(-180.0 <= az <= 180.0 and 0.0 <= el <= 90.0 for az, el in run.reported)
+    unwinds = [r for r in caplog.records[before:]
+               if getattr(r, "pedestal_event", {}).get("event") == "unwind"]
+    err = run.errors_deg()
+    bound = TOLERANCE_DEG[client] + MARGIN_DEG
+    forced = crossing == "south" and envelope == "-180..180"
+    print(f"{client} {crossing} {envelope}: {run.summary()}")
+    if forced:
+        assert len(unwinds) == 1  # the client's next steps continue it, no second unwind
+        assert unwinds[0].pedestal_event["expected_duration_s"] < 25.0  # rate limit, not 10
+        late = [e for t, e in zip(run.t_unix_s, err, strict=True) if t > t_cross + AFTER_S - 5]
+        assert late and max(late) <= bound
+    else:
+        assert unwinds == []
+        assert float(err.max()) <= bound
