@@ -69,6 +69,18 @@ JOG_REFRESH_S = 0.2
 DEFAULT_MOVE_SPEED = 50
 MOVING_RATE_DEG_S = 0.05
 """A reference rate above this counts as moving for ``get_status``."""
+SMOOTH_AHEAD_MAX_DEG = 10.0
+"""Smoothing mode: the reference never goes further than this beyond the last ``P``'s
+direction, per axis (then it holds there until the next command). The clients correct a
+wrong estimate themselves: they send a new ``P`` once the position they read is more than
+their tolerance (4-5 deg) off the satellite."""
+SMOOTH_PERIOD_S = 0.1
+SMOOTH_GAIN_PER_S = 2.0
+"""Smoothing mode: how fast the reference is pulled onto the extrapolated direction."""
+SMOOTH_MAX_GAP_S = 15.0
+"""Two ``P`` further apart than this give no rate (a new target, not the next step)."""
+SMOOTH_MAX_STEP_DEG = 20.0
+"""Two ``P`` further apart than this (per axis) give no rate either."""
 INFO = "Parallel antenna pedestal, 2-DOF (two sliders on a rail)"
 """Under 64 characters: Hamlib's NET rotctl reads get_info into a 64-byte buffer."""
 
@@ -104,11 +116,52 @@ class Unwind:
 
 
 @dataclass(frozen=True, slots=True)
+class PCommand:
+    """A ``P`` as the mechanical pose it asked for, at the loop's time ``t_s``."""
+
+    t_s: float
+    pitch_deg: float
+    azimuth_deg: float
+
+
+def smoothed_reference(
+    last: PCommand, rate_deg_s: tuple[float, float], t_s: float
+) -> tuple[tuple[float, float], tuple[bool, bool]]:
+    """Smoothing mode: where the pedestal should point at ``t_s``, the last command moved on
+    at the estimated rate, at most SMOOTH_AHEAD_MAX_DEG beyond it per axis; and per axis
+    whether that bound holds it (then the rate is not fed forward)."""
+    ahead = max(t_s - last.t_s, 0.0)
+    out: list[float] = []
+    held: list[bool] = []
+    for base, rate in ((last.pitch_deg, rate_deg_s[0]), (last.azimuth_deg, rate_deg_s[1])):
+        step = rate * ahead
+        capped = min(max(step, -SMOOTH_AHEAD_MAX_DEG), SMOOTH_AHEAD_MAX_DEG)
+        out.append(base + capped)
+        held.append(capped != step)
+    return (out[0], out[1]), (held[0], held[1])
+
+
+def estimated_rate_deg_s(previous: PCommand | None, last: PCommand) -> tuple[float, float]:
+    """The target's rate from two successive commands, or none when they are too far apart in
+    time or angle to be steps of one track."""
+    if previous is None:
+        return 0.0, 0.0
+    dt = last.t_s - previous.t_s
+    dp, da = last.pitch_deg - previous.pitch_deg, last.azimuth_deg - previous.azimuth_deg
+    if not (0.05 <= dt <= SMOOTH_MAX_GAP_S) or max(abs(dp), abs(da)) > SMOOTH_MAX_STEP_DEG:
+        return 0.0, 0.0
+    return dp / dt, da / dt
+
+
+@dataclass(frozen=True, slots=True)
 class RotctldConfig:
     host: str = "127.0.0.1"
     port: int = 4533
     park_pitch_deg: float = 90.0
     park_azimuth_deg: float = 0.0
+    smoothing: bool = False
+    """Smoothing mode (:class:`PSmoother`): between two ``P`` the pedestal moves on at the
+    rate they imply instead of stopping at each."""
 
     def __post_init__(self) -> None:
         if not is_loopback(self.host):
@@ -140,6 +193,7 @@ class RotctldServer:
         self._jog_owner: object | None = None
         self._move_speed = DEFAULT_MOVE_SPEED
         self._unwind: Unwind | None = None
+        self._commands_seen: tuple[PCommand | None, PCommand | None] = (None, None)
         env = commands.control_loop.geometry.envelope
         self._envelope = env
         # Advertise 0..360 as well as the envelope, so that clients with a 0..360 rotator
@@ -296,6 +350,8 @@ class RotctldServer:
         state = self._commands.state()
         pitch, azimuth = self._calibration.to_mechanical(
             el, az, near_azimuth_deg=state.azimuth_deg)
+        if self._smoothing_from(pitch, azimuth):
+            return ()  # the same P again: the smooth motion from the first one goes on
         await self._cancel_jog(stop=False)
         goal = state.goal
         if (goal is not None and state.mode in ("goto", "hold")
@@ -304,11 +360,63 @@ class RotctldServer:
             return ()  # the same P again (Gpredict, SatNOGS repeat theirs): nothing changes
         if unwind_deg(state.azimuth_deg, azimuth) > 1e-6 or self._continues_unwind(
                 state.azimuth_deg, azimuth):
+            self._commands_seen = (self._commands_seen[1],
+                                   PCommand(state.t_s, pitch, azimuth))
             await self._start_unwind(state.t_s, state.pitch_deg, state.azimuth_deg,
                                      (pitch, azimuth))
             return ()
+        if self.config.smoothing and state.mode != "trajectory":
+            await self._smooth(PCommand(state.t_s, pitch, azimuth), owner)
+            return ()
         await self._commands.goto(pitch, azimuth, source=SOURCE)
         return ()
+
+    async def _smooth(self, command: PCommand, owner: object) -> None:
+        """Smoothing mode: move on from ``command`` at the rate estimated from it and the
+        previous one, as a rate command (the service's jog, refreshed here) pulled onto
+        :func:`smoothed_reference`."""
+        previous = self._commands_seen[1]
+        self._commands_seen = (previous, command)
+        rate = estimated_rate_deg_s(previous, command)
+        limit = self._commands.max_rate_deg_s
+        await self._commands.jog(*self._smoothing_rates(command, rate, limit),
+                                 source=SOURCE)
+        self._jog_owner = owner
+        self._jog_task = asyncio.create_task(self._keep_smoothing(command, rate, limit))
+
+    def _smoothing_from(self, pitch_deg: float, azimuth_deg: float) -> bool:
+        """Smoothing mode runs from a command equal to this one."""
+        last = self._commands_seen[1]
+        return (self.config.smoothing and self._jog_task is not None
+                and not self._jog_task.done() and last is not None
+                and math.isclose(last.pitch_deg, pitch_deg, abs_tol=1e-6)
+                and math.isclose(last.azimuth_deg, azimuth_deg, abs_tol=1e-6))
+
+    def _smoothing_rates(
+        self, command: PCommand, rate: tuple[float, float], limit: float
+    ) -> tuple[float, float]:
+        state = self._commands.state()
+        here = state.target or state
+        (pitch, azimuth), held = smoothed_reference(command, rate, state.t_s)
+        out = []
+        for want, now, r, stop in ((pitch, here.pitch_deg, rate[0], held[0]),
+                                   (azimuth, here.azimuth_deg, rate[1], held[1])):
+            v = (0.0 if stop else r) + SMOOTH_GAIN_PER_S * (want - now)
+            out.append(min(max(v, -limit), limit))
+        return out[0], out[1]
+
+    async def _keep_smoothing(
+        self, command: PCommand, rate: tuple[float, float], limit: float
+    ) -> None:
+        try:
+            while True:
+                await asyncio.sleep(SMOOTH_PERIOD_S)
+                if self._commands.state().mode != "jog":
+                    return  # preempted (REST goto, estop, a limit): stop following
+                await self._commands.jog(*self._smoothing_rates(command, rate, limit),
+                                         source=SOURCE)
+        except (CommandRejected, CommandInvalid) as exc:
+            log.info("rotctld smoothing ended: %s", exc)
 
     async def _start_unwind(
         self, t_s: float, pitch_deg: float, azimuth_deg: float, goal: tuple[float, float]

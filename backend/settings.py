@@ -145,6 +145,9 @@ class Settings(BaseModel):
         "127.0.0.1", description="rotctld address; loopback only (the protocol has no token)"
     )
     rotctld_port: int = Field(4533, ge=0, le=65535, description="rotctld TCP port (Hamlib's)")
+    rotctld_smoothing: bool = Field(
+        False, description="rotctld P: follow the rate estimated from successive commands "
+        "between them, at most 10 deg beyond the last one (README, rotctld)")
     park_pitch_deg: float = Field(
         90.0, description="rotctld K / park: pitch of the stow pose (zenith, dish face up)"
     )

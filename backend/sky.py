@@ -52,7 +52,8 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
     if rotctld_allowed(settings):
         rotctld = RotctldServer(console.commands, calibration, RotctldConfig(
             host=settings.rotctld_host, port=settings.rotctld_port,
-            park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg))
+            park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg,
+            smoothing=settings.rotctld_smoothing))
         await rotctld.start()
         console.commands.snapshots.unwind = rotctld.unwind_public
     try:

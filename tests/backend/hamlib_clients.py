@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import httpx
 import numpy as np
 
 from pedestal_core.orbits import Satellite
@@ -148,22 +149,23 @@ def satnogs(port: int, sky: Sky, clock: Callable[[], float], duration_s: float, 
 CLIENTS = {"gpredict": gpredict, "satnogs": satnogs}
 
 
-def preposition(port: int, sky_at_start: tuple[float, float], settled: Callable[[], bool],
-                timeout_s: float = 90.0) -> None:
-    """Point the pedestal where the replay starts (a P, then wait until it holds there)."""
-    conn = _Line(port)
-    try:
-        az, el = sky_at_start
-        reply, _ = conn.ask(f"P {az % 360.0:.2f} {el:.2f}\n")
-        if reply != b"RPRT 0\n":
-            raise RuntimeError(f"pre-positioning refused: {reply!r}")
-    finally:
-        conn.close()
-    deadline = time.monotonic() + timeout_s
-    while not settled():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"the pedestal did not reach {sky_at_start} in {timeout_s} s")
-        time.sleep(0.1)
+def preposition(api: str, sky_at_start: tuple[float, float], timeout_s: float = 90.0) -> None:
+    """Point the pedestal where the replay starts (a REST goto, then wait until it holds)."""
+    az, el = sky_at_start
+    with httpx.Client(base_url=api, timeout=10.0) as http:
+        http.post("/stop")
+        reply = http.post("/goto", json={"pitch_deg": el, "azimuth_deg": _wrap(az)})
+        if reply.status_code != 202:
+            raise RuntimeError(f"pre-positioning refused: {reply.text}")
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = http.get("/state").json()
+            if (state["mode"] == "hold" and abs(state["pitch_deg"] - el) < 0.2
+                    and abs(_wrap(state["azimuth_deg"] - az)) < 0.2):
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the pedestal did not reach {sky_at_start} in {timeout_s} s")
+            time.sleep(0.1)
 
 
 def crossing_unix_s(sky: Sky, start_unix_s: float, end_unix_s: float, bearing_deg: float

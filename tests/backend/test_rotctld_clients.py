@@ -65,11 +65,7 @@ def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, clie
     sky = satellite_sky(sat)
     start = t_cross - BEFORE_S
 
-    def at_rest_on_start() -> bool:
-        with console.client() as http:
-            return http.get("/state").json()["mode"] in ("hold", "idle")
-
-    preposition(port, sky(start), at_rest_on_start)
+    preposition(console.api, sky(start))
     caplog.set_level(logging.INFO, logger="backend.rotctld")
     before = len(caplog.records)  # pre-positioning may have unwound too
     run = CLIENTS[client](port, sky, ClockFrom(start), BEFORE_S + AFTER_S)

@@ -206,3 +206,4 @@ def test_any_line_parses_to_something_that_can_be_answered(text) -> None:
         values = tuple("x" for _ in request.spec.out_labels) if request.spec else ()
         reply = format_reply(request, code, values)
         assert reply.endswith(b"\n") and reply.count(b"RPRT") <= 1
+

@@ -1,0 +1,105 @@
+"""The rotctld server's smoothing mode (backend/rotctld.py, off by default) and the seam rule
+(backend/services/pointing.py): properties of the pure parts, then a real console with
+``rotctld_smoothing`` on, driven over a socket."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from backend.rotctld import (
+    SMOOTH_AHEAD_MAX_DEG,
+    PCommand,
+    estimated_rate_deg_s,
+    smoothed_reference,
+)
+from backend.services.pointing import SEAM_TOLERANCE_DEG, envelope_azimuth_deg, wrap_azimuth_deg
+from pedestal_core.geometry import Envelope
+from tests.backend.conftest import wait_for
+
+# --- smoothing mode: the reference between two P (backend/rotctld.py) -----------------------
+
+_angle = st.floats(-400.0, 400.0, allow_nan=False)
+_rate = st.floats(-30.0, 30.0, allow_nan=False)
+
+
+@given(_angle, _angle, _rate, _rate, st.floats(0.0, 1e4, allow_nan=False))
+def test_smoothing_never_goes_beyond_the_last_command_by_more_than_the_bound(
+        pitch, azimuth, pitch_rate, azimuth_rate, ahead_s) -> None:
+    last = PCommand(100.0, pitch, azimuth)
+    (p, a), held = smoothed_reference(last, (pitch_rate, azimuth_rate), 100.0 + ahead_s)
+    assert abs(p - pitch) <= SMOOTH_AHEAD_MAX_DEG + 1e-9
+    assert abs(a - azimuth) <= SMOOTH_AHEAD_MAX_DEG + 1e-9
+    # until the bound holds it, the reference is the last command moved on at the rate
+    if not held[1]:
+        assert a == pytest.approx(azimuth + azimuth_rate * ahead_s, abs=1e-9)
+
+
+@given(_angle, _angle, st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(0.05, 15.0))
+def test_the_rate_comes_from_two_successive_commands(p0, a0, dp, da, dt) -> None:
+    rate = estimated_rate_deg_s(PCommand(0.0, p0, a0), PCommand(dt, p0 + dp, a0 + da))
+    assert rate == pytest.approx((dp / dt, da / dt), rel=1e-6, abs=1e-9)
+
+
+def test_no_rate_from_a_first_command_or_one_far_away_in_time_or_angle() -> None:
+    last = PCommand(20.0, 40.0, 10.0)
+    assert estimated_rate_deg_s(None, last) == (0.0, 0.0)
+    assert estimated_rate_deg_s(PCommand(0.0, 40.0, 0.0), last) == (0.0, 0.0)  # 20 s apart
+    assert estimated_rate_deg_s(PCommand(19.0, 40.0, 100.0), last) == (0.0, 0.0)  # 90 deg
+
+
+
+_envelopes = st.sampled_from([Envelope(), Envelope(azimuth_min_deg=-270.0, azimuth_max_deg=270.0),
+                              Envelope(azimuth_min_deg=-90.0, azimuth_max_deg=300.0)])
+
+
+@given(st.floats(-720.0, 720.0), st.floats(-180.0, 180.0), _envelopes)
+def test_the_seam_rule_points_the_same_way_and_takes_the_short_way_when_it_can(
+        azimuth, near, envelope) -> None:
+    near = min(max(near, envelope.azimuth_min_deg), envelope.azimuth_max_deg)
+    chosen = envelope_azimuth_deg(azimuth, envelope, near)
+    low, high = envelope.azimuth_min_deg, envelope.azimuth_max_deg
+    assert low <= chosen <= high
+    # the same direction, or the envelope's edge at most SEAM_TOLERANCE_DEG short of it
+    assert abs(wrap_azimuth_deg(chosen - azimuth)) <= SEAM_TOLERANCE_DEG + 1e-9
+    short = near + wrap_azimuth_deg(azimuth - near)
+    if low <= short <= high:
+        assert chosen == pytest.approx(short, abs=1e-9)
+    if abs(chosen - near) > 180.0 + 1e-9:  # the long way only when the short one is shut
+        assert not low - SEAM_TOLERANCE_DEG <= short <= high + SEAM_TOLERANCE_DEG
+
+
+def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
+        console_factory) -> None:
+    console = console_factory(rotctld_smoothing=True, viser=False)
+    with console.client() as http:
+        port = int(http.get("/rotctld").json()["port"])
+        state = lambda: http.get("/state").json()  # noqa: E731
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+            def ask(line: bytes) -> bytes:
+                sock.sendall(line)
+                return sock.recv(100)
+
+            assert ask(b"P 10.00 30.00\n") == b"RPRT 0\n"
+            wait_for(lambda: abs(state()["azimuth_deg"] - 10.0) < 0.1, timeout_s=30)
+            assert ask(b"P 11.00 30.25\n") == b"RPRT 0\n"
+            time.sleep(1.0)  # the next step about a second later: the rate comes from both
+            assert ask(b"P 12.00 30.50\n") == b"RPRT 0\n"  # the target moves on, + and up
+            assert ask(b"P 12.00 30.50\n") == b"RPRT 0\n"  # repeated: nothing changes
+            # the pedestal goes on past the last command instead of stopping at it ...
+            wait_for(lambda: state()["azimuth_deg"] > 13.0, timeout_s=60)
+            # ... and holds at the bound beyond it (the reference, and the pose, never further)
+            bound = 12.0 + SMOOTH_AHEAD_MAX_DEG
+            wait_for(lambda: state()["target"]["azimuth_deg"] > bound - 0.05, timeout_s=90)
+            for _ in range(10):
+                s = state()
+                assert s["mode"] == "jog"
+                assert s["target"]["azimuth_deg"] <= bound + 0.05
+                assert s["target"]["pitch_deg"] <= 30.5 + SMOOTH_AHEAD_MAX_DEG + 0.05
+                time.sleep(0.1)
+            assert ask(b"S\n") == b"RPRT 0\n"
+            wait_for(lambda: state()["mode"] == "hold", timeout_s=30)
