@@ -5,8 +5,11 @@ replaying a satellite pass against a console's rotctld server (tests and benchma
   0.7 s of sleep) it compares the target with the position it last read (azimuth reduced
   modulo 360) and sends ``P %.2f %.2f`` when either axis is more than its tolerance (5 deg)
   off, then reads ``p`` about 100 ms later. Rotator type -180..+180: it sends -180..180.
-* SatNOGS client: reads ``p`` every 0.25 s and sends ``P`` when the target differs from that
-  position by more than 4 deg on either axis; its azimuth is always 0..360.
+* SatNOGS client (``satnogsclient/radio/worker.py``): reads ``p`` every 0.25 s and sends
+  ``P`` when ``abs(az - position_az % 360)`` or the elevation difference exceeds its threshold
+  (``SATNOGS_ROT_THRESHOLD``, 4 deg); its azimuth is always 0..360, so near due north
+  (359 against a reported -0.5, taken as 359.5, and 0.5 against it) it sends a ``P`` every
+  cycle.
 
 The satellite time is the client's own clock (``ClockFrom`` a chosen instant), so a replay is
 the same pass whatever the day it runs. What the client sees is recorded: every reply, and
@@ -137,7 +140,7 @@ def satnogs(port: int, sky: Sky, clock: Callable[[], float], duration_s: float, 
             start = time.monotonic()
             pos = _read_pos(conn, run, sky, clock)
             az, el = sky(clock())
-            if abs(_wrap(az - pos[0])) > threshold_deg or abs(el - pos[1]) > threshold_deg:
+            if abs(az % 360.0 - pos[0] % 360.0) > threshold_deg or abs(el - pos[1]) > threshold_deg:
                 reply, _ = conn.ask(f"P {az % 360.0:.6f} {el:.6f}\n")
                 run.set_replies.append(reply)
             time.sleep(max(poll_s - (time.monotonic() - start), 0.0))
