@@ -70,10 +70,11 @@ DEFAULT_MOVE_SPEED = 50
 MOVING_RATE_DEG_S = 0.05
 """A reference rate above this counts as moving for ``get_status``."""
 SMOOTH_AHEAD_MAX_DEG = 10.0
-"""Smoothing mode: the reference never goes further than this beyond the last ``P``'s
-direction, per axis (then it holds there until the next command). The clients correct a
-wrong estimate themselves: they send a new ``P`` once the position they read is more than
-their tolerance (4-5 deg) off the satellite."""
+"""Smoothing mode: the reference is never sent further than this beyond the last ``P``'s
+direction, per axis (then it holds there until the next command); a refresh that comes late
+adds at most what the estimated rate covers in the service's jog dead-man (0.5 s), after
+which the jog stops by itself. The clients correct a wrong estimate themselves: they send a
+new ``P`` once the position they read is more than their tolerance (4-5 deg) off."""
 SMOOTH_PERIOD_S = 0.1
 SMOOTH_GAIN_PER_S = 2.0
 """Smoothing mode: how fast the reference is pulled onto the extrapolated direction."""

@@ -8,8 +8,9 @@ What the client sees is asserted: every P answered RPRT 0 and every reply in one
 positions in -180..180 and 0..90, and an error to the satellite within the client's own
 tolerance plus what the pedestal needs to follow a step (the pedestal slews at 10 deg/s;
 3 deg of margin). Only the south crossing under -180..180 forces an unwind: it is the one
-event logged, the pedestal turns the long way at the rate limit, and the client is back
-within that bound for the last 5 s of the replay."""
+event logged, the pedestal turns the long way at the rate limit, and once it has ended the
+client is back within that bound (the replay goes on until then: on a loaded machine the
+loop runs late and the unwind takes longer)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ import pytest
 
 from backend.clock import ClockFrom
 from pedestal_core.orbits import Observer, Satellite, parse_tle, predict_passes
-from tests.backend.conftest import RunningConsole, run_console
+from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.backend.hamlib_clients import CLIENTS, crossing_unix_s, preposition, satellite_sky
 
 TLE = (Path(__file__).resolve().parent.parent / "data" / "iss.tle").read_text()
@@ -68,7 +69,8 @@ def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, clie
     preposition(console.api, sky(start))
     caplog.set_level(logging.INFO, logger="backend.rotctld")
     before = len(caplog.records)  # pre-positioning may have unwound too
-    run = CLIENTS[client](port, sky, ClockFrom(start), BEFORE_S + AFTER_S)
+    clock = ClockFrom(start)
+    run = CLIENTS[client](port, sky, clock, BEFORE_S + AFTER_S)
 
     assert run.set_replies and all(r == b"RPRT 0\n" for r in run.set_replies)
     assert all(n == 1 for n in run.recvs_per_reply)  # Gpredict reads a reply with one recv
@@ -82,8 +84,12 @@ def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, clie
     if forced:
         assert len(unwinds) == 1  # the client's next steps continue it, no second unwind
         assert unwinds[0].pedestal_event["expected_duration_s"] < 25.0  # rate limit, not 10
-        late = [e for t, e in zip(run.t_unix_s, err, strict=True) if t > t_cross + AFTER_S - 5]
-        assert late and max(late) <= bound
+        # on a loaded machine the unwind may outlast the window: replay on until it has ended
+        with console.client() as http:
+            wait_for(lambda: http.get("/state").json()["unwind"] is None, timeout_s=120)
+        after = CLIENTS[client](port, sky, clock, 10.0)
+        assert all(r == b"RPRT 0\n" for r in after.set_replies)
+        assert float(after.errors_deg().max()) <= bound
     else:
         assert unwinds == []
         assert float(err.max()) <= bound

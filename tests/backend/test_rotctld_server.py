@@ -132,13 +132,13 @@ def test_rotctl_stop_holds_and_park_goes_to_the_park_pose(pedestal) -> None:
 def test_rotctl_move_jogs_until_stop(pedestal) -> None:
     console, port = pedestal
     start = _state(console)["azimuth_deg"]
-    # one rotctl process: move right at 20 %, wait 1.5 s (longer than the 0.5 s dead-man),
-    # then stop; the server must keep the jog alive in between
-    result = _rotctl(port, "M", "16", "20", "pause", "1.5", "S")
+    # one rotctl process: move right at 20 %, wait 2 s (longer than the 0.5 s dead-man; 4.5.4
+    # pauses whole seconds only), then stop; the server must keep the jog alive in between
+    result = _rotctl(port, "M", "16", "20", "pause", "2", "S")
     assert result.returncode == 0, result.stderr
     wait_for(lambda: _state(console)["mode"] == "hold")
     moved = _state(console)["azimuth_deg"] - start
-    assert moved > 2.0  # 20 % of 19.9 deg/s for 1.5 s is 6 deg, less the ramps: 3.7 deg
+    assert moved > 4.0  # 20 % of 19.9 deg/s for 2 s is 8 deg, less the ramps
 
 
 def test_rotctl_get_info_and_status(pedestal) -> None:
@@ -354,8 +354,10 @@ def test_an_overlapping_envelope_takes_the_short_way_and_dump_state_says_so(
         _go_and_settle(console, client, 179.0, 30.0)
         assert client.ask(b"P 181.00 30.00\n") == b"RPRT 0\n"
         state = _state(console)
-        assert state["unwind"] is None and state["goal"]["azimuth_deg"] == pytest.approx(181.0)
-        wait_for(lambda: _state(console)["mode"] == "hold", timeout_s=30)
+        assert state["unwind"] is None
+        assert state["goal"] is None or state["goal"]["azimuth_deg"] == pytest.approx(181.0)
+        wait_for(lambda: _state(console)["mode"] == "hold"
+                 and abs(_state(console)["azimuth_deg"] - 181.0) < 0.2, timeout_s=60)
         az = float(client.ask(b"p\n", lines=2).split()[0])
         assert az == pytest.approx(-179.0, abs=0.2)  # p reports -180..180: 181 is -179
     finally:

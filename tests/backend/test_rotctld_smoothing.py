@@ -93,13 +93,16 @@ def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
             # the pedestal goes on past the last command instead of stopping at it ...
             wait_for(lambda: state()["azimuth_deg"] > 13.0, timeout_s=60)
             # ... and holds at the bound beyond it (the reference, and the pose, never further)
+            # (plus what a refresh late by up to the 0.5 s dead-man adds at <= 1 deg/s: the
+            # rate came from two steps of 1 deg at least 1 s apart)
+            late = 0.5 * 1.0 + 0.05
             bound = 12.0 + SMOOTH_AHEAD_MAX_DEG
             wait_for(lambda: state()["target"]["azimuth_deg"] > bound - 0.05, timeout_s=90)
             for _ in range(10):
                 s = state()
                 assert s["mode"] == "jog"
-                assert s["target"]["azimuth_deg"] <= bound + 0.05
-                assert s["target"]["pitch_deg"] <= 30.5 + SMOOTH_AHEAD_MAX_DEG + 0.05
+                assert s["target"]["azimuth_deg"] <= bound + late
+                assert s["target"]["pitch_deg"] <= 30.5 + SMOOTH_AHEAD_MAX_DEG + late
                 time.sleep(0.1)
             assert ask(b"S\n") == b"RPRT 0\n"
             wait_for(lambda: state()["mode"] == "hold", timeout_s=30)

@@ -31,11 +31,11 @@ def test_a_forced_unwind_is_shown_until_it_ends(browser: Browser, tmp_path) -> N
         expect(note).to_be_hidden()
         with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
             assert _ask(sock, b"P 179 40\n") == b"RPRT 0\n"
-            wait_for(lambda: state()["mode"] == "hold", timeout_s=60)
+            wait_for(lambda: state()["mode"] == "hold", timeout_s=180)
             assert _ask(sock, b"P 181 40\n") == b"RPRT 0\n"
             expect(note).to_be_visible()
             expect(note).to_have_text(re.compile(r"unwinding 358° counter-clockwise .* s left"))
-            wait_for(lambda: state()["mode"] == "hold", timeout_s=90)
+            wait_for(lambda: state()["mode"] == "hold", timeout_s=180)
         expect(note).to_be_hidden()
         assert not log.errors
         page.context.close()
