@@ -87,9 +87,12 @@ def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, clie
         # on a loaded machine the unwind may outlast the window: replay on until it has ended
         with console.client() as http:
             wait_for(lambda: http.get("/state").json()["unwind"] is None, timeout_s=120)
-        after = CLIENTS[client](port, sky, clock, 10.0)
+        # (nobody commanded while the test waited: the client's first step catches up)
+        after = CLIENTS[client](port, sky, clock, 15.0)
         assert all(r == b"RPRT 0\n" for r in after.set_replies)
-        assert float(after.errors_deg().max()) <= bound
+        settled = [e for t, e in zip(after.t_unix_s, after.errors_deg(), strict=True)
+                   if t > after.t_unix_s[0] + 8.0]
+        assert settled and max(settled) <= bound
     else:
         assert unwinds == []
         assert float(err.max()) <= bound
