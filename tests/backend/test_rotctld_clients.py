@@ -1,5 +1,5 @@
 """Gpredict-like and SatNOGS-like clients (tests/backend/hamlib_clients.py: real sockets, their
-documented timing and thresholds) replaying 35 s of an ISS pass against a real console's
+documented timing and thresholds) replaying 20 s of an ISS pass against a real console's
 rotctld: one pass crossing due north, one due south, under the default -180..180 envelope and
 an overlapping -270..270 one. The replay's satellite time is the client's own clock, set to
 the pass, so the run is the same whatever the day.
@@ -32,8 +32,10 @@ PASSES = {
     # ISS pass 1 from 42.45 N, 0.14 W: 39 deg, crosses due north at 36 deg, +0.68 deg/s
     "north": (Observer(42.45, -0.14, 0.0), 1, 0.0),
 }
-BEFORE_S, AFTER_S = 5.0, 30.0
-"""The replay: from 5 s before the crossing to 30 s after it."""
+BEFORE_S, AFTER_S = 5.0, 15.0
+"""The replay: from 5 s before the crossing to 15 s after it (the eight replays are real time:
+35 s each made this file alone 7 minutes of the suite; the benchmark,
+benchmarks/bench_rotctld_clients.py, replays the longer window)."""
 MARGIN_DEG = 3.0
 TOLERANCE_DEG = {"gpredict": 5.0, "satnogs": 4.0}
 ENVELOPES = {"-180..180": None, "-270..270": {"azimuth_min_deg": -270.0,
