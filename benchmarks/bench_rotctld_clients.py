@@ -18,7 +18,10 @@ import httpx
 from backend.clock import ClockFrom
 from tests.backend.conftest import run_console
 from tests.backend.hamlib_clients import CLIENTS, preposition, satellite_sky
-from tests.backend.test_rotctld_clients import AFTER_S, BEFORE_S, ENVELOPES, PASSES, _window
+from tests.backend.test_rotctld_clients import ENVELOPES, PASSES, _window
+
+BEFORE_S, AFTER_S = 5.0, 30.0
+"""The replay: 5 s before the crossing to 30 s after it (the suite's test replays 20 s)."""
 
 
 def _runs() -> list[tuple[str, str, str, str]]:
