@@ -42,14 +42,23 @@ ENVELOPES = {"-180..180": None, "-270..270": {"azimuth_min_deg": -270.0,
                                               "azimuth_max_deg": 270.0}}
 
 
-@pytest.fixture(scope="module", params=list(ENVELOPES))
-def pedestal(request, tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
-    limits = ENVELOPES[request.param]
+def open_pedestal(
+    envelope: str, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[tuple[str, RunningConsole, int]]:
+    """A console under ``envelope`` (a key of ENVELOPES) and its rotctld port."""
+    limits = ENVELOPES[envelope]
     with run_console(tmp_path_factory.mktemp("clients"), viser=False,
                      **({} if limits is None else {"limits": limits})) as running:
         with running.client() as http:
             port = int(http.get("/rotctld").json()["port"])
-        yield request.param, running, port
+        yield envelope, running, port
+
+
+@pytest.fixture(scope="module")
+def pedestal(tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
+    """The default envelope here; test_rotctld_clients_wide.py runs the same test under the
+    overlapping one (two files, so that the suite's workers replay both at once)."""
+    yield from open_pedestal("-180..180", tmp_path_factory)
 
 
 def _window(name: str) -> tuple[Satellite, float]:
