@@ -36,8 +36,8 @@ inference on lut_size^2 points, about 1 s at 601 on one core, 7.8 s at 1500."""
 
 
 GAIN_LIMITS: dict[str, tuple[float, float]] = {
-    "kp0": (0.0, 300.0),
-    "ki0": (0.0, 6000.0),
+    "kp0": (0.0, 150.0),
+    "ki0": (0.0, 3000.0),
     "k_e": (1e-4, 100.0),
     "k_ec": (1e-4, 100.0),
     "ku1": (0.0, 100.0),
@@ -45,10 +45,11 @@ GAIN_LIMITS: dict[str, tuple[float, float]] = {
     "rate_limit_deg_s": (0.1, 30.0),
 }
 """Accepted range of each outer-loop parameter. Gains are never negative (a negative kp0
-drives away from the target until the envelope fault); the upper bounds are twice the
-tuner's (``pedestal_core.tuning``: kp0 <= 150, ki0 <= 3000; DE's optimum on the simulated
-plant lies near ki0 1,700-2,300), so every tuned file loads; the correction's rate limit stays
-below the slider capacity (32.8 deg/s), so no setting removes it."""
+drives away from the target until the envelope fault); the upper bounds are the tuner's
+(``pedestal_core.tuning``: kp0 <= 150, ki0 <= 3000; DE's optimum on the simulated plant lies
+near ki0 1,700-2,300), so every tuned file loads and nothing beyond what the tuner explored on
+the simulated plant does; the correction's rate limit stays below the slider capacity
+(32.8 deg/s), so no setting removes it."""
 
 
 def _gain(name: str, description: str, default: float | None = None) -> Any:
