@@ -33,9 +33,13 @@ def test_zero_sets_the_counters_to_the_requested_rail_angles(emulator: Emulator)
             zero = BoardCommand(False, 0.0, 0.0, zero_theta_deg=(100.0, -80.0))
             await board.exchange(zero)
             fb = None
-            for _ in range(10):  # the pipelined host sees the result a cycle or two later
+            # the pipelined host sees the result a cycle or two later, many more on a loaded
+            # machine: cycle until a feedback shows it (bounded), then check its value
+            for _ in range(400):
                 await asyncio.sleep(0.005)
                 fb = await board.exchange(DISABLED)
+                if abs(fb.theta1_deg - 100.0) < 1.0:
+                    break
             assert fb is not None
             return board, fb
 
