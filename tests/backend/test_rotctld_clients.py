@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -54,11 +55,24 @@ def open_pedestal(
         yield envelope, running, port
 
 
-@pytest.fixture(scope="module")
-def pedestal(tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
-    """The default envelope here; test_rotctld_clients_wide.py runs the same test under the
-    overlapping one (two files, so that the suite's workers replay both at once)."""
-    yield from open_pedestal("-180..180", tmp_path_factory)
+def replay_fixtures(envelope: str, crossing_name: str) -> tuple[Any, Any]:
+    """The ``pedestal`` and ``crossing`` fixtures of one file. Each (envelope, crossing) pair
+    is a file of its own (this one: -180..180, south, the forced unwind;
+    test_rotctld_clients_{north,wide,wide_north}.py the others), so that the suite's workers
+    replay them at the same time: one file took 5 of the suite's 9.5 minutes."""
+
+    @pytest.fixture(scope="module")
+    def pedestal(tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
+        yield from open_pedestal(envelope, tmp_path_factory)
+
+    @pytest.fixture(scope="module")
+    def crossing() -> str:
+        return crossing_name
+
+    return pedestal, crossing
+
+
+pedestal, crossing = replay_fixtures("-180..180", "south")
 
 
 def _window(name: str) -> tuple[Satellite, float]:
@@ -69,7 +83,6 @@ def _window(name: str) -> tuple[Satellite, float]:
 
 
 @pytest.mark.parametrize("client", list(CLIENTS))
-@pytest.mark.parametrize("crossing", list(PASSES))
 def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, client,
                                                         caplog) -> None:
     envelope, console, port = pedestal
