@@ -254,7 +254,10 @@ def test_a_repeated_identical_p_sends_no_second_goto(pedestal, caplog) -> None:
     client = RawClient(port)
     try:
         here = _state(console)["azimuth_deg"]
-        line = f"P {here + 20.0:.2f} 33.00\n".encode()
+        # 60 deg away from the seam (the module's earlier tests may leave it near +-180), a
+        # move long enough that azimuth is still turning when the status is asked
+        target = here - 60.0 if here > 0.0 else here + 60.0
+        line = f"P {target % 360.0:.2f} 33.00\n".encode()
         assert client.ask(line) == b"RPRT 0\n"
         wait_for(lambda: _state(console)["mode"] == "goto")
         assert client.ask(line) == b"RPRT 0\n"  # Gpredict and SatNOGS repeat their P
