@@ -7,6 +7,9 @@ settings' ``data_dir`` (``PEDESTAL_DATA_DIR``, ``--config FILE``), as ``pedestal
     pedestal sessions list [--limit 20] [--offset 0] [--json]
     pedestal sessions show ID [--json]
     pedestal sessions export ID --format csv|json --out FILE   (FILE "-" for stdout)
+
+A run an estop or a fault ended is listed as ``estopped`` or ``fault`` with its end reason, as
+the dashboard lists it (``session_outcome``), not as ``completed``.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from contextlib import closing
 from pathlib import Path
 
 from backend.cli import CliError
-from backend.recording.export import file_name, iter_export, session_dict
+from backend.recording.export import file_name, iter_export, session_dict, session_outcome
 from backend.recording.store import DB_FILE_NAME, SessionRecord, SessionStore
 from backend.settings import SettingsError, load_settings
 
@@ -84,18 +87,20 @@ def _list(args: argparse.Namespace) -> int:
     with closing(_open(args)) as store:
         total, records = store.list_sessions(offset=args.offset, limit=args.limit)
     if args.json:
-        print(json.dumps({"total": total, "items": [session_dict(r) for r in records]}))
+        print(json.dumps({"total": total, "items": [
+            {**session_dict(r), "outcome": session_outcome(r)} for r in records]}))
         return 0
     print(
         f"{'id':>5}  {'state':<11} {'kind':<10} {'start (UTC)':<23} {'dur_s':>8} "
-        f"{'samples':>8}  name"
+        f"{'samples':>8}  name  (end reason)"
     )
     for r in records:
         duration = (r.summary or {}).get("duration_s")
         start = session_dict(r)["start_utc"][:23]
+        reason = f"  ({r.end_reason})" if r.end_reason else ""
         print(
-            f"{r.id:>5}  {r.state:<11} {r.kind:<10} {start:<23} {_fmt(duration, '.1f'):>8} "
-            f"{r.sample_count:>8}  {r.name}"
+            f"{r.id:>5}  {session_outcome(r):<11} {r.kind:<10} {start:<23} "
+            f"{_fmt(duration, '.1f'):>8} {r.sample_count:>8}  {r.name}{reason}"
         )
     print(f"({len(records)} of {total} sessions, from offset {args.offset})")
     return 0
@@ -104,7 +109,7 @@ def _list(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     with closing(_open(args)) as store:
         record = _get(store, args.id)
-    data = session_dict(record)
+    data = {**session_dict(record), "outcome": session_outcome(record)}
     if args.json:
         print(json.dumps(data))
         return 0
@@ -123,6 +128,8 @@ def _show(args: argparse.Namespace) -> int:
         "software_version",
     ):
         print(f"{key:<17} {data[key]}")
+        if key == "state":
+            print(f"{'outcome':<17} {session_outcome(record)}")
     summary = record.summary or {}
     if summary:
         print(f"{'duration_s':<17} {_fmt(summary.get('duration_s'), '.3f')}")

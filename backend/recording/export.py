@@ -40,6 +40,19 @@ def session_dict(record: SessionRecord) -> dict[str, Any]:
     return data
 
 
+_ENDED_BY = re.compile(r"\bmode (estop|fault)\b")
+
+
+def session_outcome(record: SessionRecord) -> str:
+    """What a list says of a session: ``estopped`` or ``fault`` for a run an estop or a fault
+    ended (its state is ``completed``, its end reason ``... mode estop``), else its state. The
+    dashboard's list (frontend_static/js/sessions.js, ``outcome``) reads it the same way."""
+    ended = _ENDED_BY.search(record.end_reason or "")
+    if record.state == "completed" and ended:
+        return "estopped" if ended.group(1) == "estop" else "fault"
+    return record.state
+
+
 def file_name(record: SessionRecord, fmt: Format) -> str:
     slug = re.sub(r"[^A-Za-z0-9._-]+", "-", record.name).strip("-.") or "session"
     day = datetime.fromtimestamp(record.start_unix_s, UTC).strftime("%Y-%m-%d")

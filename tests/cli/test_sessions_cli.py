@@ -111,3 +111,31 @@ def test_a_bad_format_is_refused(data_dir, tmp_path):
         str(tmp_path / "x"),
     )
     assert out.returncode == 2 and "--format" in out.stderr
+
+
+def test_an_estopped_run_is_listed_as_estopped_with_its_end_reason(tmp_path):
+    store = SessionStore.open(tmp_path)
+    rows = [row(i / 200, 0.02) for i in range(201)]
+    summary = SummaryAccumulator().add_all([rows]).result()
+    for name, reason in (("sine", "trajectory ended: mode estop"),
+                         ("paper-exp", "trajectory ended: mode fault"),
+                         ("scan", "trajectory finished or stopped; holding")):
+        sid = store.create_session(SessionMeta(name=name, kind="trajectory", start_unix_s=1e9))
+        store.append_samples(sid, 0, rows)
+        store.finish_session(sid, state="completed", end_unix_s=1e9 + 1, end_reason=reason,
+                             summary=summary)
+    store.close()
+    out = run("sessions", "--data-dir", str(tmp_path), "list")
+    assert out.returncode == 0, out.stderr
+    lines = {line.split()[0]: line for line in out.stdout.splitlines()[1:-1]}
+    assert re.match(r" *1  estopped +trajectory .* sine  \(trajectory ended: mode estop\)$",
+                    lines["1"]), out.stdout
+    assert re.match(r" *2  fault +trajectory .* paper-exp  \(trajectory ended: mode fault\)$",
+                    lines["2"]), out.stdout
+    assert re.match(r" *3  completed +trajectory .* scan  \(trajectory finished", lines["3"])
+    data = json.loads(run("sessions", "--data-dir", str(tmp_path), "list", "--json").stdout)
+    assert [s["outcome"] for s in data["items"]] == ["completed", "fault", "estopped"]
+    assert all(s["state"] == "completed" for s in data["items"])
+    shown = run("sessions", "--data-dir", str(tmp_path), "show", "1")
+    assert re.search(r"^outcome +estopped$", shown.stdout, re.M), shown.stdout
+    assert re.search(r"^end_reason +trajectory ended: mode estop$", shown.stdout, re.M)
