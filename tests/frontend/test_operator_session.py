@@ -261,6 +261,30 @@ def test_the_check_announces_the_approach_to_the_envelope_edge_in_the_previews_o
     assert not set(preview) & set(live), colours
 
 
+def _grid_lines(mask: np.ndarray) -> int:
+    """Runs of consecutive True in ``mask`` (a grid line drawn 1-2 px wide is one line)."""
+    return int(np.count_nonzero(np.diff(mask.astype(np.int8), prepend=0) == 1))
+
+
+def test_the_previews_axes_have_more_than_two_ticks(page: Page) -> None:
+    """The preview of a sine is read off its axes: at least three ticks (grid lines) on each,
+    counted in the pixels chromium drew, not in uPlot's own bookkeeping."""
+    page.select_option("#traj-kind", "sine")
+    page.fill("#traj-duration_s", "20")
+    page.click("#traj-check")
+    expect(page.locator("#traj-check-result")).to_contain_text("check passed: sine")
+    canvas = page.locator("#traj-preview canvas")
+    expect(canvas).to_have_count(1)
+    from matplotlib import image as mpimg
+
+    img = np.round(np.asarray(mpimg.imread(io.BytesIO(canvas.screenshot()), format="png")) * 255)
+    grid = np.all(np.abs(img[..., :3] - GRID_RGB) <= 8, axis=2)
+    rows = grid.sum(axis=1) > 0.3 * grid.shape[1]  # a horizontal line: a tick of the y axis
+    cols = grid.sum(axis=0) > 0.3 * grid.shape[0]  # a vertical one: a tick of t
+    y_ticks, t_ticks = _grid_lines(rows), _grid_lines(cols)
+    assert y_ticks >= 3 and t_ticks >= 3, f"{y_ticks} ticks on the y axis, {t_ticks} on t"
+
+
 # -- 8 and 12 (CSV): an estopped run says so; its CSV counts from its start, with a phase ----
 
 
