@@ -24,7 +24,13 @@ import pytest
 from backend.clock import ClockFrom
 from pedestal_core.orbits import Observer, Satellite, parse_tle, predict_passes
 from tests.backend.conftest import RunningConsole, run_console, wait_for
-from tests.backend.hamlib_clients import CLIENTS, crossing_unix_s, preposition, satellite_sky
+from tests.backend.hamlib_clients import (
+    CLIENTS,
+    crossing_unix_s,
+    preposition,
+    satellite_sky,
+    wrap_deg,
+)
 
 TLE = (Path(__file__).resolve().parent.parent / "data" / "iss.tle").read_text()
 PASSES = {
@@ -44,35 +50,45 @@ ENVELOPES = {"-180..180": None, "-270..270": {"azimuth_min_deg": -270.0,
 
 
 def open_pedestal(
-    envelope: str, tmp_path_factory: pytest.TempPathFactory
+    envelope: str, crossing: str, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[tuple[str, RunningConsole, int]]:
-    """A console under ``envelope`` (a key of ENVELOPES) and its rotctld port."""
+    """A console under ``envelope`` (a key of ENVELOPES) and its rotctld port, its simulated
+    pedestal resting where the replay of ``crossing`` starts (no approach to wait for)."""
     limits = ENVELOPES[envelope]
+    sat, t_cross = _window(crossing)
+    el, az = (round(v, 3) for v in reversed(satellite_sky(sat)(t_cross - BEFORE_S)))
     with run_console(tmp_path_factory.mktemp("clients"), viser=False,
+                     sim_start_pitch_deg=el, sim_start_azimuth_deg=wrap_deg(az),
                      **({} if limits is None else {"limits": limits})) as running:
         with running.client() as http:
             port = int(http.get("/rotctld").json()["port"])
         yield envelope, running, port
 
 
-def replay_fixtures(envelope: str, crossing_name: str) -> tuple[Any, Any]:
-    """The ``pedestal`` and ``crossing`` fixtures of one file. Each (envelope, crossing) pair
-    is a file of its own (this one: -180..180, south, the forced unwind;
-    test_rotctld_clients_{north,wide,wide_north}.py the others), so that the suite's workers
-    replay them at the same time: one file took 5 of the suite's 9.5 minutes."""
+def replay_tests(envelope: str, crossing_name: str, clients: tuple[str, ...] = tuple(CLIENTS)
+                 ) -> tuple[Any, Any, Any]:
+    """The ``pedestal`` and ``crossing`` fixtures and the test of one file. Each (envelope,
+    crossing) pair is a file of its own (this one: -180..180, south, the forced unwind, for
+    Gpredict; test_rotctld_clients_satnogs.py the same for SatNOGS;
+    test_rotctld_clients_{north,wide,wide_north}.py the others, both clients), so that the
+    suite's workers replay them at the same time. Each client replays on a pedestal of its
+    own, started where the replay starts: pre-positioning back after the first client's
+    replay (a turn the long way after the forced unwind) took longer than the replay."""
 
     @pytest.fixture(scope="module")
-    def pedestal(tmp_path_factory) -> Iterator[tuple[str, RunningConsole, int]]:
-        yield from open_pedestal(envelope, tmp_path_factory)
+    def pedestal(tmp_path_factory, client) -> Iterator[tuple[str, RunningConsole, int]]:
+        yield from open_pedestal(envelope, crossing_name, tmp_path_factory)
 
     @pytest.fixture(scope="module")
     def crossing() -> str:
         return crossing_name
 
-    return pedestal, crossing
+    @pytest.mark.parametrize("client", clients, scope="module")
+    def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, client,
+                                                            caplog) -> None:
+        follow_a_pass(pedestal, crossing, client, caplog)
 
-
-pedestal, crossing = replay_fixtures("-180..180", "south")
+    return pedestal, crossing, test_a_client_follows_a_pass_across_north_and_south
 
 
 def _window(name: str) -> tuple[Satellite, float]:
@@ -82,9 +98,8 @@ def _window(name: str) -> tuple[Satellite, float]:
     return sat, crossing_unix_s(satellite_sky(sat), p.aos_unix_s, p.los_unix_s, bearing)
 
 
-@pytest.mark.parametrize("client", list(CLIENTS))
-def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, client,
-                                                        caplog) -> None:
+def follow_a_pass(pedestal: tuple[str, RunningConsole, int], crossing: str, client: str,
+                  caplog: pytest.LogCaptureFixture) -> None:
     envelope, console, port = pedestal
     sat, t_cross = _window(crossing)
     sky = satellite_sky(sat)
@@ -120,3 +135,7 @@ def test_a_client_follows_a_pass_across_north_and_south(pedestal, crossing, clie
     else:
         assert unwinds == []
         assert float(err.max()) <= bound
+
+
+pedestal, crossing, test_a_client_follows_a_pass_across_north_and_south = replay_tests(
+    "-180..180", "south", ("gpredict",))

@@ -1,9 +1,7 @@
 """The client replays of test_rotctld_clients.py under the default -180..180
 envelope, across north."""
 
-from tests.backend.test_rotctld_clients import (  # noqa: F401 (collected here, on this pedestal)
-    replay_fixtures,
-    test_a_client_follows_a_pass_across_north_and_south,
-)
+from tests.backend.test_rotctld_clients import replay_tests
 
-pedestal, crossing = replay_fixtures("-180..180", "north")
+pedestal, crossing, test_a_client_follows_a_pass_across_north_and_south = replay_tests(
+    "-180..180", "north")
