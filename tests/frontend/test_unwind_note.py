@@ -20,7 +20,9 @@ def _ask(sock: socket.socket, line: bytes) -> bytes:
 
 
 def test_a_forced_unwind_is_shown_until_it_ends(browser: Browser, tmp_path) -> None:
-    with run_console(tmp_path / "data", viser=False) as server:
+    # the simulated pedestal rests beside the seam already (no 179 deg approach to wait for)
+    with run_console(tmp_path / "data", viser=False, sim_start_pitch_deg=40.0,
+                     sim_start_azimuth_deg=179.0) as server:
         port = httpx.get(server.api + "/rotctld", timeout=5).json()["port"]
 
         def state() -> dict:
