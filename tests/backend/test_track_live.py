@@ -21,9 +21,10 @@ import pytest
 
 from backend.clock import ClockFrom
 from pedestal_core.kinematics import forward
-from pedestal_core.orbits import Satellite, parse_tle
+from pedestal_core.orbits import Observer, Satellite, parse_tle
 from pedestal_core.trackplan import angular_separation_deg
 from tests.backend.conftest import RunningConsole, run_console, wait_for
+from tests.backend.hamlib_clients import wrap_deg
 from tests.backend.test_track_api import (
     CLOCK_START_UNIX_S,
     LONDON,
@@ -78,8 +79,21 @@ def test_post_track_costs_the_envelope_and_a_wider_one(console) -> None:
         assert "azimuth_min_deg" in worse.json()["detail"][0]["loc"]
 
 
-def test_the_reported_pose_is_on_the_satellite_within_0_02_deg_rms(console) -> None:
-    site = _observer_under_the_track(console.clock() + 120.0, offset_deg=6.0)
+def test_the_reported_pose_is_on_the_satellite_within_0_02_deg_rms(tmp_path) -> None:
+    # A site the ISS passes near two minutes after the clock's start, on a console of its own
+    # whose simulated pedestal rests where the satellite is at that start: the pass is in
+    # progress, and the pre-positioning before the join is short (from (45, 0) it was a
+    # 120 deg turn, longer than the samples below).
+    site = _observer_under_the_track(CLOCK_START_UNIX_S + 120.0, offset_deg=6.0)
+    look = Satellite(parse_tle(TLE), site).look_angles(CLOCK_START_UNIX_S)
+    with run_console(tmp_path / "data", clock=ClockFrom(CLOCK_START_UNIX_S), rotctld=False,
+                     sim_start_pitch_deg=round(float(look.elevation_deg[0]), 3),
+                     sim_start_azimuth_deg=round(wrap_deg(float(look.azimuth_deg[0])), 3)
+                     ) as console:
+        _track_and_compare(console, site)
+
+
+def _track_and_compare(console: RunningConsole, site: Observer) -> None:
     loop = console.app.state.console.control_loop
     board = loop.board
     unix_minus_loop_s = console.clock() - loop.now_s()
