@@ -59,6 +59,9 @@ class RawClient:
         self.sock.close()
 
 
+AT_THE_SEAM = {"sim_start_pitch_deg": 30.0, "sim_start_azimuth_deg": 179.0}
+
+
 @pytest.fixture(scope="module")
 def _server(tmp_path_factory) -> Iterator[RunningConsole]:
     with run_console(tmp_path_factory.mktemp("rotctld"), viser=False) as running:
@@ -75,6 +78,25 @@ def pedestal(_server):
         http.put("/pointing/offset", json={"pitch_deg": 0.0, "azimuth_deg": 0.0})
     wait_for(lambda: _state(_server)["mode"] in ("idle", "hold"))
     return _server, _rotctld_port(_server)
+
+
+@pytest.fixture(scope="module")
+def _seam_server(tmp_path_factory) -> Iterator[RunningConsole]:
+    """A console whose simulated pedestal starts beside the -180..180 seam (pitch 30,
+    azimuth 179), for the tests at the seam: the turn there from anywhere else took as long
+    as what they look at."""
+    with run_console(tmp_path_factory.mktemp("seam"), viser=False, **AT_THE_SEAM) as running:
+        yield running
+
+
+@pytest.fixture
+def at_the_seam(_seam_server):
+    """The seam console, at rest before each test (as ``pedestal``)."""
+    with _seam_server.client() as http:
+        http.post("/reset").raise_for_status()
+        http.post("/stop").raise_for_status()
+    wait_for(lambda: _state(_seam_server)["mode"] in ("idle", "hold"))
+    return _seam_server, _rotctld_port(_seam_server)
 
 
 def test_rotctl_set_then_get_reaches_the_position(pedestal) -> None:
@@ -288,8 +310,8 @@ def _go_and_settle(console, client: RawClient, azimuth_deg: float, pitch_deg: fl
              and abs(_state(console)["azimuth_deg"] - azimuth_deg) < 0.2, timeout_s=60)
 
 
-def test_rotctl_at_the_seam_stays_put_for_the_same_direction(pedestal) -> None:
-    console, port = pedestal
+def test_rotctl_at_the_seam_stays_put_for_the_same_direction(at_the_seam) -> None:
+    console, port = at_the_seam
     client = RawClient(port)
     try:
         _go_and_settle(console, client, 180.0, 20.0)
@@ -311,8 +333,8 @@ def test_rotctl_at_the_seam_stays_put_for_the_same_direction(pedestal) -> None:
 
 
 def test_a_p_across_the_seam_unwinds_at_the_rate_limit_logged_shown_and_flagged(
-        pedestal, caplog) -> None:
-    console, port = pedestal
+        at_the_seam, caplog) -> None:
+    console, port = at_the_seam
     caplog.set_level(logging.INFO, logger="backend.rotctld")
     client = RawClient(port)
     try:
@@ -346,7 +368,8 @@ def test_a_p_across_the_seam_unwinds_at_the_rate_limit_logged_shown_and_flagged(
 
 def test_an_overlapping_envelope_takes_the_short_way_and_dump_state_says_so(
         console_factory) -> None:
-    console = console_factory(limits={"azimuth_min_deg": -270.0, "azimuth_max_deg": 270.0})
+    console = console_factory(limits={"azimuth_min_deg": -270.0, "azimuth_max_deg": 270.0},
+                              **AT_THE_SEAM)
     port = _rotctld_port(console)
     dumped = _rotctl(port, "dump_state")
     assert dumped.returncode == 0, dumped.stderr
