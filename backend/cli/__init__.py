@@ -30,17 +30,29 @@ class OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_name(module: str) -> str:
+    """The sub-command a module of :data:`COMMAND_MODULES` registers (``board_emulator``:
+    ``board-emulator``)."""
+    return module.replace("_", "-")
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """Every sub-command, or with ``only`` (a sub-command's name) that one alone: importing
+    the others (numba, scipy) would cost a second at each start, which ``pedestal ctl``
+    and ``pedestal sessions`` do not need."""
     parser = OneLineParser(prog="pedestal", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for name in COMMAND_MODULES:
-        importlib.import_module(f"backend.cli.{name}_cmd").register(sub)
+        if only is None or command_name(name) == only:
+            importlib.import_module(f"backend.cli.{name}_cmd").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    known = {command_name(name) for name in COMMAND_MODULES}
+    parser = build_parser(words[0] if words and words[0] in known else None)
+    args = parser.parse_args(words)
     try:
         return int(args.func(args) or 0)
     except CliError as exc:
