@@ -126,10 +126,19 @@ def test_panel_goto_refused_in_estop_then_moves_the_pedestal_and_the_screenshot_
     assert all(n > 100 for n in counts.values()), counts
 
 
-def test_the_panels_go_to_starts_at_the_current_pose_in_a_dark_view(browser, console):
-    with console.client() as http:
-        assert http.post("/goto", json={"pitch_deg": 30, "azimuth_deg": 60}).status_code == 202
-    wait_for(lambda: _state(console)["mode"] == "hold", timeout_s=60)
+def test_the_panels_go_to_starts_at_the_current_pose_in_a_dark_view(browser, tmp_path):
+    # the simulated pedestal starts at (30, 60), away from the fields' old fixed 45 / 0
+    with run_console(tmp_path / "data", viser=True, viser_port=0, sim_start_pitch_deg=30.0,
+                     sim_start_azimuth_deg=60.0) as console:
+        assert (_state(console)["pitch_deg"], _state(console)["azimuth_deg"]) == (
+            pytest.approx(30.0, abs=0.05), pytest.approx(60.0, abs=0.05))
+        img = _pose_fields_and_screenshot(browser, console)
+    # dark like the console around it: the scene's background, away from the model
+    corner = img[:60, :200, :3]
+    assert corner.mean() < 80, corner.mean()
+
+
+def _pose_fields_and_screenshot(browser, console) -> np.ndarray:
     page = _open_view(browser, console)
     try:
         # Pressing Go to without typing must not move the dish: the fields hold the pose.
@@ -143,12 +152,9 @@ def test_the_panels_go_to_starts_at_the_current_pose_in_a_dark_view(browser, con
         page.get_by_role("button", name="ESTOP").wait_for(timeout=60_000)
         page.add_style_tag(content=".mantine-Notification-root { display: none; }")
         shot = io.BytesIO(page.screenshot(timeout=120_000))
-        img = np.round(mpimg.imread(shot, format="png") * 255)
+        return np.round(mpimg.imread(shot, format="png") * 255)
     finally:
         page.close()
-    # dark like the console around it: the scene's background, away from the model
-    corner = img[:60, :200, :3]
-    assert corner.mean() < 80, corner.mean()
 
 
 def test_the_dashboard_embeds_the_view_from_the_configured_port(browser, console):
