@@ -390,12 +390,14 @@ def test_the_banner_shows_while_the_server_restarts_then_the_true_state(
         page.select_option("#traj-kind", "paper-exp")
         page.click("#traj-check")
         expect(page.locator("#traj-check-result")).to_contain_text("check passed: paper-exp")
+        expect(page.locator("#traj-start")).to_be_enabled()
         goto_via_form(page, 30, 20, 19)
         wait_for_readout(page, "ro-pitch", 30, 0.2)
     # The server is gone: the banner says so and no number is left on show.
     expect(page.locator("#banner")).to_be_visible()
     expect(page.locator("#conn-text")).to_have_text("disconnected")
     expect(page.locator("#ro-pitch")).to_have_text("—")
+    expect(page.locator("#traj-start")).to_be_disabled()  # checked, but nobody to start it
     with run_console(tmp_path / "second", port=port, **SERVER_SETTINGS) as second:
         expect(page.locator("#banner")).to_be_hidden()
         expect(page.locator("#conn-text")).to_have_text("connected")

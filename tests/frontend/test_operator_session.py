@@ -185,6 +185,13 @@ def test_space_on_a_focused_pad_button_jogs_and_the_envelope_edge_is_announced(
     # the reference stops at 90; the pose behind it settles within the speed loop's overshoot
     # (90.021 seen on a quiet machine), far inside the 3 deg fault margin
     assert state(server)["pitch_deg"] <= 90.1
+    # Enter held on a focused pad button jogs too, and lights it
+    page.focus("#jog-pitch-down")
+    page.keyboard.down("Enter")
+    expect(page.locator("#mode-text")).to_have_text("jog")
+    expect(page.locator("#jog-pitch-down")).to_have_class(re.compile(r"\bheld\b"))
+    page.keyboard.up("Enter")
+    expect(page.locator("#mode-text")).to_have_text("hold")
 
 
 # -- 2 and 11: y axis labels whole, no zoom onto the dither at rest --------------------------
