@@ -7,8 +7,9 @@ it yields is stored as ``app.state.<name>`` (and read by routes through
 the rotctld server) is one entry in :data:`COMPONENTS` and one dependency in deps.py.
 
 :class:`~backend.console.Console` holds only what every component needs to attach itself:
-the settings, the geometry, the control loop (for ``add_tick_listener``) and the command
-service (the one path to the motors).
+the settings, the geometry, the control loop (the mirror of the motion process, see
+:mod:`backend.motion`, for ``add_tick_listener``) and the command service (the one path to
+the motors).
 """
 
 from __future__ import annotations
@@ -27,11 +28,10 @@ from backend.api.errors import install_error_handlers
 from backend.api.main import api_router
 from backend.api.openapi import install_openapi
 from backend.api.security import DoorGuard, policy_for
-from backend.boards import make_board
 from backend.console import Component, Console
-from backend.control_loop import ControlLoop
 from backend.doors import BodyLimit
 from backend.logs import event
+from backend.motion import MotionClient
 from backend.recording.component import run_recorder
 from backend.services.commands import CommandService
 from backend.services.controller import (
@@ -60,7 +60,7 @@ __version__ = "0.1.0"
 
 
 @asynccontextmanager
-async def _run_control_loop(console: Console) -> AsyncIterator[ControlLoop]:
+async def _run_control_loop(console: Console) -> AsyncIterator[MotionClient]:
     await console.control_loop.start()
     try:
         yield console.control_loop
@@ -130,15 +130,12 @@ def build_console(settings: Settings, *, clock: Callable[[], float] = time.time)
     if settings.controller != DEFAULT_PRESET:
         controller.replace(*startup_controller(settings))
     limits = motion_limits(settings, geometry)
-    loop = ControlLoop(
-        make_board(settings, geometry),
+    loop = MotionClient(
+        settings,
         geometry,
-        rate_hz=settings.rate_hz,
-        controller=controller.build(),
-        accel_deg_s2=settings.accel_deg_s2,
-        jog_deadman_s=settings.jog_deadman_s,
+        controller.build(),
         max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
-        approach_rate_deg_s=settings.goto_rate_deg_s,
+        max_rate_deg_s=limits.max_rate_deg_s,
     )
     commands = CommandService(
         loop,

@@ -9,7 +9,7 @@ from contextlib import AbstractAsyncContextManager
 from dataclasses import dataclass
 from typing import Any
 
-from backend.control_loop import ControlLoop
+from backend.motion import MotionClient
 from backend.services.commands import CommandService
 from backend.settings import Settings
 from pedestal_core.geometry import Geometry
@@ -21,7 +21,8 @@ class Console:
 
     settings: Settings
     geometry: Geometry
-    control_loop: ControlLoop
+    control_loop: MotionClient
+    """The control loop, in the motion process: its mirror and the path commands take."""
     commands: CommandService
     clock: Callable[[], float] = time.time
     """UTC wall clock (POSIX seconds) for what happens at a time of day: satellite passes.

@@ -146,6 +146,7 @@ class PeriodStats:
         self.counts[:] = 0
         self.n = 0
         self.max_s = 0.0
+        self._summary = PeriodSummary(0, 0.0, 0.0, 0.0, 0.0)
         self._summary_at = -math.inf
 
     def summary(self) -> PeriodSummary:
@@ -232,6 +233,9 @@ class ControlLoop:
         self._kin_theta_hi = x0 + (n - 2) * dx
         self.on_trajectory_end: Callable[[str, str, float], None] | None = None
         """Called ``(id, "completed" | "stopped", elapsed_s)`` when a trajectory ends."""
+        self.pre_tick: Callable[[], None] | None = None
+        """Called at the start of every tick, before the board exchange (the motion
+        process checks the shared estop counter and the service's heartbeat there)."""
 
     # ---- lifecycle -------------------------------------------------------------------
 
@@ -293,6 +297,16 @@ class ControlLoop:
 
     def now_s(self) -> float:
         return time.perf_counter() - self._t0
+
+    @property
+    def t0_perf_s(self) -> float:
+        """The loop's time origin on ``time.perf_counter`` (``now_s`` counts from it)."""
+        return self._t0
+
+    def fault(self, reason: str) -> None:
+        """Latch a fault (motors off from the next exchange on) for ``reason``."""
+        self._fault(reason)
+        self._command = DISABLED
 
     def _settle(self) -> None:
         """After a command or a tick: reset the outer loop when a new reference was taken
@@ -413,6 +427,8 @@ class ControlLoop:
 
     async def _tick(self, t_s: float, period_s: float) -> None:
         self.ticks += 1
+        if self.pre_tick is not None:
+            self.pre_tick()
         try:
             fb = await self.board.exchange(self._command)
         except BoardLinkError as exc:

@@ -134,6 +134,16 @@ class Settings(BaseModel):
     jog_deadman_s: float = Field(
         0.5, gt=0, le=5, description="a jog stops unless refreshed within this time"
     )
+    motion_service_timeout_s: float = Field(
+        2.0, gt=0, le=30,
+        description="the motion process stops the motion (then motors off) when the service "
+        "has not been heard from for this long (the service hangs or died)",
+    )
+    motion_realtime_priority: int = Field(
+        20, ge=0, le=99,
+        description="SCHED_FIFO priority the motion process asks for (0: none; where refused "
+        "it takes nice -10 and says so in the log and /health)",
+    )
     sim_start_pitch_deg: float = Field(
         45.0, description="simulated board: pitch the pedestal rests at when the service starts"
     )

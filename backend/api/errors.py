@@ -16,7 +16,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.services.commands import CommandInvalid, CommandRejected
+from backend.services.commands import CommandInvalid, CommandRejected, MotionDown
 from backend.services.excerpt import EXCERPT_CHARS, excerpt
 
 
@@ -79,6 +79,10 @@ def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(CommandInvalid)
     async def _invalid(request: Request, exc: CommandInvalid) -> JSONResponse:
         return JSONResponse(status_code=422, content={"detail": invalid_detail(exc)})
+
+    @app.exception_handler(MotionDown)
+    async def _down(request: Request, exc: MotionDown) -> JSONResponse:
+        return JSONResponse(status_code=503, content={"detail": exc.detail})
 
     @app.exception_handler(CommandRejected)
     async def _rejected(request: Request, exc: CommandRejected) -> JSONResponse:

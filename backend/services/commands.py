@@ -30,13 +30,13 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from typing import Any
 
 from pydantic import BaseModel, Field
 
-from backend.control_loop import ControlLoop
 from backend.logs import event
+from backend.motion import MotionClient, MotionRefused, MotionUnavailable
 from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.excerpt import excerpt
 from backend.services.limits import MotionLimits
@@ -55,6 +55,11 @@ class CommandRejected(Exception):
     def __init__(self, detail: str) -> None:
         super().__init__(detail)
         self.detail = detail
+
+
+class MotionDown(CommandRejected):
+    """The motion process is not running or does not answer (HTTP 503); it is restarted by
+    the service (see :mod:`backend.motion.client`)."""
 
 
 OPERATOR_SOURCES = frozenset({"rest"})
@@ -106,11 +111,12 @@ def _within(field: str, value: float, low: float, high: float, unit: str) -> flo
 
 
 class CommandService:
-    """Checks and forwards every command to the :class:`ControlLoop`; see the module table."""
+    """Checks and forwards every command to the control loop (in the motion process, through
+    :class:`MotionClient`); see the module table."""
 
     def __init__(
         self,
-        loop: ControlLoop,
+        loop: MotionClient,
         *,
         controller: ControllerService,
         goto_rate_deg_s: float,
@@ -131,8 +137,18 @@ class CommandService:
         self.snapshots.trajectory_names = self.trajectories.name_of
         loop.on_trajectory_end = self.trajectories.mark
 
+    @staticmethod
+    async def _send(command: Coroutine[Any, Any, None]) -> None:
+        """Await a command in the motion process; its refusals as :class:`CommandRejected`."""
+        try:
+            await command
+        except MotionRefused as exc:
+            raise CommandRejected(str(exc)) from exc
+        except MotionUnavailable as exc:
+            raise MotionDown(str(exc)) from exc
+
     @property
-    def control_loop(self) -> ControlLoop:
+    def control_loop(self) -> MotionClient:
         return self._loop
 
     def _log(self, command: str, source: str, **values: Any) -> None:
@@ -188,7 +204,7 @@ class CommandService:
                 )
         self._refuse_in("goto", "estop", "fault", "recover")
         self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)
-        self._loop.goto(pitch, azimuth, rate)
+        await self._send(self._loop.goto(pitch, azimuth, rate))
         self._snapshots.invalidate()
 
     async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float, *, source: str) -> None:
@@ -199,19 +215,19 @@ class CommandService:
         self._refuse_in("jog", "estop", "fault", "trajectory", "recover")
         if self._loop.mode != "jog":
             self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
-        self._loop.jog(pr, ar)
+        await self._send(self._loop.jog(pr, ar))
         self._snapshots.invalidate()
 
     async def stop(self, *, source: str) -> None:
         """Decelerate within limits, then hold."""
         self._log("stop", source)
-        self._loop.stop()
+        await self._send(self._loop.stop())
         self._snapshots.invalidate()
 
     async def estop(self, *, source: str) -> None:
         """Motors cut on the next tick; latched until :meth:`reset`."""
         self._log("estop", source)
-        self._loop.estop()
+        await self._send(self._loop.estop())
         self._snapshots.invalidate()
 
     async def reset(self, *, source: str) -> None:
@@ -224,7 +240,7 @@ class CommandService:
                 "act; POST /api/v1/reset"
             )
         self._log("reset", source)
-        self._loop.reset()
+        await self._send(self._loop.reset())
         self._snapshots.invalidate()
 
     async def recover(self, *, source: str) -> None:
@@ -240,7 +256,7 @@ class CommandService:
                 f"faults: {faults}); POST /api/v1/reset for the others"
             )
         self._log("recover", source, outside_deg=self._loop.outside_envelope_deg())
-        self._loop.recover()
+        await self._send(self._loop.recover())
         self._snapshots.invalidate()
 
     async def zero(self, pitch_deg: float, azimuth_deg: float, *, source: str) -> None:
@@ -257,7 +273,7 @@ class CommandService:
             raise CommandRejected("zero refused: this board cannot set its encoder counters")
         theta1, theta2 = inverse(math.radians(pitch), math.radians(azimuth), self._loop.geometry)
         self._log("zero", source, pitch_deg=pitch, azimuth_deg=azimuth)
-        self._loop.zero_encoders(math.degrees(theta1), math.degrees(theta2))
+        await self._send(self._loop.zero_encoders(math.degrees(theta1), math.degrees(theta2)))
         self._snapshots.invalidate()
 
     async def create_trajectory(self, spec: dict[str, Any]) -> TrajectoryInfo:
@@ -275,7 +291,7 @@ class CommandService:
             raise TrajectoryNotFound(trajectory_id)
         self._refuse_in("start_trajectory", "estop", "fault", "trajectory", "recover")
         self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
-        self._loop.start_trajectory(item.trajectory, trajectory_id)
+        await self._send(self._loop.start_trajectory(item.trajectory, trajectory_id))
         self.trajectories.mark(trajectory_id, "approach", 0.0)
         self._snapshots.invalidate()
 
@@ -309,13 +325,13 @@ class CommandService:
             self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
             self._controller.adopt(controller, preset)
             self._log("set_controller", source, mode=config.mode, preset=preset)
-            self._loop.set_controller(controller)
+            await self._send(self._loop.set_controller(controller))
             self._snapshots.invalidate()
 
-    def reset_loop_stats(self, *, source: str) -> None:
+    async def reset_loop_stats(self, *, source: str) -> None:
         """Restart the period statistics and the overrun count (nothing moves)."""
         self._log("reset_loop_stats", source)
-        self._loop.reset_stats()
+        await self._send(self._loop.reset_stats())
         self._snapshots.invalidate()
 
     def state(self) -> StatePublic:

@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from backend.control_loop import ControlLoop, TickSample
+from backend.control_loop import TickSample
+from backend.motion import MotionClient
 from backend.services.state import (
     AttitudePublic,
     ControllerSummary,
@@ -31,7 +32,7 @@ def _finite_or_zero(x: float) -> float:
 class SnapshotCache:
     """The latest :class:`StatePublic`, rebuilt lazily when the loop has ticked since."""
 
-    def __init__(self, loop: ControlLoop) -> None:
+    def __init__(self, loop: MotionClient) -> None:
         self._loop = loop
         self._key: tuple[int, int] | None = None
         self._state: StatePublic | None = None

@@ -17,7 +17,8 @@ from __future__ import annotations
 import asyncio
 from dataclasses import dataclass, field
 
-from backend.control_loop import ControlLoop, TickSample
+from backend.control_loop import TickSample
+from backend.motion import MotionClient
 
 STALL_LIMIT_S = 2.0
 
@@ -40,7 +41,7 @@ class Subscription:
 class TelemetryHub:
     """Marks due subscriptions on every tick; see the module docstring."""
 
-    def __init__(self, loop: ControlLoop) -> None:
+    def __init__(self, loop: MotionClient) -> None:
         self._loop = loop
         self._subscriptions: list[Subscription] = []
         loop.add_tick_listener(self._on_tick)

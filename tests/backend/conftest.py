@@ -31,6 +31,9 @@ TEST_DEFAULTS: dict[str, Any] = {
     "rotctld_port": 0,
     "viser": False,  # the 3D view's tests turn it on (viser=True, viser_port=0)
     "viser_port": 0,
+    # the motion process's watchdog on a hung service (2 s by default) has its own tests
+    # (test_motion_process.py, on real processes); elsewhere a loaded machine must not trip it
+    "motion_service_timeout_s": 10.0,
 }
 """Settings every test server starts with (add a line to switch a component off in tests)."""
 

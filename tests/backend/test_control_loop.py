@@ -1,5 +1,5 @@
 """The control loop's tick-listener hook (what the session recorder builds on) and its
-statistics, on the real simulated board without a server."""
+statistics, on the real simulated board in a real motion process, without a server."""
 
 from __future__ import annotations
 
@@ -63,11 +63,11 @@ def test_loop_statistics_count_ticks_and_can_be_restarted():
         try:
             while control.ticks < 20:
                 await asyncio.sleep(0.05)
-            console.commands.reset_loop_stats(source="test")
-            after_reset = control.stats.n
-            while control.stats.n < 10:
+            await console.commands.reset_loop_stats(source="test")
+            after_reset = control.stats.summary().ticks
+            while control.stats.summary().ticks < 10:
                 await asyncio.sleep(0.05)
-            return after_reset, control.stats.n
+            return after_reset, control.stats.summary().ticks
         finally:
             await control.close()
 

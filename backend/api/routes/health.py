@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from fastapi import APIRouter, Request
@@ -18,6 +19,11 @@ class HealthPublic(BaseModel):
     board_connected: bool
     mode: str
     problems: list[str]
+    motion: dict[str, Any] = Field(
+        description="the motion process: running, pid, scheduling (SCHED_FIFO or the nice "
+        "level it got), restarts, dropped_ticks (tick samples the service was too slow to "
+        "read), last_exit (how the last one ended)",
+    )
     recording: dict[str, Any] | None = Field(
         None,
         description="the session recorder: ok, error (read-only or full data directory), "
@@ -31,7 +37,8 @@ async def health(commands: CommandsDep, request: Request) -> HealthPublic:
     loop = commands.control_loop
     problems = []
     if not loop.running:
-        problems.append("control loop not running")
+        how = loop.last_exit or "starting"
+        problems.append(f"control loop not running (motion process: {how})")
     if not loop.board.link.connected:
         problems.append(f"board link down: {loop.board.link.last_error}")
     problems += loop.faults
@@ -45,5 +52,6 @@ async def health(commands: CommandsDep, request: Request) -> HealthPublic:
         board_connected=loop.board.link.connected,
         mode=loop.mode,
         problems=problems,
+        motion=dataclasses.asdict(loop.health()),
         recording=recording,
     )

@@ -20,4 +20,4 @@ async def read_state(commands: CommandsDep) -> StatePublic:
 @router.post("/loop/stats/reset", status_code=204)
 async def reset_loop_stats(commands: CommandsDep) -> None:
     """Start the loop's period statistics and overrun count afresh (to measure a window)."""
-    commands.reset_loop_stats(source="rest")
+    await commands.reset_loop_stats(source="rest")

@@ -1,0 +1,307 @@
+"""The motion process: the control loop, the board and the modes, and nothing else.
+
+Started by the service (:class:`backend.motion.client.MotionClient`) as
+``python -m backend.motion CHANNEL_FD SHARED_FD PRIORITY``. It asks for real-time scheduling
+first (:func:`backend.motion.scheduling.request_realtime`), reads its
+:class:`~backend.motion.messages.MotionConfig` from the channel, builds the board and the
+:class:`~backend.control_loop.ControlLoop`, and runs it on absolute deadlines on an event
+loop that holds nothing else: no HTTP, no JSON, no viser, no disk writes (logs go to stderr
+through a queue). Between ticks it applies the service's commands; every tick it sends the
+tick sample out (dropped, and counted, when the service is slow to read).
+
+At the start of every tick, before the board exchange:
+
+- a new value of the shared estop counter is applied at once (so the board gets the estop in
+  that same tick: at most one period after the service wrote it, whatever is queued);
+- if the service's heartbeat is older than ``service_timeout_s`` (the service hangs) or the
+  channel is closed (the service died, e.g. ``kill -9``), the loop stops the motion: a
+  decelerating stop within the acceleration limit (at most
+  ``max_rate / accel`` seconds), then a fault that switches the motors off. An orphaned motion
+  process then closes the board (motors off) and exits. The bound from the service's last
+  sign of life to motors off is :func:`stop_bound_s`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import logging
+import os
+import select
+import signal
+import socket
+import sys
+import time
+from collections import deque
+from typing import Any
+
+from backend.boards import make_board
+from backend.control_loop import ControlLoop, TickSample
+from backend.logs import configure_logging, event
+from backend.motion.channel import Channel, ChannelClosed, SharedBlock
+from backend.motion.messages import (
+    Command,
+    Hello,
+    MotionConfig,
+    MotionStatus,
+    Reply,
+    Tick,
+    TrajectoryEnd,
+)
+from backend.timer_selector import PreciseEpollSelector
+from pedestal_core.modes import MOVING, Mode
+
+log = logging.getLogger("backend.motion")
+
+COMMANDS_PER_WAKEUP = 32
+"""Commands applied per read of the channel before the loop yields to its next tick."""
+CONFIG_TIMEOUT_S = 60.0
+SERVICE_LOST = "service process gone"
+SERVICE_SILENT = "service silent"
+
+COMMAND_NAMES = frozenset({
+    "goto", "jog", "stop", "estop", "reset", "recover", "zero_encoders", "start_trajectory",
+    "set_controller", "reset_stats", "shutdown",
+})  # fmt: skip
+
+
+def stop_bound_s(config: MotionConfig) -> float:
+    """Longest time from the service's last heartbeat to motors off: the timeout, then a
+    stop from the fastest attitude rate at the acceleration limit, plus two periods."""
+    s = config.settings
+    return config.service_timeout_s + config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
+
+
+class MotionProcess:
+    """The shell around the :class:`ControlLoop` in this process (see the module docstring)."""
+
+    def __init__(self, config: MotionConfig, channel: Channel, shared: SharedBlock) -> None:
+        self.config = config
+        self.channel = channel
+        self.shared = shared
+        settings = config.settings
+        self.loop = ControlLoop(
+            make_board(settings, config.geometry),
+            config.geometry,
+            rate_hz=settings.rate_hz,
+            controller=config.controller,
+            accel_deg_s2=settings.accel_deg_s2,
+            jog_deadman_s=settings.jog_deadman_s,
+            max_slider_speed_deg_s=config.max_slider_speed_deg_s,
+            approach_rate_deg_s=settings.goto_rate_deg_s,
+        )
+        self.loop.pre_tick = self._pre_tick
+        self.loop.on_trajectory_end = self._trajectory_ended
+        self.loop.add_tick_listener(self._on_tick)
+        self._estop_seen = shared.get(SharedBlock.ESTOP_SEQ)
+        self._pending: deque[Any] = deque()
+        self._dropped = 0
+        self._stopping: str | None = None
+        self._stopping_since_s = 0.0
+        self._orphaned = False
+        self._silent = False
+        self._done = asyncio.Event()
+        self.scheduling = ""
+
+    # ---- status ------------------------------------------------------------------------
+
+    def status(self) -> MotionStatus:
+        loop = self.loop
+        return MotionStatus(
+            ticks=loop.ticks,
+            overruns=loop.overruns,
+            mode=loop.mode,
+            faults=tuple(loop.faults),
+            goal=loop.goal,
+            progress=loop.trajectory_progress(),
+            controller_mode=loop.controller_mode,
+            envelope_fault_only=loop.envelope_fault_only(),
+            outside_envelope_deg=loop.outside_envelope_deg(),
+            period=loop.stats.summary(),
+            link=loop.board.link,
+            dropped_ticks=self._dropped,
+        )
+
+    def _send_reliably(self, message: Any) -> None:
+        """A reply or an event: sent now, or kept (in order) for the next tick."""
+        self._pending.append(message)
+        self._flush()
+
+    def _flush(self) -> bool:
+        try:
+            while self._pending:
+                if not self.channel.send(self._pending[0]):
+                    return False
+                self._pending.popleft()
+        except ChannelClosed:
+            self._service_lost()
+            return False
+        return True
+
+    # ---- per tick ----------------------------------------------------------------------
+
+    def _pre_tick(self) -> None:
+        loop, shared = self.loop, self.shared
+        shared.put(SharedBlock.TICKS, loop.ticks)
+        seq = shared.get(SharedBlock.ESTOP_SEQ)
+        if seq != self._estop_seen:
+            self._estop_seen = seq
+            loop.estop()
+            shared.put(SharedBlock.ESTOP_SEEN, seq)
+            shared.put(SharedBlock.ESTOP_TICK, loop.ticks)
+            log.warning("estop (shared counter %d) at tick %d", seq, loop.ticks,
+                        extra=event("estop", source="shared", tick=loop.ticks))  # fmt: skip
+        if not self._orphaned:
+            silent_s = time.monotonic() - shared.get(SharedBlock.HEARTBEAT_S)
+            if silent_s <= self.config.service_timeout_s:
+                self._silent = False
+            elif not self._silent:
+                self._silent = True
+                self._begin_stop(f"{SERVICE_SILENT} for {silent_s:.2f} s "
+                                 f"(limit {self.config.service_timeout_s:g} s)")  # fmt: skip
+        if self._stopping is not None:
+            self._continue_stop()
+
+    def _begin_stop(self, reason: str) -> None:
+        self._stopping = reason
+        self._stopping_since_s = self.loop.now_s()
+        log.error("motion: %s; stopping the motion", reason,
+                  extra=event("motion_stop", reason=reason, mode=self.loop.mode.value))
+
+    def _continue_stop(self) -> None:
+        """Decelerate (the mode machine's stop, within the acceleration limit), then latch a
+        fault: motors off. An orphaned process then exits."""
+        loop, machine, reason = self.loop, self.loop.machine, self._stopping
+        assert reason is not None
+        if loop.mode in MOVING:
+            loop.stop()
+        if loop.mode == Mode.HOLD:
+            s = self.config.settings
+            bound_s = self.config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
+            at_rest = machine.pitch.vel == 0.0 and machine.azimuth.vel == 0.0
+            if not at_rest and loop.now_s() - self._stopping_since_s < bound_s:
+                return
+            loop.fault(f"{reason}: motion stopped and motors switched off")
+        after_s = loop.now_s() - self._stopping_since_s
+        log.error("motion: motors off (mode %s) %.3f s after %s, tick %d", loop.mode.value,
+                  after_s, reason, loop.ticks, extra=event(
+                      "motors_off", reason=reason, tick=loop.ticks, after_s=after_s,
+                      mode=loop.mode.value))  # fmt: skip
+        self._stopping = None
+        if self._orphaned:
+            self._done.set()
+
+    def _on_tick(self, sample: TickSample) -> None:
+        if self._orphaned:
+            return
+        if not self._flush():
+            self._dropped += 1
+            return
+        try:
+            if not self.channel.send(Tick(sample, self.status())):
+                self._dropped += 1
+        except ChannelClosed:
+            self._service_lost()
+
+    def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
+        if not self._orphaned:
+            self._send_reliably(TrajectoryEnd(trajectory_id, how, elapsed_s))
+
+    def _service_lost(self) -> None:
+        if self._orphaned:
+            return
+        self._orphaned = True
+        self._pending.clear()
+        asyncio.get_running_loop().remove_reader(self.channel.fileno())
+        self._begin_stop(SERVICE_LOST)
+
+    # ---- commands ----------------------------------------------------------------------
+
+    def _on_readable(self) -> None:
+        try:
+            messages = self.channel.receive(COMMANDS_PER_WAKEUP)
+        except ChannelClosed:
+            self._service_lost()
+            return
+        for message in messages:
+            if isinstance(message, Command):
+                self._apply(message)
+
+    def _apply(self, command: Command) -> None:
+        error = None
+        if command.name not in COMMAND_NAMES:
+            error = f"unknown command {command.name!r}"
+        elif command.name == "shutdown":
+            self._done.set()
+        elif self._stopping is not None and command.name not in ("estop", "stop"):
+            error = f"refused: {self._stopping}; the motion is being stopped"
+        else:
+            try:
+                getattr(self.loop, command.name)(*command.args)
+            except Exception as exc:  # report it; the loop goes on
+                log.exception("command %s failed", command.name)
+                error = f"{command.name} failed in the motion process: {exc}"
+        self._send_reliably(Reply(command.request_id, self.status(), error))
+
+    def request_exit(self) -> None:
+        self._done.set()
+
+    # ---- run ---------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        # everything built so far lives as long as the process: out of the cyclic collector's
+        # sight, so that a collection during a tick walks only what was allocated since
+        gc.collect()
+        gc.freeze()
+        await self.loop.start()
+        aio = asyncio.get_running_loop()
+        aio.add_reader(self.channel.fileno(), self._on_readable)
+        self._send_reliably(Hello(
+            pid=os.getpid(), t0_perf_s=self.loop.t0_perf_s,
+            supports_zero=self.loop.board.supports_zero, scheduling=self.scheduling,
+            status=self.status()))  # fmt: skip
+        log.info("motion process %d running at %g Hz (%s)", os.getpid(),
+                 self.config.settings.rate_hz, self.scheduling,
+                 extra=event("motion_start", pid=os.getpid(), scheduling=self.scheduling))
+        try:
+            await self._done.wait()
+        finally:
+            if not self._orphaned:
+                aio.remove_reader(self.channel.fileno())
+            await self.loop.close()
+            log.info("motion process %d stopped (motors off)", os.getpid(),
+                     extra=event("motion_exit", pid=os.getpid(), orphaned=self._orphaned))
+
+
+def _read_config(channel: Channel) -> MotionConfig:
+    deadline = time.monotonic() + CONFIG_TIMEOUT_S
+    while time.monotonic() < deadline:
+        select.select([channel.fileno()], [], [], max(0.0, deadline - time.monotonic()))
+        for message in channel.receive(1):
+            if isinstance(message, MotionConfig):
+                return message
+    raise SystemExit("motion process: no configuration from the service")
+
+
+def main(args: list[str], *, scheduling: str) -> int:
+    """Run the motion process on the inherited channel and shared block (``args``: their
+    descriptors); ``scheduling``: what :func:`request_realtime` obtained."""
+    channel = Channel(socket.socket(fileno=int(args[0])))
+    shared = SharedBlock(int(args[1]))
+    config = _read_config(channel)
+    configure_logging(config.log_level, json_lines=config.log_json)
+    sys.setswitchinterval(0.0005)
+    # Ctrl-C in a terminal reaches the whole process group: the service answers it (and
+    # sends shutdown); SIGTERM is a graceful stop (motors off)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    process = MotionProcess(config, channel, shared)
+    process.scheduling = scheduling
+    loop = asyncio.SelectorEventLoop(PreciseEpollSelector())
+    loop.add_signal_handler(signal.SIGTERM, process.request_exit)
+    try:
+        loop.run_until_complete(process.run())
+    except KeyboardInterrupt:
+        pass
+    finally:
+        loop.close()
+    return 0

@@ -1,0 +1,209 @@
+"""The motion process and the service survive each other (backend/motion/): real processes,
+real signals, outcomes counted by the loop's own ticks and log events, never by a stopwatch.
+
+- ``kill -9`` of the motion process: the service reports the fault at once, starts a new one,
+  which comes back in idle with the motors off, the pedestal where it stood;
+- ``kill -9`` of the service (``pedestal serve`` in its own process): the orphaned motion
+  process stops the motion within its bound, switches the motors off and exits;
+- a service that stops answering (``SIGSTOP``): the motion process stops the motion and
+  latches a fault the service reports once it runs again;
+- the estop beats any queue of commands on the channel.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from backend.app import build_console
+from backend.motion.channel import SharedBlock
+from backend.server import new_event_loop
+from backend.services.limits import motion_limits
+from backend.settings import load_settings
+from pedestal_core.geometry import TABLE_IV
+from tests.backend.conftest import RunningConsole, wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped by its parent) is not alive either
+    with open(f"/proc/{pid}/stat") as stat:
+        return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def _health(c: RunningConsole) -> dict[str, Any]:
+    with c.client() as http:
+        return http.get("/health").json()
+
+
+def test_kill_9_of_the_motion_process_is_a_fault_at_once_then_a_restart_in_idle(console):
+    with console.client() as http:
+        motion_pid = _health(console)["motion"]["pid"]
+        assert http.post("/goto", json={"pitch_deg": 70, "azimuth_deg": 20,
+                                        "max_rate_deg_s": 5}).status_code == 202
+        before = wait_for(lambda: (s := http.get("/state").json())["pitch_deg"] > 48.0 and s)
+        os.kill(motion_pid, signal.SIGKILL)
+        # at once: the fault, from the pidfd, before any restart
+        health = wait_for(lambda: (h := _health(console))["status"] == "degraded"
+                          and "killed by SIGKILL" in " ".join(h["problems"]) and h)
+        assert not health["control_loop_running"] or health["motion"]["pid"] != motion_pid
+        # the new process: idle, motors off, the death listed until the operator's reset
+        health = wait_for(lambda: (h := _health(console))["motion"]["restarts"] == 1
+                          and h["control_loop_running"] and h)
+        assert health["motion"]["pid"] != motion_pid and not _alive(motion_pid)
+        state = wait_for(lambda: (s := http.get("/state").json())["loop"]["ticks"] > 10 and s)
+        assert state["mode"] == "idle"
+        assert state["motors"]["voltage1_v"] == 0 and state["motors"]["voltage2_v"] == 0
+        assert any("killed by SIGKILL" in f for f in state["faults"])
+        # the simulated pedestal stands where the dead process left it, not at its start pose
+        assert state["pitch_deg"] > before["pitch_deg"] - 0.01
+        assert state["pitch_deg"] - before["pitch_deg"] < 5 * 0.5  # at most 0.5 s more at 5 deg/s
+        assert http.post("/reset").status_code == 202
+        assert http.get("/state").json()["faults"] == []
+        assert _health(console)["status"] == "ok"
+        assert http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0}).status_code == 202
+
+
+def test_the_estop_beats_a_queue_of_commands_on_the_channel():
+    """2,000 jogs sent into the channel without waiting, then the estop: the tick that sends
+    the estop to the board is at most 2 after the one running when it was written."""
+    console = build_console(load_settings({"rate_hz": 100}, env={}))
+    control = console.control_loop
+
+    async def main() -> tuple[int, int, str]:
+        await control.start()
+        try:
+            await control.jog(1.0, 0.0)
+            jogs = [asyncio.ensure_future(control.jog(1.0, 0.5)) for _ in range(2000)]
+            await asyncio.sleep(0)  # the jogs are written to the channel
+            written_at = control.ticks
+            await control.estop()
+            estop_tick = control._shared.get(SharedBlock.ESTOP_TICK)
+            await asyncio.gather(*jogs, return_exceptions=True)
+            return written_at, estop_tick, control.mode.value
+        finally:
+            await control.close()
+
+    loop = new_event_loop()
+    try:
+        written_at, estop_tick, mode = loop.run_until_complete(main())
+    finally:
+        loop.close()
+    assert mode == "estop"
+    assert 0 < estop_tick - written_at <= 2
+
+
+@contextmanager
+def _service(*flags: str, env: dict[str, str] | None = None) -> Iterator[tuple[
+        subprocess.Popen[str], str, queue.Queue[dict[str, Any]]]]:  # fmt: skip
+    """``pedestal serve`` as its own process (JSON logs); yields (process, API URL, a queue
+    of its log events and its motion process's, read by a thread)."""
+    with tempfile.TemporaryDirectory() as data_dir:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--no-viser",
+             "--no-rotctld", "--data-dir", data_dir, "--log-json", *flags],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+            env={**os.environ, **(env or {})},
+        )  # fmt: skip
+        events: queue.Queue[dict[str, Any]] = queue.Queue()
+
+        def read() -> None:
+            assert proc.stderr is not None
+            for line in proc.stderr:  # open until the service and the motion process are gone
+                try:
+                    events.put(json.loads(line))
+                except ValueError:
+                    events.put({"message": line})
+
+        threading.Thread(target=read, daemon=True).start()
+        try:
+            assert proc.stdout is not None
+            url = ""
+            for line in proc.stdout:
+                if "pedestal console on " in line:
+                    url = line.split("pedestal console on ")[1].split()[0]
+                    break
+            assert url, "pedestal serve did not start"
+            yield proc, url + "/api/v1", events
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGCONT)
+                proc.terminate()
+                try:
+                    proc.wait(20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+def _next_event(events: queue.Queue[dict[str, Any]], name: str, timeout_s: float = 30.0
+                ) -> dict[str, Any]:  # fmt: skip
+    """The next log event of this name (a bound against hanging, not a timing assertion)."""
+    while True:
+        try:
+            item = events.get(timeout=timeout_s)
+        except queue.Empty:
+            pytest.fail(f"no {name!r} event within {timeout_s} s")
+        if item.get("event") == name:
+            return item
+
+
+def test_kill_9_of_the_service_stops_the_motion_switches_the_motors_off_and_exits():
+    with _service() as (proc, api, events):
+        with httpx.Client(base_url=api, timeout=10) as http:
+            health = http.get("/health").json()
+            motion_pid = health["motion"]["pid"]
+            assert http.post("/goto", json={"pitch_deg": 80, "azimuth_deg": 90,
+                                            "max_rate_deg_s": 15}).status_code == 202
+            wait_for(lambda: http.get("/state").json()["loop"]["ticks"] > 0 and
+                     http.get("/state").json()["mode"] == "goto")
+        proc.kill()
+        proc.wait(10)
+        stop = _next_event(events, "motion_stop")
+        assert stop["reason"] == "service process gone" and stop["mode"] == "goto"
+        off = _next_event(events, "motors_off")
+        assert off["reason"] == "service process gone"
+        # the bound the motion process states: a stop from the fastest attitude rate at the
+        # acceleration limit, plus two periods; then the fault (motors off), then it exits
+        limits = motion_limits(load_settings({}, env={}), TABLE_IV)
+        assert off["after_s"] <= limits.max_rate_deg_s / limits.accel_deg_s2 + 2 / 200.0
+        assert off["mode"] == "fault"
+        assert _next_event(events, "motion_exit")["orphaned"] is True
+        wait_for(lambda: not _alive(motion_pid))
+
+
+def test_a_service_that_stops_answering_gets_its_motion_stopped_and_a_fault_reported():
+    with _service() as (proc, api, events):
+        with httpx.Client(base_url=api, timeout=10) as http:
+            assert http.post("/goto", json={"pitch_deg": 80, "azimuth_deg": -90,
+                                            "max_rate_deg_s": 10}).status_code == 202
+            wait_for(lambda: http.get("/state").json()["mode"] == "goto")
+            proc.send_signal(signal.SIGSTOP)
+            stop = _next_event(events, "motion_stop")
+            assert stop["reason"].startswith("service silent for")
+            off = _next_event(events, "motors_off")
+            assert off["mode"] == "fault"
+            proc.send_signal(signal.SIGCONT)
+            state = wait_for(lambda: (s := http.get("/state").json())["mode"] == "fault" and s)
+            assert any(f.startswith("service silent for") for f in state["faults"])
+            assert http.get("/health").json()["control_loop_running"] is True
+            assert http.post("/reset").status_code == 202
+            assert http.get("/state").json()["mode"] == "idle"
