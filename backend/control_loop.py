@@ -100,6 +100,9 @@ class TickSample:
     faults: tuple[str, ...]
     trajectory_id: str | None
     trajectory_elapsed_s: float
+    true_theta1_deg: float = math.nan
+    """Simulated board only: the slider rail angles behind the tooth gap (NaN otherwise)."""
+    true_theta2_deg: float = math.nan
 
 
 TickListener = Callable[[TickSample], None]
@@ -550,6 +553,8 @@ class ControlLoop:
             faults=tuple(machine.faults),
             trajectory_id=progress[0] if progress else None,
             trajectory_elapsed_s=progress[2] if progress else nan,
+            true_theta1_deg=fb.true_theta1_deg if fb else nan,
+            true_theta2_deg=fb.true_theta2_deg if fb else nan,
         )
         self.latest = sample
         for listener in tuple(self._listeners):

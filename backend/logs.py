@@ -23,6 +23,8 @@ import time
 from typing import Any
 
 _FIELDS = "pedestal_event"
+EVENT_FIELDS = _FIELDS
+"""The log record attribute that holds an event's fields (:func:`event`)."""
 
 
 def event(event_name: str, /, **fields: Any) -> dict[str, Any]:

@@ -22,6 +22,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -216,14 +217,49 @@ def _window(api: str, http: httpx.Client, attack) -> dict[str, Any]:
     return {"loop": state["loop"], "faults": state["faults"], "probes": probes}
 
 
+BOARDS = [b for b in os.environ.get("BENCH_DOORS_BOARDS", "sim,sim-no-rt,serial").split(",")
+          if b]  # fmt: skip
+"""Which services to measure: ``sim`` (the simulated board, the motion process at its default
+SCHED_FIFO priority), ``sim-no-rt`` (the same without real-time scheduling: the figure the
+README gives for a system that refuses it) and ``serial`` (the serial board through the board
+emulator on a pty, 115200 baud)."""
+
+
+@contextmanager
+def _board(kind: str):
+    """(flags, environment) of ``pedestal serve`` for one kind of board (see BOARDS)."""
+    if kind != "serial":
+        env = {"PEDESTAL_MOTION_REALTIME_PRIORITY": "0"} if kind == "sim-no-rt" else {}
+        yield ["--board", "sim"], env
+        return
+    from tests.backend.serial_fixtures import Emulator
+
+    with tempfile.TemporaryDirectory() as tmp:
+        emu = Emulator("--baud", "115200", link=Path(tmp) / "board")
+        try:
+            yield ["--board", "serial", "--serial-port", emu.path], {}
+        finally:
+            emu.terminate()
+
+
 def run() -> None:
     prefix = os.environ.get("BENCH_SERVICE_PREFIX", "").split()
-    with console_process("--no-viser", "--rotctld-port", "0", prefix=prefix) as (proc, api), \
+    for kind in BOARDS:
+        with _board(kind) as (flags, env):
+            _run_service(kind, prefix, flags, env)
+
+
+def _run_service(kind: str, prefix: list[str], flags: list[str], env: dict[str, str]) -> None:
+    with console_process("--no-viser", "--rotctld-port", "0", *flags, prefix=prefix,
+                         env=env) as (proc, api), \
             httpx.Client(base_url=api, timeout=30.0) as http:  # fmt: skip
         rotctld_port = http.get("/rotctld").json()["port"]
-        print(f"   window {WINDOW_S:g} s per scenario, {ESTOP_PROBES} estops in each; "
-              f"service {' '.join(prefix) or 'at normal priority'}; targets: alive, estop "
-              "p99 <= 2 periods, period error p99 < 0.5 ms", flush=True)
+        motion = http.get("/health").json().get("motion", {})
+        print(f"   == board {kind}: window {WINDOW_S:g} s per scenario, {ESTOP_PROBES} estops "
+              f"in each; service {' '.join(prefix) or 'at normal priority'}, motion process "
+              f"{motion.get('scheduling', 'none (in the service)')}; targets: alive, estop "
+              "p99 <= 2 periods, period error p99 < 0.5 ms, no fault (a board watchdog trip "
+              "is one)", flush=True)
         base: dict[str, Any] | None = None
         skip = [w for w in os.environ.get("BENCH_DOORS_SKIP", "").split(",") if w]
         for name, attack in _scenarios(api, rotctld_port, http):

@@ -14,6 +14,7 @@ control loop then goes to ``fault``.
 from __future__ import annotations
 
 import abc
+import math
 import time
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -61,6 +62,10 @@ class BoardFeedback:
     current1_a: float
     current2_a: float
     status: frozenset[str] = frozenset()
+    true_theta1_deg: float = math.nan
+    """A simulated board only: the rail angle behind the gear's tooth gap, which no encoder
+    sees (NaN on a real board)."""
+    true_theta2_deg: float = math.nan
 
 
 @dataclass(slots=True)

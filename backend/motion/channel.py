@@ -167,12 +167,15 @@ class SharedBlock:
     the start of its next tick."""
     ESTOP_SEEN = _Slot(8, "<Q")
     """The last estop counter value the motion process applied."""
-    HEARTBEAT_S = _Slot(16, "<d")
-    """The service's monotonic clock when it last read the channel."""
+    HEARTBEAT = _Slot(16, "<Q")
+    """Incremented by the service whenever its event loop runs a heartbeat (a timer, and
+    every read of the channel); the motion process times its changes on its own clock."""
     TICKS = _Slot(24, "<Q")
     """The control loop's tick count (written at the start of every tick)."""
     ESTOP_TICK = _Slot(32, "<Q")
     """The tick that sent the last estop to the board."""
+    ESTOP_WRITTEN_TICK = _Slot(40, "<Q")
+    """The loop's tick count when the service wrote the last estop."""
 
     def __init__(self, fd: int) -> None:
         self.fd = fd

@@ -42,6 +42,7 @@ from backend.motion.channel import Channel, ChannelClosed, SharedBlock, socket_p
 from backend.motion.messages import (
     Command,
     Hello,
+    LogEntry,
     MotionConfig,
     MotionStatus,
     Reply,
@@ -237,10 +238,14 @@ class MotionClient:
                 raise MotionUnavailable(f"{name} refused: the motion process is not reading "
                                         "its commands")  # fmt: skip
             try:
-                reply = await asyncio.wait_for(future, REPLY_TIMEOUT_S)
+                reply = await asyncio.wait_for(asyncio.shield(future), REPLY_TIMEOUT_S)
             except TimeoutError:
-                raise MotionUnavailable(f"{name}: no reply from the motion process in "
-                                        f"{REPLY_TIMEOUT_S:g} s") from None  # fmt: skip
+                # a starved service may wake to its timer before reading: read first
+                self._on_readable()
+                if not future.done():
+                    raise MotionUnavailable(f"{name}: no reply from the motion process in "
+                                            f"{REPLY_TIMEOUT_S:g} s") from None  # fmt: skip
+                reply = future.result()
         finally:
             self._replies.pop(request_id, None)
         if reply.error is not None:
@@ -258,13 +263,24 @@ class MotionClient:
     async def estop(self) -> None:
         """The shared counter first (see the module docstring), then the command's reply; an
         estop with no motion process running is accepted (its motors are off)."""
-        if self._shared is not None:
-            self._shared.put(SharedBlock.ESTOP_SEQ, self._shared.get(SharedBlock.ESTOP_SEQ) + 1)
+        shared = self._shared
+        if shared is not None:
+            shared.put(SharedBlock.ESTOP_WRITTEN_TICK, shared.get(SharedBlock.TICKS))
+            shared.put(SharedBlock.ESTOP_SEQ, shared.get(SharedBlock.ESTOP_SEQ) + 1)
         try:
             await self._call("estop")
         except MotionUnavailable:
             if self._running:
                 raise
+
+    def estop_ticks(self) -> tuple[int, int] | None:
+        """(tick count when the service wrote the last estop, tick that sent it to the board)
+        once the loop has applied it, else None."""
+        shared = self._shared
+        if shared is None or shared.get(SharedBlock.ESTOP_SEEN) != shared.get(
+                SharedBlock.ESTOP_SEQ) or not shared.get(SharedBlock.ESTOP_SEQ):  # fmt: skip
+            return None
+        return shared.get(SharedBlock.ESTOP_WRITTEN_TICK), shared.get(SharedBlock.ESTOP_TICK)
 
     async def reset(self) -> None:
         if self._running:
@@ -333,7 +349,6 @@ class MotionClient:
         aio = asyncio.get_running_loop()
         service_end, motion_end = socket_pair()
         shared = SharedBlock.create()
-        shared.put(SharedBlock.HEARTBEAT_S, time.monotonic())
         try:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "backend.motion", str(motion_end.fileno()),
@@ -381,10 +396,13 @@ class MotionClient:
             self._shared.close()
             self._shared = None
 
+    def _heartbeat(self) -> None:
+        if self._shared is not None:
+            self._shared.put(SharedBlock.HEARTBEAT, self._shared.get(SharedBlock.HEARTBEAT) + 1)
+
     def _beat_now(self) -> None:
         """The heartbeat timer (see the module docstring)."""
-        if self._shared is not None:
-            self._shared.put(SharedBlock.HEARTBEAT_S, time.monotonic())
+        self._heartbeat()
         if not self._closing and self._aio is not None:
             self._beat = self._aio.call_later(HEARTBEAT_PERIOD_S, self._beat_now)
 
@@ -394,8 +412,7 @@ class MotionClient:
         channel = self._channel
         if channel is None:
             return
-        if self._shared is not None:
-            self._shared.put(SharedBlock.HEARTBEAT_S, time.monotonic())
+        self._heartbeat()
         try:
             messages = channel.receive(MESSAGES_PER_WAKEUP)
         except ChannelClosed:
@@ -411,6 +428,9 @@ class MotionClient:
                 future = self._replies.get(message.request_id)
                 if future is not None and not future.done():
                     future.set_result(message)
+            elif isinstance(message, LogEntry):
+                record = logging.makeLogRecord(message.record)
+                logging.getLogger(record.name).handle(record)
             elif isinstance(message, TrajectoryEnd):
                 if self.on_trajectory_end is not None:
                     self.on_trajectory_end(message.trajectory_id, message.how,

@@ -90,6 +90,14 @@ class Reply:
 
 
 @dataclass(frozen=True)
+class LogEntry:
+    """A log record of the motion process, for the service's own log (one stream): the
+    record's attributes that :func:`logging.makeLogRecord` takes back."""
+
+    record: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class TrajectoryEnd:
     trajectory_id: str
     how: str

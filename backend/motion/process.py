@@ -37,11 +37,12 @@ from typing import Any
 
 from backend.boards import make_board
 from backend.control_loop import ControlLoop, TickSample
-from backend.logs import configure_logging, event
+from backend.logs import EVENT_FIELDS, configure_logging, event
 from backend.motion.channel import Channel, ChannelClosed, SharedBlock
 from backend.motion.messages import (
     Command,
     Hello,
+    LogEntry,
     MotionConfig,
     MotionStatus,
     Reply,
@@ -72,6 +73,38 @@ def stop_bound_s(config: MotionConfig) -> float:
     return config.service_timeout_s + config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
 
 
+LOG_ATTRIBUTES = ("name", "levelno", "levelname", "pathname", "lineno", "funcName",
+                  "created", "msecs", "process", EVENT_FIELDS)  # fmt: skip
+
+
+class ChannelLogHandler(logging.Handler):
+    """Sends this process's log records to the service, which logs them in its own stream
+    (and so its JSON lines, its tests' ``caplog``); once the service is gone or silent (or
+    while the channel is full) they go to ``fallback``, stderr through a queue."""
+
+    def __init__(self, fallback: logging.Handler) -> None:
+        super().__init__()
+        self.fallback = fallback
+        self.process: MotionProcess | None = None
+
+    def emit(self, record: logging.LogRecord) -> None:
+        process = self.process
+        if process is None or process.orphaned or process.service_silent:
+            self.fallback.handle(record)
+            return
+        data = {k: getattr(record, k) for k in LOG_ATTRIBUTES if hasattr(record, k)}
+        data["msg"] = record.getMessage()
+        data["args"] = None
+        if record.exc_info:
+            data["exc_text"] = logging.Formatter().formatException(record.exc_info)
+        try:
+            sent = process.channel.send(LogEntry(data))
+        except (ChannelClosed, OSError):
+            sent = False
+        if not sent:
+            self.fallback.handle(record)
+
+
 class MotionProcess:
     """The shell around the :class:`ControlLoop` in this process (see the module docstring)."""
 
@@ -100,6 +133,8 @@ class MotionProcess:
         self._stopping_since_s = 0.0
         self._orphaned = False
         self._silent = False
+        self._beat = shared.get(SharedBlock.HEARTBEAT)
+        self._beat_at_s = time.monotonic()
         self._done = asyncio.Event()
         self.scheduling = ""
 
@@ -147,12 +182,15 @@ class MotionProcess:
         if seq != self._estop_seen:
             self._estop_seen = seq
             loop.estop()
-            shared.put(SharedBlock.ESTOP_SEEN, seq)
             shared.put(SharedBlock.ESTOP_TICK, loop.ticks)
+            shared.put(SharedBlock.ESTOP_SEEN, seq)  # last: estop_ticks() reads both after it
             log.warning("estop (shared counter %d) at tick %d", seq, loop.ticks,
                         extra=event("estop", source="shared", tick=loop.ticks))  # fmt: skip
         if not self._orphaned:
-            silent_s = time.monotonic() - shared.get(SharedBlock.HEARTBEAT_S)
+            beat, now = shared.get(SharedBlock.HEARTBEAT), time.monotonic()
+            if beat != self._beat:
+                self._beat, self._beat_at_s = beat, now
+            silent_s = now - self._beat_at_s
             if silent_s <= self.config.service_timeout_s:
                 self._silent = False
             elif not self._silent:
@@ -206,6 +244,15 @@ class MotionProcess:
     def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
         if not self._orphaned:
             self._send_reliably(TrajectoryEnd(trajectory_id, how, elapsed_s))
+
+    @property
+    def orphaned(self) -> bool:
+        return self._orphaned
+
+    @property
+    def service_silent(self) -> bool:
+        """No heartbeat for ``service_timeout_s``: the service would not read a log record."""
+        return self._silent
 
     def _service_lost(self) -> None:
         if self._orphaned:
@@ -290,12 +337,16 @@ def main(args: list[str], *, scheduling: str) -> int:
     shared = SharedBlock(int(args[1]))
     config = _read_config(channel)
     configure_logging(config.log_level, json_lines=config.log_json)
+    root = logging.getLogger()
+    handler = ChannelLogHandler(fallback=root.handlers[0])
+    root.handlers[:] = [handler]
     sys.setswitchinterval(0.0005)
     # Ctrl-C in a terminal reaches the whole process group: the service answers it (and
     # sends shutdown); SIGTERM is a graceful stop (motors off)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     process = MotionProcess(config, channel, shared)
     process.scheduling = scheduling
+    handler.process = process
     loop = asyncio.SelectorEventLoop(PreciseEpollSelector())
     loop.add_signal_handler(signal.SIGTERM, process.request_exit)
     try:

@@ -17,6 +17,18 @@ from backend.boards.protocol import Frame, FrameDecoder, Malformed, Message, enc
 REPO = Path(__file__).resolve().parents[2]
 
 
+EMULATOR_PRIORITY = 30
+"""The emulator stands in for a microcontroller, whose timing no host load disturbs: it runs
+at ``SCHED_FIFO`` (above the motion process's 20) where the system allows, else at nice -10."""
+
+
+def _hardware_like_priority() -> None:
+    """In the emulator's process before it starts (its threads inherit it)."""
+    from backend.motion.scheduling import request_realtime
+
+    request_realtime(EMULATOR_PRIORITY)
+
+
 class Emulator:
     """``pedestal board-emulator`` in a subprocess; ``device`` is its pty path."""
 
@@ -26,7 +38,8 @@ class Emulator:
             cmd += ["--link", str(link)]
         self.link = link
         self.proc = subprocess.Popen(
-            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=_hardware_like_priority,
         )
         line = self.proc.stdout.readline()  # the plant is ready once the path is printed
         if not line:

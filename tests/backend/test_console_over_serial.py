@@ -198,35 +198,87 @@ def test_the_boards_estop_switch_cuts_a_move_and_blocks_motion_until_it_is_close
     assert "estop switch open (signal)" in log and "ESTOP latched" in log
 
 
-def test_a_killed_console_leaves_the_boards_watchdog_to_stop_the_motors(tmp_path: Path):
-    link = tmp_path / "board"
-    emu = Emulator(link=link)
+def _serve_over_serial(tmp_path: Path, link: Path) -> tuple[subprocess.Popen[str], str]:
+    """``pedestal serve`` on the serial board as its own process; (process, API URL)."""
     console = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "serve", "--board", "serial", "--serial-port",
          str(link), "--port", "0", "--data-dir", str(tmp_path / "data"), *_quiet_flags()],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
     )  # fmt: skip
+    line = ""
+    while "pedestal console on " not in line:
+        line = console.stdout.readline()
+        assert line, "the console exited before it served"
+    return console, line.split("pedestal console on ", 1)[1].split()[0] + "/api/v1"
+
+
+def _alive(pid: int) -> bool:
+    """Running (not gone, not a zombie waiting to be reaped)."""
     try:
-        line = ""
-        while "pedestal console on " not in line:
-            line = console.stdout.readline()
-            assert line, "the console exited before it served"
-        url = line.split("pedestal console on ", 1)[1].split()[0]
-        with httpx.Client(base_url=url + "/api/v1", timeout=10.0) as http:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _board_now(link: Path) -> Feedback:
+    client = Client(str(link))
+    try:
+        fb = client.request(Query())  # QUERY reads without feeding the watchdog
+    finally:
+        client.close()
+    assert isinstance(fb, Feedback)
+    return fb
+
+
+def test_a_killed_service_leaves_the_motion_process_to_stop_and_switch_off_the_motors(
+    tmp_path: Path,
+):
+    link = tmp_path / "board"
+    emu = Emulator(link=link)
+    console, api = _serve_over_serial(tmp_path, link)
+    try:
+        with httpx.Client(base_url=api, timeout=10.0) as http:
+            motion_pid = http.get("/health").json()["motion"]["pid"]
             http.post("/goto", json={"pitch_deg": 80.0, "azimuth_deg": 0.0, "max_rate_deg_s": 3})
             wait_for(lambda: abs(_state(http)["motors"]["voltage1_v"]) > 0.1)
         os.kill(console.pid, signal.SIGKILL)
         console.wait(10)
-        time.sleep(0.6)  # three watchdog periods
-        client = Client(str(link))
-        try:
-            fb = client.request(Query())  # QUERY reads without feeding the watchdog
-        finally:
-            client.close()
-        assert isinstance(fb, Feedback)
-        assert fb.status & StatusBit.WATCHDOG and not fb.status & StatusBit.ENABLED
+        # the orphaned motion process decelerates, switches the motors off, then exits
+        wait_for(lambda: not _alive(motion_pid))
+        fb = _board_now(link)
+        assert not fb.status & StatusBit.ENABLED
         assert fb.voltage1_v == 0.0 and fb.voltage2_v == 0.0
         assert abs(fb.speed1_deg_s) < 0.5 and abs(fb.speed2_deg_s) < 0.5
+    finally:
+        if console.poll() is None:
+            console.kill()
+            console.wait(10)
+        log = emu.terminate()
+    # the host stopped them before its link went quiet: the board's watchdog never had to
+    assert "watchdog: no SPEED/ENABLE" not in log
+
+
+def test_a_killed_motion_process_leaves_the_boards_watchdog_to_stop_the_motors(tmp_path: Path):
+    link = tmp_path / "board"
+    emu = Emulator(link=link)
+    console, api = _serve_over_serial(tmp_path, link)
+    try:
+        with httpx.Client(base_url=api, timeout=10.0) as http:
+            motion_pid = http.get("/health").json()["motion"]["pid"]
+            http.post("/goto", json={"pitch_deg": 80.0, "azimuth_deg": 0.0, "max_rate_deg_s": 3})
+            wait_for(lambda: abs(_state(http)["motors"]["voltage1_v"]) > 0.1)
+            os.kill(motion_pid, signal.SIGKILL)
+            wait_for(lambda: "killed by SIGKILL" in " ".join(http.get("/health").json()[
+                "problems"]))  # fmt: skip
+            # a new motion process (after at least RESTART_DELAY_S, past the 200 ms watchdog)
+            # reopens the port: idle, motors off
+            health = wait_for(lambda: (h := http.get("/health").json())["motion"]["restarts"]
+                              == 1 and h["control_loop_running"] and h)  # fmt: skip
+            assert health["motion"]["pid"] != motion_pid
+            state = wait_for(lambda: (s := _state(http))["link"]["connected"] and s)
+            assert state["mode"] == "idle"
+            assert state["motors"]["voltage1_v"] == 0.0
     finally:
         if console.poll() is None:
             console.kill()

@@ -115,16 +115,21 @@ class Ticks:
         return _response(self.operator)[0]
 
     def estop_lag(self) -> int:
-        """Ticks from the estop written on the operator's connection to the first tick that
-        sends estop to the board (the connection is checked alive first)."""
+        """Ticks from the service taking the estop written on the operator's connection to
+        the tick that sends it to the board, counted by the loop (the connection is checked
+        alive first; the tick stream must show the estop too). How long the service took to
+        read the request is the benchmark's (bench_doors): on a loaded machine it grows with
+        the load, while this count does not."""
         with self._lock:
             assert self._ask(HEALTH) == 200
             sent = self.loop.ticks
             self.operator.sendall(ESTOP)
-            first = wait_for(lambda: next(
-                (t for t, mode, _ in list(self.samples) if mode == "estop" and t >= sent), None))
             assert _response(self.operator)[0] == 202
-        return first - sent
+            written, applied = wait_for(self.loop.estop_ticks)
+            assert written >= sent
+            wait_for(lambda: any(mode == "estop" and t >= applied
+                                 for t, mode, _ in list(self.samples)))  # fmt: skip
+        return applied - written
 
     def faults(self) -> set[str]:
         return {f for _, _, faults in list(self.samples) for f in faults}

@@ -95,7 +95,6 @@ def test_the_reported_pose_is_on_the_satellite_within_0_02_deg_rms(tmp_path) -> 
 
 def _track_and_compare(console: RunningConsole, site: Observer) -> None:
     loop = console.app.state.console.control_loop
-    board = loop.board
     unix_minus_loop_s = console.clock() - loop.now_s()
     with console.client() as http:
         reply = http.post("/track", json={"tle": TLE, "hours": 1, "observer": {
@@ -109,7 +108,10 @@ def _track_and_compare(console: RunningConsole, site: Observer) -> None:
         rows, overruns, clean = [], None, 0
         for _ in range(MAX_SAMPLES):
             state = http.get("/state").json()
-            t1, t2 = board._drive.true_rail_deg()
+            # the simulated board's true rail angles, from the tick stream (the board runs in
+            # the motion process); this tick's sample is within a tick of the state's
+            sample = loop.latest
+            t1, t2 = sample.true_theta1_deg, sample.true_theta2_deg
             on_time = state["loop"]["overruns"] == overruns
             overruns = state["loop"]["overruns"]
             running = (state["mode"] == "trajectory"
@@ -117,9 +119,9 @@ def _track_and_compare(console: RunningConsole, site: Observer) -> None:
             if not running and rows:
                 break  # LOS, or the job ended
             if running and on_time:
-                rows.append((state["t_s"] + unix_minus_loop_s, state["pitch_deg"],
-                             state["azimuth_deg"], t1, t2, state["trajectory"]["elapsed_s"]))
-                clean += state["trajectory"]["elapsed_s"] > 4.0
+                rows.append((sample.t_s + unix_minus_loop_s, sample.pitch_deg,
+                             sample.azimuth_deg, t1, t2, sample.trajectory_elapsed_s))
+                clean += sample.trajectory_elapsed_s > 4.0
                 if clean >= CLEAN_SAMPLES:
                     break
             time.sleep(0.1)
