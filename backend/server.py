@@ -12,6 +12,7 @@ benchmarks/bench_service.py for the measured period error.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import gc
 import logging
 import os
@@ -68,6 +69,34 @@ def raise_priority(nice: int = SERVICE_NICE) -> str:
     return got
 
 
+def _normal_priority() -> None:
+    """Worker threads of a real-time event loop (pass prediction, lookup tables, exports) run
+    at normal priority: they must never compete with the loop's own thread."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass
+
+
+def realtime_event_loop_thread(priority: int) -> str:
+    """Put the calling thread (the service's event loop) at ``SCHED_FIFO`` ``priority`` (only
+    this thread: Linux schedules threads, and threads created afterwards by the loop's default
+    executor are set back to normal priority); say what was obtained."""
+    loop = asyncio.get_running_loop()
+    loop.set_default_executor(
+        concurrent.futures.ThreadPoolExecutor(thread_name_prefix="service-worker",
+                                              initializer=_normal_priority))  # fmt: skip
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        got = f"normal (SCHED_FIFO {priority} refused: {exc.strerror or exc})"
+    else:
+        got = f"SCHED_FIFO priority {priority}"
+    log.info("service event loop scheduling: %s", got,
+             extra=event("service_scheduling", scheduling=got))  # fmt: skip
+    return got
+
+
 def new_event_loop() -> asyncio.AbstractEventLoop:
     """An asyncio loop with microsecond timer resolution and no descriptor limit (see the
     module docstring); also shortens the GIL switch interval (:data:`GIL_SWITCH_INTERVAL_S`)
@@ -95,6 +124,9 @@ class ConsoleServer(uvicorn.Server):
         # collection during a tick walks only what was allocated since.
         gc.collect()
         gc.freeze()
+        priority = self.config.app.state.settings.service_realtime_priority
+        if priority > 0:
+            realtime_event_loop_thread(priority)
         if self.servers and self.servers[0].sockets:
             host, port = self.servers[0].sockets[0].getsockname()[:2]
             self.base_url = f"http://{host}:{port}"

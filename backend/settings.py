@@ -144,6 +144,12 @@ class Settings(BaseModel):
         description="SCHED_FIFO priority the motion process asks for (0: none; where refused "
         "it takes nice -10 and says so in the log and /health)",
     )
+    service_realtime_priority: int = Field(
+        0, ge=0, le=98,
+        description="SCHED_FIFO priority of the service's event loop thread once it runs (0: "
+        "none; below motion_realtime_priority): the estop's way through HTTP then waits for "
+        "no other process on a loaded machine; its worker threads stay at normal priority",
+    )
     sim_start_pitch_deg: float = Field(
         45.0, description="simulated board: pitch the pedestal rests at when the service starts"
     )

@@ -217,19 +217,21 @@ def _window(api: str, http: httpx.Client, attack) -> dict[str, Any]:
     return {"loop": state["loop"], "faults": state["faults"], "probes": probes}
 
 
-BOARDS = [b for b in os.environ.get("BENCH_DOORS_BOARDS", "sim,sim-no-rt,serial").split(",")
-          if b]  # fmt: skip
+BOARDS = [b for b in os.environ.get("BENCH_DOORS_BOARDS",
+                                    "sim,sim-rt-service,sim-no-rt,serial").split(",") if b]
 """Which services to measure: ``sim`` (the simulated board, the motion process at its default
-SCHED_FIFO priority), ``sim-no-rt`` (the same without real-time scheduling: the figure the
-README gives for a system that refuses it) and ``serial`` (the serial board through the board
-emulator on a pty, 115200 baud)."""
+SCHED_FIFO priority), ``sim-rt-service`` (the same with the service's event loop thread at
+SCHED_FIFO 10 too: ``service_realtime_priority``), ``sim-no-rt`` (no real-time scheduling at
+all: the figure for a system that refuses it) and ``serial`` (the serial board through the
+board emulator on a pty, 115200 baud)."""
 
 
 @contextmanager
 def _board(kind: str):
     """(flags, environment) of ``pedestal serve`` for one kind of board (see BOARDS)."""
     if kind != "serial":
-        env = {"PEDESTAL_MOTION_REALTIME_PRIORITY": "0"} if kind == "sim-no-rt" else {}
+        env = {"sim-no-rt": {"PEDESTAL_MOTION_REALTIME_PRIORITY": "0"},
+               "sim-rt-service": {"PEDESTAL_SERVICE_REALTIME_PRIORITY": "10"}}.get(kind, {})
         yield ["--board", "sim"], env
         return
     from tests.backend.serial_fixtures import Emulator

@@ -25,8 +25,9 @@ services:
       - "8080:8080"
     volumes:
       - pedestal-data:/data
-    # the service raises its priority (nice -10) when allowed; `chrt -f 20` (SCHED_FIFO, see
-    # the README's timing section) needs the real-time limit as well
+    # the service raises its priority (nice -10) when allowed; its motion process (the control
+    # loop) asks for SCHED_FIFO priority 20 (PEDESTAL_MOTION_REALTIME_PRIORITY), which needs
+    # the real-time limit as well
     cap_add:
       - SYS_NICE
     ulimits:

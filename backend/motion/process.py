@@ -1,9 +1,9 @@
 """The motion process: the control loop, the board and the modes, and nothing else.
 
 Started by the service (:class:`backend.motion.client.MotionClient`) as
-``python -m backend.motion CHANNEL_FD SHARED_FD PRIORITY``. It asks for real-time scheduling
-first (:func:`backend.motion.scheduling.request_realtime`), reads its
-:class:`~backend.motion.messages.MotionConfig` from the channel, builds the board and the
+``python -m backend.motion CHANNEL_FD SHARED_FD PRIORITY``. It reads its
+:class:`~backend.motion.messages.MotionConfig` from the channel, asks for real-time
+scheduling (:func:`backend.motion.scheduling.request_realtime`), builds the board and the
 :class:`~backend.control_loop.ControlLoop`, and runs it on absolute deadlines on an event
 loop that holds nothing else: no HTTP, no JSON, no viser, no disk writes (logs go to stderr
 through a queue). Between ticks it applies the service's commands; every tick it sends the
@@ -49,6 +49,7 @@ from backend.motion.messages import (
     Tick,
     TrajectoryEnd,
 )
+from backend.motion.scheduling import request_realtime
 from backend.timer_selector import PreciseEpollSelector
 from pedestal_core.modes import MOVING, Mode
 
@@ -330,9 +331,9 @@ def _read_config(channel: Channel) -> MotionConfig:
     raise SystemExit("motion process: no configuration from the service")
 
 
-def main(args: list[str], *, scheduling: str) -> int:
+def main(args: list[str], *, priority: int) -> int:
     """Run the motion process on the inherited channel and shared block (``args``: their
-    descriptors); ``scheduling``: what :func:`request_realtime` obtained."""
+    descriptors) at ``SCHED_FIFO`` ``priority`` where allowed (0: a raised nice level)."""
     channel = Channel(socket.socket(fileno=int(args[0])))
     shared = SharedBlock(int(args[1]))
     config = _read_config(channel)
@@ -340,6 +341,8 @@ def main(args: list[str], *, scheduling: str) -> int:
     root = logging.getLogger()
     handler = ChannelLogHandler(fallback=root.handlers[0])
     root.handlers[:] = [handler]
+    # the logger's thread (started above) stays at normal priority: it writes to stderr
+    scheduling = request_realtime(priority)
     sys.setswitchinterval(0.0005)
     # Ctrl-C in a terminal reaches the whole process group: the service answers it (and
     # sends shutdown); SIGTERM is a graceful stop (motors off)

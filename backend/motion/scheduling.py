@@ -19,9 +19,14 @@ def request_realtime(priority: int) -> str:
             return f"SCHED_FIFO priority {priority}"
         except OSError as exc:
             refused = f" (SCHED_FIFO refused: {exc.strerror or exc})"
+    return f"nice {raise_nice()}{refused}"
+
+
+def raise_nice(nice: int = NICE_FALLBACK) -> int:
+    """Lower this process's nice level to ``nice`` where allowed; the level it now has."""
     try:
-        if os.getpriority(os.PRIO_PROCESS, 0) > NICE_FALLBACK:
-            os.setpriority(os.PRIO_PROCESS, 0, NICE_FALLBACK)
+        if os.getpriority(os.PRIO_PROCESS, 0) > nice:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
     except OSError:
         pass
-    return f"nice {os.getpriority(os.PRIO_PROCESS, 0)}{refused}"
+    return os.getpriority(os.PRIO_PROCESS, 0)

@@ -13,20 +13,23 @@ from pathlib import Path
 import serial
 
 from backend.boards.protocol import Frame, FrameDecoder, Malformed, Message, encode_frame
+from backend.motion.scheduling import raise_nice
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 EMULATOR_PRIORITY = 30
-"""The emulator stands in for a microcontroller, whose timing no host load disturbs: it runs
-at ``SCHED_FIFO`` (above the motion process's 20) where the system allows, else at nice -10."""
+"""The emulator stands in for a microcontroller, whose timing no host load disturbs: once it
+is ready (its imports done at nice -10) all its threads run at ``SCHED_FIFO`` (above the
+motion process's 20) where the system allows."""
 
 
-def _hardware_like_priority() -> None:
-    """In the emulator's process before it starts (its threads inherit it)."""
-    from backend.motion.scheduling import request_realtime
-
-    request_realtime(EMULATOR_PRIORITY)
+def _hardware_like_priority(pid: int) -> None:
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(EMULATOR_PRIORITY))
+        except OSError:
+            return  # not allowed here: the nice level it has
 
 
 class Emulator:
@@ -39,12 +42,13 @@ class Emulator:
         self.link = link
         self.proc = subprocess.Popen(
             cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            preexec_fn=_hardware_like_priority,
+            preexec_fn=raise_nice,
         )
         line = self.proc.stdout.readline()  # the plant is ready once the path is printed
         if not line:
             raise RuntimeError(f"emulator did not start: {self.proc.stderr.read()}")
         self.device = line.strip()
+        _hardware_like_priority(self.proc.pid)
         self._stderr: str | None = None
 
     @property
