@@ -221,7 +221,7 @@ class MotionClient:
 
     # ---- commands ----------------------------------------------------------------------
 
-    async def _call(self, name: str, *args: Any) -> None:
+    async def _call(self, name: str, *args: Any) -> Mode:
         channel = self._channel
         if channel is None or not self._running:
             raise MotionUnavailable(f"{name} refused: the motion process is not running "
@@ -250,17 +250,18 @@ class MotionClient:
             self._replies.pop(request_id, None)
         if reply.error is not None:
             raise MotionRefused(reply.error)
+        return reply.status.mode
 
-    async def goto(self, pitch_deg: float, azimuth_deg: float, rate_deg_s: float) -> None:
-        await self._call("goto", pitch_deg, azimuth_deg, rate_deg_s)
+    async def goto(self, pitch_deg: float, azimuth_deg: float, rate_deg_s: float) -> Mode:
+        return await self._call("goto", pitch_deg, azimuth_deg, rate_deg_s)
 
-    async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float) -> None:
-        await self._call("jog", pitch_rate_deg_s, azimuth_rate_deg_s)
+    async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float) -> Mode:
+        return await self._call("jog", pitch_rate_deg_s, azimuth_rate_deg_s)
 
-    async def stop(self) -> None:
-        await self._call("stop")
+    async def stop(self) -> Mode:
+        return await self._call("stop")
 
-    async def estop(self) -> None:
+    async def estop(self) -> Mode:
         """The shared counter first (see the module docstring), then the command's reply; an
         estop with no motion process running is accepted (its motors are off)."""
         shared = self._shared
@@ -268,10 +269,11 @@ class MotionClient:
             shared.put(SharedBlock.ESTOP_WRITTEN_TICK, shared.get(SharedBlock.TICKS))
             shared.put(SharedBlock.ESTOP_SEQ, shared.get(SharedBlock.ESTOP_SEQ) + 1)
         try:
-            await self._call("estop")
+            return await self._call("estop")
         except MotionUnavailable:
             if self._running:
                 raise
+            return self.mode
 
     def estop_ticks(self) -> tuple[int, int] | None:
         """(tick count when the service wrote the last estop, tick that sent it to the board)
@@ -282,26 +284,27 @@ class MotionClient:
             return None
         return shared.get(SharedBlock.ESTOP_WRITTEN_TICK), shared.get(SharedBlock.ESTOP_TICK)
 
-    async def reset(self) -> None:
-        if self._running:
-            await self._call("reset")
+    async def reset(self) -> Mode:
+        mode = await self._call("reset") if self._running else self.mode
         self._notes.clear()
+        return mode
 
-    async def recover(self) -> None:
-        await self._call("recover")
+    async def recover(self) -> Mode:
+        return await self._call("recover")
 
-    async def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> None:
-        await self._call("zero_encoders", theta1_deg, theta2_deg)
+    async def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> Mode:
+        return await self._call("zero_encoders", theta1_deg, theta2_deg)
 
-    async def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
-        await self._call("start_trajectory", trajectory, trajectory_id)
+    async def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> Mode:
+        return await self._call("start_trajectory", trajectory, trajectory_id)
 
-    async def set_controller(self, controller: DualLoopController) -> None:
-        await self._call("set_controller", controller)
+    async def set_controller(self, controller: DualLoopController) -> Mode:
+        mode = await self._call("set_controller", controller)
         self._controller = controller
+        return mode
 
-    async def reset_stats(self) -> None:
-        await self._call("reset_stats")
+    async def reset_stats(self) -> Mode:
+        return await self._call("reset_stats")
 
     # ---- lifecycle ---------------------------------------------------------------------
 
@@ -494,6 +497,8 @@ class MotionClient:
         log.error("%s", reason, extra=event("motion_died", pid=proc.pid, how=how))
         self._notes.append(reason)
         self._mode_override = Mode.FAULT
+        self.board.link = LinkStatus(board=self.board.link.board, connected=False,
+                                     last_error=f"motion process died ({how})")  # fmt: skip
         for future in self._replies.values():
             if not future.done():
                 future.set_exception(MotionUnavailable(reason))

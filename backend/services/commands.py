@@ -3,7 +3,8 @@
 REST routes, the WebSocket, rotctld and the viser panel call these methods and nothing else
 touches the control loop. Each method checks its values (``CommandInvalid`` -> 422 naming the
 field, the value and the limit) and the mode (``CommandRejected`` -> 409 saying why), then
-hands the command to the loop, which applies it on its next tick.
+hands the command to the loop (in the motion process), which applies it between two ticks;
+each returns the mode right after it was applied (what the routes answer).
 
 Threading: the coroutines must run on the service's event loop (the control loop's thread);
 from another thread (viser's callbacks) use ``asyncio.run_coroutine_threadsafe(svc.goto(...),
@@ -45,6 +46,7 @@ from backend.services.state import StatePublic
 from backend.services.telemetry import TelemetryHub
 from backend.services.trajectories import InvalidTrajectory, TrajectoryInfo, TrajectoryStore
 from pedestal_core.kinematics import inverse
+from pedestal_core.modes import Mode
 
 log = logging.getLogger(__name__)
 
@@ -138,10 +140,11 @@ class CommandService:
         loop.on_trajectory_end = self.trajectories.mark
 
     @staticmethod
-    async def _send(command: Coroutine[Any, Any, None]) -> None:
-        """Await a command in the motion process; its refusals as :class:`CommandRejected`."""
+    async def _send(command: Coroutine[Any, Any, Mode]) -> Mode:
+        """Await a command in the motion process: the mode right after it was applied; its
+        refusals as :class:`CommandRejected`."""
         try:
-            await command
+            return await command
         except MotionRefused as exc:
             raise CommandRejected(str(exc)) from exc
         except MotionUnavailable as exc:
@@ -190,7 +193,7 @@ class CommandService:
         max_rate_deg_s: float | None = None,
         *,
         source: str,
-    ) -> None:
+    ) -> Mode:
         """Move to (pitch, azimuth); preempts any motion (see the module table)."""
         pitch, azimuth = self._within_envelope(pitch_deg, azimuth_deg)
         rate = self.goto_rate_deg_s
@@ -204,10 +207,11 @@ class CommandService:
                 )
         self._refuse_in("goto", "estop", "fault", "recover")
         self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)
-        await self._send(self._loop.goto(pitch, azimuth, rate))
+        mode = await self._send(self._loop.goto(pitch, azimuth, rate))
         self._snapshots.invalidate()
+        return mode
 
-    async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float, *, source: str) -> None:
+    async def jog(self, pitch_rate_deg_s: float, azimuth_rate_deg_s: float, *, source: str) -> Mode:
         """Move at these attitude rates until refreshed no more (dead-man, 0.5 s default)."""
         limit = self.max_rate_deg_s
         pr = _within("pitch_rate_deg_s", pitch_rate_deg_s, -limit, limit, "deg/s")
@@ -215,22 +219,25 @@ class CommandService:
         self._refuse_in("jog", "estop", "fault", "trajectory", "recover")
         if self._loop.mode != "jog":
             self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
-        await self._send(self._loop.jog(pr, ar))
+        mode = await self._send(self._loop.jog(pr, ar))
         self._snapshots.invalidate()
+        return mode
 
-    async def stop(self, *, source: str) -> None:
+    async def stop(self, *, source: str) -> Mode:
         """Decelerate within limits, then hold."""
         self._log("stop", source)
-        await self._send(self._loop.stop())
+        mode = await self._send(self._loop.stop())
         self._snapshots.invalidate()
+        return mode
 
-    async def estop(self, *, source: str) -> None:
+    async def estop(self, *, source: str) -> Mode:
         """Motors cut on the next tick; latched until :meth:`reset`."""
         self._log("estop", source)
-        await self._send(self._loop.estop())
+        mode = await self._send(self._loop.estop())
         self._snapshots.invalidate()
+        return mode
 
-    async def reset(self, *, source: str) -> None:
+    async def reset(self, *, source: str) -> Mode:
         """Clear a latched estop or fault; motors stay off (idle). Only the operator's doors
         (:data:`OPERATOR_SOURCES`: REST and the dashboard, authenticated when a token is set)
         may: never rotctld or viser, which have no authentication."""
@@ -240,10 +247,11 @@ class CommandService:
                 "act; POST /api/v1/reset"
             )
         self._log("reset", source)
-        await self._send(self._loop.reset())
+        mode = await self._send(self._loop.reset())
         self._snapshots.invalidate()
+        return mode
 
-    async def recover(self, *, source: str) -> None:
+    async def recover(self, *, source: str) -> Mode:
         """After an envelope fault (the pose beyond the envelope margin, nothing else): clear
         it and move slowly back inside (mode ``recover``, then ``hold``); nothing but stop and
         estop is taken until then. The operator's act, like :meth:`reset`."""
@@ -256,10 +264,11 @@ class CommandService:
                 f"faults: {faults}); POST /api/v1/reset for the others"
             )
         self._log("recover", source, outside_deg=self._loop.outside_envelope_deg())
-        await self._send(self._loop.recover())
+        mode = await self._send(self._loop.recover())
         self._snapshots.invalidate()
+        return mode
 
-    async def zero(self, pitch_deg: float, azimuth_deg: float, *, source: str) -> None:
+    async def zero(self, pitch_deg: float, azimuth_deg: float, *, source: str) -> Mode:
         """Commissioning: the pedestal stands at this known pose; set the board's encoder
         counters to the slider angles of that pose (inverse kinematics). Only with the motors
         off (mode idle: after start-up, or estop then reset)."""
@@ -273,8 +282,10 @@ class CommandService:
             raise CommandRejected("zero refused: this board cannot set its encoder counters")
         theta1, theta2 = inverse(math.radians(pitch), math.radians(azimuth), self._loop.geometry)
         self._log("zero", source, pitch_deg=pitch, azimuth_deg=azimuth)
-        await self._send(self._loop.zero_encoders(math.degrees(theta1), math.degrees(theta2)))
+        mode = await self._send(
+            self._loop.zero_encoders(math.degrees(theta1), math.degrees(theta2)))
         self._snapshots.invalidate()
+        return mode
 
     async def create_trajectory(self, spec: dict[str, Any]) -> TrajectoryInfo:
         """Build and check a trajectory (in a worker thread); 422 names time, axis, value and
@@ -284,16 +295,17 @@ class CommandService:
         except InvalidTrajectory as exc:
             raise CommandInvalid(exc.field, exc.value, "", message=exc.message) from exc
 
-    async def start_trajectory(self, trajectory_id: str, *, source: str) -> None:
+    async def start_trajectory(self, trajectory_id: str, *, source: str) -> Mode:
         """Run a stored trajectory: approach its first pose, then follow its clock."""
         item = self.trajectories.get(trajectory_id)
         if item is None:
             raise TrajectoryNotFound(trajectory_id)
         self._refuse_in("start_trajectory", "estop", "fault", "trajectory", "recover")
         self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
-        await self._send(self._loop.start_trajectory(item.trajectory, trajectory_id))
+        mode = await self._send(self._loop.start_trajectory(item.trajectory, trajectory_id))
         self.trajectories.mark(trajectory_id, "approach", 0.0)
         self._snapshots.invalidate()
+        return mode
 
     def trajectory_info(self, trajectory_id: str) -> TrajectoryInfo:
         """A stored trajectory with its live progress when it is the one running."""
@@ -311,7 +323,7 @@ class CommandService:
 
     async def set_controller(
         self, config: ControllerConfig, *, source: str, preset: str | None = None
-    ) -> None:
+    ) -> Mode:
         """Replace the outer loop; refused while moving (a gain change mid-motion bumps)."""
         self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
         async with self._controller_lock:
@@ -325,14 +337,16 @@ class CommandService:
             self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
             self._controller.adopt(controller, preset)
             self._log("set_controller", source, mode=config.mode, preset=preset)
-            await self._send(self._loop.set_controller(controller))
+            mode = await self._send(self._loop.set_controller(controller))
             self._snapshots.invalidate()
+            return mode
 
-    async def reset_loop_stats(self, *, source: str) -> None:
+    async def reset_loop_stats(self, *, source: str) -> Mode:
         """Restart the period statistics and the overrun count (nothing moves)."""
         self._log("reset_loop_stats", source)
-        await self._send(self._loop.reset_stats())
+        mode = await self._send(self._loop.reset_stats())
         self._snapshots.invalidate()
+        return mode
 
     def state(self) -> StatePublic:
         """The latest snapshot (built at most once per tick), no waiting."""

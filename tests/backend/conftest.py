@@ -33,7 +33,8 @@ TEST_DEFAULTS: dict[str, Any] = {
     "viser_port": 0,
     # the motion process's watchdog on a hung service (2 s by default) has its own tests
     # (test_motion_process.py, on real processes); elsewhere a loaded machine must not trip it
-    "motion_service_timeout_s": 10.0,
+    # (the 1,100-connection attack once held a test server's event loop 10 s at load 25)
+    "motion_service_timeout_s": 30.0,
 }
 """Settings every test server starts with (add a line to switch a component off in tests)."""
 

@@ -256,9 +256,12 @@ def test_sync_offset_is_applied_to_what_rotctld_reports_and_accepts(pedestal) ->
         assert el == pytest.approx(pitch + 0.5, abs=0.02)
         # a sky command goes to the mechanical pose minus the offset
         assert client.ask(b"P 31 50.5\n") == b"RPRT 0\n"
-        wait_for(lambda: _state(console)["goal"] is not None
-                 and abs(_state(console)["goal"]["azimuth_deg"] - 30.0) < 0.1
-                 and abs(_state(console)["goal"]["pitch_deg"] - 50.0) < 0.1)
+        # the goal (30, 50) while on the way, or the pose once there (one state per check)
+        wait_for(lambda: (s := _state(console))["goal"] is not None
+                 and abs(s["goal"]["azimuth_deg"] - 30.0) < 0.1
+                 and abs(s["goal"]["pitch_deg"] - 50.0) < 0.1
+                 or s["mode"] == "hold" and abs(s["azimuth_deg"] - 30.0) < 0.1
+                 and abs(s["pitch_deg"] - 50.0) < 0.1)  # fmt: skip
     finally:
         client.close()
 

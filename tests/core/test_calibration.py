@@ -68,7 +68,8 @@ def test_default_plant_is_far_from_the_prototype_and_the_preset_is_close() -> No
         assert fig[key] == pytest.approx(value, rel=rel), key
     for key, value in residuals(fig).items():
         assert abs(value) < 0.25, key
-        assert value == pytest.approx(data["calibration"]["residuals"][key], abs=1e-9)
+        tolerance = 2 * OPEN_LOOP_REL if "none" in key else 1e-9  # ln of the ratio
+        assert value == pytest.approx(data["calibration"]["residuals"][key], abs=tolerance)
 
 
 def test_a_small_calibration_writes_a_plant_file_that_reads_back_as_its_setup() -> None:

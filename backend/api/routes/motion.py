@@ -50,36 +50,36 @@ class JogRequest(StrictBody):
 @router.post("/goto", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def goto(body: GotoRequest, commands: CommandsDep) -> CommandAccepted:
     """Move to a pose; preempts a jog, a goto or a trajectory in progress."""
-    await commands.goto(body.pitch_deg, body.azimuth_deg, body.max_rate_deg_s, source="rest")
-    return CommandAccepted(command="goto", mode=commands.control_loop.mode)
+    mode = await commands.goto(body.pitch_deg, body.azimuth_deg, body.max_rate_deg_s, source="rest")
+    return CommandAccepted(command="goto", mode=mode)
 
 
 @router.post("/jog", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def jog(body: JogRequest, commands: CommandsDep) -> CommandAccepted:
     """Move at these rates; stops by itself unless repeated within the dead-man time (0.5 s)."""
-    await commands.jog(body.pitch_rate_deg_s, body.azimuth_rate_deg_s, source="rest")
-    return CommandAccepted(command="jog", mode=commands.control_loop.mode)
+    mode = await commands.jog(body.pitch_rate_deg_s, body.azimuth_rate_deg_s, source="rest")
+    return CommandAccepted(command="jog", mode=mode)
 
 
 @router.post("/stop", status_code=status.HTTP_202_ACCEPTED)
 async def stop(commands: CommandsDep) -> CommandAccepted:
     """Decelerate within the limits, then hold the pose."""
-    await commands.stop(source="rest")
-    return CommandAccepted(command="stop", mode=commands.control_loop.mode)
+    mode = await commands.stop(source="rest")
+    return CommandAccepted(command="stop", mode=mode)
 
 
 @router.post("/estop", status_code=status.HTTP_202_ACCEPTED)
 async def estop(commands: CommandsDep) -> CommandAccepted:
     """Cut the motors on the next tick; latched until POST /reset."""
-    await commands.estop(source="rest")
-    return CommandAccepted(command="estop", mode=commands.control_loop.mode)
+    mode = await commands.estop(source="rest")
+    return CommandAccepted(command="estop", mode=mode)
 
 
 @router.post("/reset", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def reset(commands: CommandsDep) -> CommandAccepted:
     """Clear a latched estop or fault; the motors stay off (idle)."""
-    await commands.reset(source="rest")
-    return CommandAccepted(command="reset", mode=commands.control_loop.mode)
+    mode = await commands.reset(source="rest")
+    return CommandAccepted(command="reset", mode=mode)
 
 
 @router.post("/recover", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
@@ -87,13 +87,13 @@ async def recover(commands: CommandsDep) -> CommandAccepted:
     """After an envelope fault only: clear it and move slowly (2 deg/s) back to the nearest
     pose 0.5 deg inside the envelope, then hold; until then only stop and estop are taken.
     409 in any other mode or fault (docs/hardware.md)."""
-    await commands.recover(source="rest")
-    return CommandAccepted(command="recover", mode=commands.control_loop.mode)
+    mode = await commands.recover(source="rest")
+    return CommandAccepted(command="recover", mode=mode)
 
 
 @router.post("/board/zero", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))
 async def zero(body: ZeroRequest, commands: CommandsDep) -> CommandAccepted:
     """Commissioning: the pedestal stands at this known pose; the board's encoder counters are
     set to its slider angles on the next tick. 409 unless the motors are off (mode idle)."""
-    await commands.zero(body.pitch_deg, body.azimuth_deg, source="rest")
-    return CommandAccepted(command="zero", mode=commands.control_loop.mode)
+    mode = await commands.zero(body.pitch_deg, body.azimuth_deg, source="rest")
+    return CommandAccepted(command="zero", mode=mode)

@@ -123,7 +123,7 @@ async def read_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) ->
 async def start_trajectory(trajectory_id: TrajectoryId, commands: CommandsDep) -> CommandsAccepted:
     """Approach the first pose, then run; preempts a jog or goto; 409 in estop or fault."""
     try:
-        await commands.start_trajectory(trajectory_id, source="rest")
+        mode = await commands.start_trajectory(trajectory_id, source="rest")
     except TrajectoryNotFound:
         raise HTTPException(404, f"no trajectory {trajectory_id!r}") from None
-    return CommandsAccepted(command="start_trajectory", mode=commands.control_loop.mode)
+    return CommandsAccepted(command="start_trajectory", mode=mode)
