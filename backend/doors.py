@@ -10,7 +10,7 @@ client sends can crash the service or hold its event loop (and so the control lo
 * Request bodies: :class:`BodyLimit` answers 413 naming the limit when ``Content-Length``
   says too much (before reading anything), or as soon as a streamed (chunked) body passes
   the route's limit, and closes the connection.
-* rotctld (:mod:`backend.rotctld`) and the WebSocket (:class:`MessageRate`) use the
+* rotctld (:mod:`backend.sky.rotctld`) and the WebSocket (:class:`MessageRate`) use the
   constants here for their own clients.
 """
 

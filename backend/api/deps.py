@@ -47,7 +47,7 @@ ViewerDep = Annotated[Viewer | None, Depends(get_viewer)]
 
 
 async def get_sky(conn: HTTPConnection) -> Sky:
-    """Sync offset, satellite tracker and rotctld server (``backend/sky.py``)."""
+    """Sync offset, satellite tracker and rotctld server (``backend/sky/``)."""
     return conn.app.state.sky
 
 

@@ -126,7 +126,7 @@ def _band(b: tuple[float, float]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from backend.sim_report import EXP_FIGURES, SIM_FIGURES, plot_figures
+    from backend.cli.sim_report import EXP_FIGURES, SIM_FIGURES, plot_figures
 
     for flag, value in (
         ("--exp-duration", args.exp_duration),

@@ -64,7 +64,7 @@ def compare_section(
     args: argparse.Namespace, out: Path, inference: str
 ) -> tuple[str, dict[str, Any], list[str]]:
     """The report's Markdown, its numbers and the plots' file names."""
-    from backend.sim_report import plot_windows
+    from backend.cli.sim_report import plot_windows
 
     if not 1 <= args.seeds <= 32:
         raise CliError(f"argument --seeds: {args.seeds} must be within [1, 32]")

@@ -272,7 +272,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _write_outputs(result: SimResult, args: argparse.Namespace) -> None:
-    from backend.sim_report import plot_result, write_csv
+    from backend.cli.sim_report import plot_result, write_csv
 
     for flag, path, writer in (("--out", args.out, write_csv), ("--plot", args.plot, plot_result)):
         if path:

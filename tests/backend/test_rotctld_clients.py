@@ -106,7 +106,7 @@ def follow_a_pass(pedestal: tuple[str, RunningConsole, int], crossing: str, clie
     start = t_cross - BEFORE_S
 
     preposition(console.api, sky(start))
-    caplog.set_level(logging.INFO, logger="backend.rotctld")
+    caplog.set_level(logging.INFO, logger="backend.sky.rotctld")
     before = len(caplog.records)  # pre-positioning may have unwound too
     clock = ClockFrom(start)
     run = CLIENTS[client](port, sky, clock, BEFORE_S + AFTER_S)

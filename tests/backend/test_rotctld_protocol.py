@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from backend.rotctld_protocol import (
+from backend.sky.rotctld_protocol import (
     QUIT,
     ArgumentError,
     RigError,

@@ -338,7 +338,7 @@ def test_rotctl_at_the_seam_stays_put_for_the_same_direction(at_the_seam) -> Non
 def test_a_p_across_the_seam_unwinds_at_the_rate_limit_logged_shown_and_flagged(
         at_the_seam, caplog) -> None:
     console, port = at_the_seam
-    caplog.set_level(logging.INFO, logger="backend.rotctld")
+    caplog.set_level(logging.INFO, logger="backend.sky.rotctld")
     client = RawClient(port)
     try:
         _go_and_settle(console, client, 179.0, 30.0)

@@ -1,5 +1,5 @@
-"""The rotctld server's smoothing mode (backend/rotctld.py, off by default) and the seam rule
-(backend/services/pointing.py): properties of the pure parts, then a real console with
+"""The rotctld server's smoothing mode (backend/sky/rotctld.py, off by default) and the seam rule
+(backend/sky/pointing.py): properties of the pure parts, then a real console with
 ``rotctld_smoothing`` on, driven over a socket."""
 
 from __future__ import annotations
@@ -11,17 +11,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from backend.rotctld import (
+from backend.sky.pointing import SEAM_TOLERANCE_DEG, envelope_azimuth_deg, wrap_azimuth_deg
+from backend.sky.rotctld import (
     SMOOTH_AHEAD_MAX_DEG,
     PCommand,
     estimated_rate_deg_s,
     smoothed_reference,
 )
-from backend.services.pointing import SEAM_TOLERANCE_DEG, envelope_azimuth_deg, wrap_azimuth_deg
 from pedestal_core.geometry import Envelope
 from tests.backend.conftest import wait_for
 
-# --- smoothing mode: the reference between two P (backend/rotctld.py) -----------------------
+# --- smoothing mode: the reference between two P (backend/sky/rotctld.py) -------------------
 
 _angle = st.floats(-400.0, 400.0, allow_nan=False)
 _rate = st.floats(-30.0, 30.0, allow_nan=False)

@@ -1,4 +1,4 @@
-"""Satellite tracking and the pointing sync (thin: backend/services/tracking.py does it).
+"""Satellite tracking and the pointing sync (thin: backend/sky/tracking.py does it).
 
 * ``POST /track {tle, observer?, pass_index, hours, min_elevation_deg, start, from_unix_s?,
   accept_stale}``: the next passes (AOS, LOS, max elevation) and, with ``start`` (default),
@@ -28,8 +28,8 @@ from backend.api.deps import CommandsDep, SkyDep
 from backend.api.responses import responses
 from backend.services.commands import CommandInvalid
 from backend.services.fields import StrictBody, integer, number
-from backend.services.pointing import MAX_OFFSET_DEG
-from backend.services.tracking import pass_public
+from backend.sky.pointing import MAX_OFFSET_DEG
+from backend.sky.tracking import pass_public
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite
 
 router = APIRouter(tags=["tracking"])

@@ -1,6 +1,6 @@
 """rotctld server: Hamlib's rotator network protocol on TCP, so that Gpredict, the SatNOGS
 client and ``rotctl -m 2`` point the pedestal with no change (protocol in
-:mod:`backend.rotctld_protocol`).
+:mod:`backend.sky.rotctld_protocol`).
 
 * asyncio TCP server (default 127.0.0.1:4533), any number of clients at once; every command
   goes through the :class:`~backend.services.commands.CommandService` (source ``rotctld``),
@@ -13,7 +13,7 @@ client and ``rotctl -m 2`` point the pedestal with no change (protocol in
   recv); an unknown command gets ``RPRT -11``.
 * ``P`` answers at once (the move goes on in the loop); an azimuth of 0..360 is mapped onto the
   envelope (270 -> -90); a ``P`` identical to the goal in force changes nothing; positions are
-  sky coordinates: the sync offset (:mod:`backend.services.pointing`) is applied both ways.
+  sky coordinates: the sync offset (:mod:`backend.sky.pointing`) is applied both ways.
 * ``M dir speed`` jogs at ``speed`` % of the console's attitude rate limit and keeps the jog's
   dead-man refreshed until ``S``, ``P``, ``K``, ``R`` or the client that started it leaves.
 * ``R`` stops a motion (like ``S``); it never clears an estop or a fault (``RPRT -9``):
@@ -34,7 +34,16 @@ from dataclasses import dataclass
 
 from backend.doors import MAX_ROTCTLD_CLIENTS, ROTCTLD_IDLE_TIMEOUT_S, ROTCTLD_LINES_PER_TURN
 from backend.logs import event
-from backend.rotctld_protocol import (
+from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.services.state import UnwindPublic
+from backend.settings import is_loopback
+from backend.sky.pointing import (
+    PointingCalibration,
+    goto_duration_s,
+    unwind_deg,
+    wrap_azimuth_deg,
+)
+from backend.sky.rotctld_protocol import (
     QUIT,
     ArgumentError,
     Request,
@@ -49,15 +58,6 @@ from backend.rotctld_protocol import (
     parse_move,
     parse_number,
 )
-from backend.services.commands import CommandInvalid, CommandRejected, CommandService
-from backend.services.pointing import (
-    PointingCalibration,
-    goto_duration_s,
-    unwind_deg,
-    wrap_azimuth_deg,
-)
-from backend.services.state import UnwindPublic
-from backend.settings import is_loopback
 
 log = logging.getLogger(__name__)
 

@@ -25,7 +25,7 @@ from typing import Any, Literal
 import numpy as np
 
 from backend.services.commands import CommandInvalid, CommandService
-from backend.services.pointing import PointingCalibration
+from backend.sky.pointing import PointingCalibration
 from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle, predict_passes

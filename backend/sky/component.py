@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 from backend.api.security import rotctld_allowed
 from backend.console import Console
-from backend.rotctld import RotctldConfig, RotctldServer
-from backend.services.pointing import PointingCalibration
-from backend.services.tracking import TrackingService
+from backend.sky.pointing import PointingCalibration
+from backend.sky.rotctld import RotctldConfig, RotctldServer
+from backend.sky.tracking import TrackingService
 from pedestal_core.element_age import ElementAgeLimits
 from pedestal_core.orbits import Observer
 
