@@ -24,7 +24,7 @@ from types import SimpleNamespace
 
 from backend.boards.base import DISABLED, BoardCommand
 from backend.boards.protocol import MessageType, wire_bytes
-from backend.boards.serial_board import SerialBoard
+from backend.boards.serial import SerialBoard
 from backend.server import new_event_loop
 from benchmarks.timing import row
 
@@ -39,7 +39,7 @@ async def _run_at(
     """(keeps up, fresh, rtt p50 ms, rtt p99 ms, stale, late cycles) at ``rate_hz``."""
     await _settle(board)
     before = dict(board.link.details)
-    board._rtts.clear()
+    board.session.rtts.clear()
     loop = asyncio.get_running_loop()
     period = 1.0 / rate_hz
     n = int(SECONDS_PER_RATE * rate_hz)

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 BOARDS: dict[str, str] = {
     "sim": "backend.boards.sim_board:SimulatedBoard",
-    "serial": "backend.boards.serial_board:SerialBoard",
+    "serial": "backend.boards.serial:SerialBoard",
 }
 
 __all__ = [

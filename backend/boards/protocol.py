@@ -10,7 +10,7 @@ payload length; a frame whose length does not match its type is refused, never d
 No query can be parsed as a motion command: type codes of the three classes (read-only,
 stopping/book-keeping, motion) differ in at least 4 bits, lengths are checked per type, the
 board only obeys speed references while enabled, and enabling is a separate message. This
-module is pure (no I/O, no clock); :mod:`backend.boards.serial_board` and the tests use it.
+module is pure (no I/O, no clock); :mod:`backend.boards.serial` and the tests use it.
 The codes and the payload lengths are the reference firmware's (``firmware/core/wire.py``),
 so host and board share one table.
 """

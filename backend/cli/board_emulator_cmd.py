@@ -19,7 +19,6 @@ import argparse
 import math
 import signal
 import sys
-import time
 from pathlib import Path
 
 from backend.cli import CliError
@@ -104,10 +103,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _make_board(args: argparse.Namespace):  # -> FirmwareHost (import kept lazy)
-    from backend.emulator.host_hal import FirmwareHost
-    from pedestal_core.drive import SpeedLoopDrive
+    from backend.emulator.host_hal import firmware_host_at
     from pedestal_core.geometry import TABLE_IV, GeometryError, load_geometry
-    from pedestal_core.kinematics import KinematicsError, inverse
+    from pedestal_core.kinematics import KinematicsError
 
     geometry = TABLE_IV
     if args.geometry:
@@ -116,14 +114,9 @@ def _make_board(args: argparse.Namespace):  # -> FirmwareHost (import kept lazy)
         except (OSError, GeometryError) as exc:
             raise CliError(f"argument --geometry {args.geometry}: {exc}") from exc
     try:
-        theta1, theta2 = inverse(
-            math.radians(args.start_pitch), math.radians(args.start_azimuth), geometry
-        )
+        return firmware_host_at(
+            geometry, pitch_deg=args.start_pitch, azimuth_deg=args.start_azimuth,
+            seed=args.seed, watchdog_ms=round(args.watchdog_ms),
+        )  # fmt: skip
     except KinematicsError as exc:
         raise CliError(f"argument --start-pitch/--start-azimuth: {exc}") from exc
-    drive = SpeedLoopDrive(geometry=geometry, seed=args.seed)
-    start_deg = (math.degrees(theta1), math.degrees(theta2))
-    watchdog_ms = round(args.watchdog_ms)
-    FirmwareHost(drive, start_deg=start_deg).run_ticks(1)  # compile the plant before serving
-    return FirmwareHost(drive, start_deg=start_deg, watchdog_ms=watchdog_ms,
-                        now_s=time.monotonic())  # fmt: skip

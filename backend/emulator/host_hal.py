@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 import struct
+import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -26,6 +28,8 @@ from firmware.core.config import BoardConfig, prototype_feedforward_v_per_deg_s
 from firmware.core.speed import DUTY_MAX
 from firmware.core.wire import CAP_CURRENT, CAP_ZERO
 from pedestal_core.drive import DEFAULT_GAINS, SpeedLoopDrive
+from pedestal_core.geometry import Geometry
+from pedestal_core.kinematics import inverse
 from pedestal_core.plant import N_STATE, S_I, measured_rail_rad, plant_reset, plant_step
 
 STALL_TICKS = 50
@@ -175,3 +179,22 @@ class FirmwareHost:
         self.board.receive(data)
         sent, self.hal.sent = self.hal.sent, []
         return sent
+
+
+def firmware_host_at(
+    geometry: Geometry,
+    *,
+    pitch_deg: float,
+    azimuth_deg: float,
+    seed: int = 0,
+    watchdog_ms: int = 200,
+    clock: Callable[[], float] = time.monotonic,
+) -> FirmwareHost:
+    """The board at rest at this pose (zeroed), its plant compiled, its real time starting
+    at ``clock()``; raises :class:`~pedestal_core.kinematics.KinematicsError` for a pose the
+    mechanism cannot reach."""
+    theta1, theta2 = inverse(math.radians(pitch_deg), math.radians(azimuth_deg), geometry)
+    drive = SpeedLoopDrive(geometry=geometry, seed=seed)
+    start_deg = (math.degrees(theta1), math.degrees(theta2))
+    FirmwareHost(drive, start_deg=start_deg).run_ticks(1)  # compile the plant before serving
+    return FirmwareHost(drive, start_deg=start_deg, watchdog_ms=watchdog_ms, now_s=clock())

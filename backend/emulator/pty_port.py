@@ -13,6 +13,7 @@ reconnecting to PATH finds the new device after an emulator restart) and removes
 from __future__ import annotations
 
 import os
+import select
 import tty
 from pathlib import Path
 
@@ -31,6 +32,11 @@ class PtyPort:
             tmp.unlink(missing_ok=True)
             tmp.symlink_to(self.device_path)
             os.replace(tmp, link)
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the console's bytes; True when some are there."""
+        readable, _, _ = select.select([self.master_fd], [], [], timeout_s)
+        return bool(readable)
 
     def read(self) -> bytes:
         """Whatever the console has written (b"" if nothing)."""

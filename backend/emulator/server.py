@@ -2,7 +2,9 @@
 own frame decoder, state machine and replies) -> fault injection -> line timing -> pty bytes
 out, with the firmware's speed-loop interrupt and the plant run in real time in between.
 
-Single-threaded, ``select`` on the pty master with a timeout no longer than ``POLL_S`` so the
+Single-threaded, waiting on the board's end of the line (the pty master, or an in-process
+:func:`~backend.boards.serial.loopback.null_modem` end) with a timeout no longer than
+``POLL_S`` so the
 speed loops and the plant keep up with the clock (one interrupt per millisecond, caught up
 after each wait) and the firmware's watchdog trips on time even when nothing arrives.
 Events are written to ``log`` (stderr) as one line each.
@@ -10,18 +12,28 @@ Events are written to ``log`` (stderr) as one line each.
 
 from __future__ import annotations
 
-import select
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Protocol, TextIO
 
+from backend.boards.serial.loopback import LineClosed
 from backend.emulator.host_hal import FirmwareHost
 from backend.emulator.line import FaultConfig, Manipulator, Wire
-from backend.emulator.pty_port import PtyPort
 
 POLL_S = 0.002
 """Longest sleep between catching the speed loops and the plant up with the clock."""
+
+
+class BoardEnd(Protocol):
+    """The board's end of the line: :class:`~backend.emulator.pty_port.PtyPort` or a
+    :class:`~backend.boards.serial.loopback.LoopbackPort`."""
+
+    def wait_readable(self, timeout_s: float) -> bool: ...
+
+    def read(self) -> bytes: ...
+
+    def write(self, data: bytes) -> object: ...
 
 
 @dataclass
@@ -31,12 +43,13 @@ class ServerStats:
 
 
 class EmulatorServer:
-    """Serves one :class:`FirmwareHost` on one :class:`PtyPort` until closed or told to stop."""
+    """Serves one :class:`FirmwareHost` on one line until closed or told to stop (or, on an
+    in-process line, until the host hangs up)."""
 
     def __init__(
         self,
         board: FirmwareHost,
-        port: PtyPort,
+        port: BoardEnd,
         *,
         baud: int,
         faults: FaultConfig,
@@ -71,6 +84,13 @@ class EmulatorServer:
 
     def run(self) -> str:
         """Serve until stopped or ``close_after_s``; returns why it ended."""
+        try:
+            return self._serve()
+        except LineClosed:
+            self._say("the host hung up the line")
+            return "hung up"
+
+    def _serve(self) -> str:
         start = self.clock()
         f = self.faults
         loops = self.board.board.loops
@@ -89,7 +109,7 @@ class EmulatorServer:
             for due in (self.inbound.next_due_s(), self.outbound.next_due_s()):
                 if due is not None:
                     timeout = min(timeout, max(0.0, due - now))
-            readable, _, _ = select.select([self.port.master_fd], [], [], timeout)
+            readable = self.port.wait_readable(timeout)
             now = self.clock()
             trips = (loops.watchdog_trips, loops.estop_trips)
             self.board.advance_to(now)

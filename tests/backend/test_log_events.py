@@ -9,7 +9,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from backend.boards.base import DISABLED, BoardCommand, BoardLinkError
-from backend.boards.serial_board import SerialBoard
+from backend.boards.serial import SerialBoard
 from pedestal_core.geometry import TABLE_IV
 from tests.backend.conftest import wait_for
 from tests.backend.serial_fixtures import Emulator

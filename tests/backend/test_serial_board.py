@@ -1,5 +1,10 @@
-"""SerialBoard against the board emulator over a real pty: connect, drive, faults, loss and
-reconnection, and the rule that motion resumes only after a motors-off cycle (the reset)."""
+"""SerialBoard against the board emulator: connect, drive, faults, loss and reconnection, and
+the rule that motion resumes only after a motors-off cycle (the reset).
+
+Most tests run the emulator in this process on an in-process line
+(:class:`backend.emulator.loopback.LoopbackEmulator`: the same server, firmware core and
+fault injector, no pty); a few go end to end over a real pty to ``pedestal board-emulator``
+in a subprocess (opening a device path, a killed board and the reconnection)."""
 
 from __future__ import annotations
 
@@ -11,7 +16,9 @@ from types import SimpleNamespace
 import pytest
 
 from backend.boards.base import DISABLED, BoardCommand, BoardFeedback, BoardLinkError
-from backend.boards.serial_board import SerialBoard
+from backend.boards.serial import SerialBoard
+from backend.emulator.line import FaultConfig
+from backend.emulator.loopback import LoopbackEmulator
 from pedestal_core.geometry import TABLE_IV
 from pedestal_core.kinematics import inverse
 from tests.backend.serial_fixtures import Emulator
@@ -22,6 +29,11 @@ RATE_HZ = 200.0
 def _board(path: str, **kw: object) -> SerialBoard:
     settings = SimpleNamespace(serial_port=path, serial_baud=115200)
     return SerialBoard(settings, TABLE_IV, **kw)  # type: ignore[arg-type]
+
+
+def _loopback_board(emulator: LoopbackEmulator, **kw: object) -> SerialBoard:
+    settings = SimpleNamespace(serial_port="loopback", serial_baud=115200)
+    return SerialBoard(settings, TABLE_IV, opener=emulator.opener, **kw)  # type: ignore[arg-type]
 
 
 async def _cycles(board: SerialBoard, command: BoardCommand, n: int) -> BoardFeedback:
@@ -52,6 +64,12 @@ def emulator(tmp_path: Path):
     emu.terminate()
 
 
+@pytest.fixture
+def loopback():
+    with LoopbackEmulator() as emu:
+        yield emu
+
+
 def test_open_reads_the_start_pose_the_emulator_rests_at(emulator: Emulator) -> None:
     async def main() -> BoardFeedback:
         async with _board(emulator.path) as board:
@@ -67,9 +85,9 @@ def test_open_reads_the_start_pose_the_emulator_rests_at(emulator: Emulator) -> 
     assert "zeroed" in fb.status and "enabled" not in fb.status
 
 
-def test_enabled_commands_move_the_sliders_and_the_link_is_counted(emulator) -> None:
+def test_enabled_commands_move_the_sliders_and_the_link_is_counted(loopback) -> None:
     async def main() -> tuple[BoardFeedback, BoardFeedback, SerialBoard]:
-        async with _board(emulator.path) as board:
+        async with _loopback_board(loopback) as board:
             start = await board.exchange(DISABLED)
             fb = await _cycles(board, BoardCommand(True, 8.0, -8.0), 100)
             # the replies still in flight (many on a loaded machine) are counted at the next
@@ -86,9 +104,9 @@ def test_enabled_commands_move_the_sliders_and_the_link_is_counted(emulator) -> 
     assert 0.0 < board.link.details["rtt_p50_ms"] <= board.link.details["rtt_p99_ms"]
 
 
-def test_estop_reaches_the_board_and_a_later_enable_clears_it(emulator) -> None:
+def test_estop_reaches_the_board_and_a_later_enable_clears_it(loopback) -> None:
     async def main() -> tuple[BoardFeedback, BoardFeedback]:
-        async with _board(emulator.path) as board:
+        async with _loopback_board(loopback) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
             stopped = await _cycles(board, BoardCommand(False, 0.0, 0.0, estop=True), 10)
@@ -101,49 +119,42 @@ def test_estop_reaches_the_board_and_a_later_enable_clears_it(emulator) -> None:
     assert "estop" not in again.status and "enabled" in again.status
 
 
-def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late(tmp_path) -> None:
+def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late() -> None:
     """Replies 90 ms late (18 cycles): when motion resumes, the newest feedback still predates
     the ESTOP and shows no latch; the host CLEARs anyway because it sent the ESTOP itself, so
     the ENABLE is not refused and the motors run again."""
-    emu = Emulator("--latency-ms", "90", link=tmp_path / "b")
-
-    async def main() -> BoardFeedback:
-        async with _board(emu.path) as board:
+    async def main(emu: LoopbackEmulator) -> BoardFeedback:
+        async with _loopback_board(emu) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
             await _cycles(board, BoardCommand(False, 0.0, 0.0, estop=True), 10)
             await _cycles(board, DISABLED, 3)
             return await _cycles(board, BoardCommand(True, 5.0, 5.0), 60)
 
-    try:
-        again = asyncio.run(main())
-    finally:
-        emu.terminate()
+    with LoopbackEmulator(faults=FaultConfig(latency_s=0.09)) as emu:
+        again = asyncio.run(main(emu))
     assert "estop" not in again.status and "enabled" in again.status
 
 
-def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives(tmp_path) -> None:
-    emu = Emulator("--drop", "0.03", "--corrupt", "0.03", "--seed", "5", link=tmp_path / "b")
-
-    async def main() -> tuple[BoardFeedback, SerialBoard]:
-        async with _board(emu.path) as board:
+def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives() -> None:
+    async def main(emu: LoopbackEmulator) -> tuple[BoardFeedback, SerialBoard]:
+        async with _loopback_board(emu) as board:
             await _cycles(board, DISABLED, 1)
             fb = await _cycles(board, BoardCommand(True, 5.0, 5.0), 300)
             return fb, board
 
-    try:
-        fb, board = asyncio.run(main())
-    finally:
-        emu.terminate()
+    faults = FaultConfig(drop=0.03, corrupt=0.03, seed=5)
+    with LoopbackEmulator(faults=faults, seed=5) as emu:
+        fb, board = asyncio.run(main(emu))
     d = board.link.details
     assert "enabled" in fb.status and fb.speed1_deg_s > 2.0
     assert d["crc_errors"] + d["framing_errors"] > 0 and d["lost_replies"] > 0
     assert board.link.errors >= d["lost_replies"] and d["link_losses"] == 0
 
 
-def test_a_speed_the_board_cannot_take_stops_the_motors_and_raises(emulator) -> None:
+def test_a_speed_the_board_cannot_take_stops_the_motors_and_raises(loopback) -> None:
     async def main() -> str:
-        async with _board(emulator.path) as board:
+        async with _loopback_board(loopback) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 10)
             with pytest.raises(BoardLinkError) as info:
@@ -156,20 +167,18 @@ def test_a_speed_the_board_cannot_take_stops_the_motors_and_raises(emulator) -> 
     assert "speed1_ref_deg_s = 500.0" in message and "327.67" in message
 
 
-def test_a_silent_board_is_a_lost_link_within_the_link_timeout(tmp_path: Path) -> None:
-    emu = Emulator("--silent-after", "1.5", link=tmp_path / "b")
-
-    async def main() -> str:
-        async with _board(emu.path) as board:
+def test_a_silent_board_is_a_lost_link_within_the_link_timeout() -> None:
+    async def main(emu: LoopbackEmulator) -> str:
+        async with _loopback_board(emu) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
             return await _until_link_error(board, BoardCommand(True, 5.0, 5.0), 400)
 
-    try:
-        message = asyncio.run(main())
-    finally:
-        emu.terminate()
+    with LoopbackEmulator(faults=FaultConfig(silent_after_s=1.5)) as emu:
+        message = asyncio.run(main(emu))
+        log = emu.stop()
     assert "no reply from the board for 250 ms" in message
+    assert "silent after 1.5 s (--silent-after)" in log
 
 
 def test_a_killed_board_faults_then_reconnects_and_waits_for_a_reset(tmp_path: Path) -> None:

@@ -1,34 +1,34 @@
-"""Zeroing the encoders of the real board's protocol (ZERO) through SerialBoard, over a pty to
-the board emulator: the counters read the requested rail angles afterwards, and the HELLO_INFO
-figures a commissioning engineer checks are in the link details."""
+"""Zeroing the encoders of the real board's protocol (ZERO) through SerialBoard, on an
+in-process line to the board emulator (the firmware's core): the counters read the requested
+rail angles afterwards, and the HELLO_INFO figures a commissioning engineer checks are in the
+link details."""
 
 from __future__ import annotations
 
 import asyncio
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 
 from backend.boards.base import DISABLED, BoardCommand, BoardFeedback
-from backend.boards.serial_board import SerialBoard
+from backend.boards.serial import SerialBoard
+from backend.emulator.loopback import LoopbackEmulator
 from pedestal_core.geometry import TABLE_IV
-from tests.backend.serial_fixtures import Emulator
 
 COUNT_DEG = 360.0 / (18 * 4 * 78 * 124.24 / 8)  # one encoder count on the rail
 
 
 @pytest.fixture
-def emulator(tmp_path: Path):
-    emu = Emulator(link=tmp_path / "board")
-    yield emu
-    emu.terminate()
+def emulator():
+    with LoopbackEmulator() as emu:
+        yield emu
 
 
-def test_zero_sets_the_counters_to_the_requested_rail_angles(emulator: Emulator) -> None:
+def test_zero_sets_the_counters_to_the_requested_rail_angles(emulator: LoopbackEmulator) -> None:
     async def main() -> tuple[SerialBoard, BoardFeedback]:
-        settings = SimpleNamespace(serial_port=emulator.path, serial_baud=115200)
-        async with SerialBoard(settings, TABLE_IV) as board:  # type: ignore[arg-type]
+        settings = SimpleNamespace(serial_port="loopback", serial_baud=115200)
+        board = SerialBoard(settings, TABLE_IV, opener=emulator.opener)  # type: ignore[arg-type]
+        async with board:
             await board.exchange(DISABLED)
             zero = BoardCommand(False, 0.0, 0.0, zero_theta_deg=(100.0, -80.0))
             await board.exchange(zero)
