@@ -18,9 +18,7 @@ Conventions used throughout ``pedestal_core``:
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any
 
 
@@ -108,67 +106,30 @@ class Geometry:
         return replace(self, envelope=replace(self.envelope, **limits))
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain mapping in the same shape :func:`geometry_from_mapping` reads."""
-        dims = {name: getattr(self, name) for name in _DIMENSIONS}
+        """Plain mapping in the same shape
+        :func:`pedestal_core.geometry_loader.geometry_from_mapping` reads."""
+        dims = {name: getattr(self, name) for name in DIMENSION_NAMES}
         env = {f.name: getattr(self.envelope, f.name) for f in fields(self.envelope)}
         return {"geometry": dims, "limits": env, "alpha_deg": self.alpha_deg}
 
 
-_DIMENSIONS = ("R_mm", "Rp_mm", "d_mm", "H0_mm", "L_mm", "d1_mm")
-_ENVELOPE = tuple(f.name for f in fields(Envelope))
+DIMENSION_NAMES = ("R_mm", "Rp_mm", "d_mm", "H0_mm", "L_mm", "d1_mm")
+"""The keys of a geometry file's ``[geometry]`` table (:mod:`pedestal_core.geometry_loader`)."""
+ENVELOPE_NAMES = tuple(f.name for f in fields(Envelope))
+"""The keys of its ``[limits]`` table."""
 
 TABLE_IV = Geometry()
 """The prototype of the paper, Table IV."""
 
 
-def geometry_from_mapping(data: dict[str, Any]) -> Geometry:
-    """Build and check a geometry from ``{"geometry": {...}, "limits": {...}}``.
-
-    Unknown keys are refused by name (a typo must not silently fall back to a default). The
-    result is checked with :func:`pedestal_core.kinematics.check_geometry`: a mechanism that
-    cannot reach the whole pitch range on the paper's assembly branch is refused here.
-    """
-    if not isinstance(data, dict):
-        raise GeometryError("geometry file must be a table with [geometry] and [limits]")
-    unknown_sections = set(data) - {"geometry", "limits"}
-    if unknown_sections:
-        raise GeometryError(
-            f"unknown section(s) {sorted(unknown_sections)}; expected [geometry] and [limits]"
-        )
-    dims = _numbers(data.get("geometry", {}), _DIMENSIONS, "geometry")
-    env = _numbers(data.get("limits", {}), _ENVELOPE, "limits")
-    geometry = Geometry(**dims, envelope=Envelope(**env))
-    from pedestal_core.kinematics import check_geometry  # local: kinematics imports this module
-
-    check_geometry(geometry)
-    return geometry
+_MOVED_LOADERS = ("geometry_from_mapping", "geometry_from_toml", "load_geometry")
 
 
-def _numbers(table: Any, allowed: tuple[str, ...], section: str) -> dict[str, float]:
-    if not isinstance(table, dict):
-        raise GeometryError(f"[{section}] must be a table")
-    unknown = set(table) - set(allowed)
-    if unknown:
-        raise GeometryError(
-            f"unknown key(s) {sorted(unknown)} in [{section}]; allowed: {', '.join(allowed)}"
-        )
-    out: dict[str, float] = {}
-    for key, value in table.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise GeometryError(f"{section}.{key} = {value!r} must be a number")
-        out[key] = float(value)
-    return out
+def __getattr__(name: str) -> object:
+    """The loaders live in :mod:`pedestal_core.geometry_loader`; ``backend/app.py`` still
+    imports two of them from here until it is pointed there (then this goes)."""
+    if name in _MOVED_LOADERS:
+        import pedestal_core.geometry_loader as loader
 
-
-def geometry_from_toml(text: str) -> Geometry:
-    """Parse TOML text (see :func:`geometry_from_mapping` for the shape)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise GeometryError(f"geometry TOML does not parse: {exc}") from exc
-    return geometry_from_mapping(data)
-
-
-def load_geometry(path: str | Path) -> Geometry:
-    """Read and check a geometry TOML file."""
-    return geometry_from_toml(Path(path).read_text(encoding="utf-8"))
+        return getattr(loader, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

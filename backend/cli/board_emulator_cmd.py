@@ -104,7 +104,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _make_board(args: argparse.Namespace):  # -> FirmwareHost (import kept lazy)
     from backend.emulator.host_hal import firmware_host_at
-    from pedestal_core.geometry import TABLE_IV, GeometryError, load_geometry
+    from pedestal_core.geometry import TABLE_IV, GeometryError
+    from pedestal_core.geometry_loader import load_geometry
     from pedestal_core.kinematics import KinematicsError
 
     geometry = TABLE_IV

@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from backend.cli import CliError
-from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError, load_geometry
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
+from pedestal_core.geometry_loader import load_geometry
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward, inverse, theta_rad
 
 _ARGUMENT_OF = {

@@ -20,8 +20,8 @@ import numpy as np
 
 from backend.cli import CliError
 from backend.cli.paper_compare import add_compare_arguments, compare_section
+from backend.cli.paper_tune import FIG12_FPI_GAIN, add_paper_arguments, paper_tune_section
 from backend.cli.simulate_cmd import CONTROLLERS
-from backend.cli.tune_cmd import add_paper_arguments, paper_tune_section
 from pedestal_core.control import OuterLoopConfig
 from pedestal_core.plant import DEFAULT_PLANT, PlantParams, slider_speed_capacity_deg_s
 from pedestal_core.simulate import SimConfig, SimResult, simulate
@@ -34,8 +34,6 @@ QUOTED_BANDS = {
     "fpi": {"pitch": (-1.4, 1.1), "azimuth": (-0.7, 0.7)},
 }
 """Error ranges quoted in section 5.2 for the prototype on Eq. 25, degrees."""
-FIG12_FPI_GAIN = 0.1296
-"""Section 5.1: FPI reduces the simulated ITAE by 12.96 % against PI(D)."""
 LABEL = {"none": "nPCtrl", "pi": "PI", "fpi": "FPI"}
 
 
@@ -69,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="seconds of Eq. 22 (default 210)",
     )
     p.add_argument("--json", action="store_true", help="print the numbers as JSON too")
-    add_paper_arguments(p)  # --tune: Fig. 12 and Table III (backend/cli/tune_cmd.py)
+    add_paper_arguments(p)  # --tune: Fig. 12 and Table III (backend/cli/paper_tune.py)
     add_compare_arguments(p)  # --plant, --seeds, --compare (backend/cli/paper_compare.py)
     p.set_defaults(func=_run)
 

@@ -16,7 +16,8 @@ from backend.cli.track_sim import add_track_arguments, run_track
 from pedestal_core.calibration import CalibrationError, PlantSetup, setup_from_mapping
 from pedestal_core.control import PRESETS, TABLE_III, TABLE_III_PI, OuterLoopConfig
 from pedestal_core.drive import DriveError
-from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError, load_geometry
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
+from pedestal_core.geometry_loader import load_geometry
 from pedestal_core.plant import PlantError, PlantParams
 from pedestal_core.simulate import SimConfig, SimResult, SimulationError, simulate
 from pedestal_core.trajectory import (

@@ -1,4 +1,5 @@
-"""Geometry dataclass, TOML loading and refusal of geometries the kinematics cannot serve."""
+"""Geometry dataclass, geometry files (geometry_loader) and refusal of geometries the
+kinematics cannot serve."""
 
 import dataclasses
 
@@ -9,9 +10,8 @@ from pedestal_core.geometry import (
     Envelope,
     Geometry,
     GeometryError,
-    geometry_from_toml,
-    load_geometry,
 )
+from pedestal_core.geometry_loader import geometry_from_mapping, geometry_from_toml, load_geometry
 
 GOOD = """
 [geometry]
@@ -84,8 +84,6 @@ def test_bad_files_name_the_field(replace_from, replace_to, words):
 
 
 def test_as_dict_round_trips():
-    from pedestal_core.geometry import geometry_from_mapping
-
     data = TABLE_IV.as_dict()
     data.pop("alpha_deg")
     assert geometry_from_mapping(data) == TABLE_IV
