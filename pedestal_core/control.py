@@ -32,11 +32,11 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
     dual_loop_step(mode, state_pitch, state_azimuth, fis_pitch, fis_azimuth, params_pitch,
                    params_azimuth, comp, comp_state, pitch_ref_deg, azimuth_ref_deg,
                    pitch_rate_ref_deg_s, azimuth_rate_ref_deg_s, pitch_deg, azimuth_deg,
-                   dtheta_dphi, dt_s)
+                   dtheta_dpitch, dt_s)
         -> (speed1_ref_deg_s, speed2_ref_deg_s)                               # Fig. 6, Eq. 14
         outer loop on both axes: rate = trajectory rate + correction, mapped through Eq. 14,
         theta1' = dtheta/dphi pitch' + azimuth', theta2' = -dtheta/dphi pitch' + azimuth'.
-        dtheta_dphi is the caller's (pedestal_core.kinematics.dtheta_dpitch at the measured
+        dtheta_dpitch is the caller's (pedestal_core.kinematics.dtheta_dpitch at the measured
         pitch, or a compiled equivalent). Backlash compensation (comp float64[COMP_SIZE] =
         (gap1_deg, gap2_deg, speed_scale_deg_s); gaps 0 = off, bit-identical to no
         compensation): the encoders see the pinions, a slider trails its pinion by half the
@@ -176,7 +176,7 @@ def dual_loop_step(
     fis_azimuth: np.ndarray, params_pitch: np.ndarray, params_azimuth: np.ndarray,
     comp: np.ndarray, comp_state: np.ndarray, pitch_ref_deg: float, azimuth_ref_deg: float,
     pitch_rate_ref_deg_s: float, azimuth_rate_ref_deg_s: float, pitch_deg: float,
-    azimuth_deg: float, dtheta_dphi: float, dt_s: float,
+    azimuth_deg: float, dtheta_dpitch: float, dt_s: float,
 ) -> tuple[float, float]:
     """Fig. 6's outer loop and Eq. 14: slider speed references (deg/s) for the inner loops,
     closed on the measured attitude, or on the backlash-compensated estimate (module doc)."""
@@ -184,7 +184,7 @@ def dual_loop_step(
         scale = comp[2]
         d1 = -0.5 * comp[0] * np.tanh(comp_state[0] / scale)
         d2 = -0.5 * comp[1] * np.tanh(comp_state[1] / scale)
-        pitch_deg += (d1 - d2) / (2.0 * dtheta_dphi)
+        pitch_deg += (d1 - d2) / (2.0 * dtheta_dpitch)
         azimuth_deg += 0.5 * (d1 + d2)
     pitch_rate = pitch_rate_ref_deg_s + outer_step(
         mode, state_pitch, pitch_ref_deg - pitch_deg, fis_pitch, params_pitch, dt_s
@@ -192,8 +192,8 @@ def dual_loop_step(
     azimuth_rate = azimuth_rate_ref_deg_s + outer_step(
         mode, state_azimuth, azimuth_ref_deg - azimuth_deg, fis_azimuth, params_azimuth, dt_s
     )
-    s1 = dtheta_dphi * pitch_rate + azimuth_rate
-    s2 = -dtheta_dphi * pitch_rate + azimuth_rate
+    s1 = dtheta_dpitch * pitch_rate + azimuth_rate
+    s2 = -dtheta_dpitch * pitch_rate + azimuth_rate
     comp_state[0] = s1
     comp_state[1] = s2
     return s1, s2
@@ -473,9 +473,17 @@ class DualLoopController:
         azimuth_rate_ref_deg_s: float,
         pitch_deg: float,
         azimuth_deg: float,
-        dtheta_dphi: float,
+        dtheta_dpitch: float | None = None,
         dt_s: float,
+        dtheta_dphi: float | None = None,
     ) -> tuple[float, float]:
+        """One tick of :func:`dual_loop_step` on this controller's state. ``dtheta_dphi`` is
+        the former name of ``dtheta_dpitch``, accepted until ``backend/control_loop.py``
+        passes the new one."""
+        if dtheta_dpitch is None:
+            if dtheta_dphi is None:
+                raise TypeError("step() needs dtheta_dpitch")
+            dtheta_dpitch = dtheta_dphi
         return dual_loop_step(
             self.config.mode_code,
             self.state_pitch,
@@ -492,6 +500,6 @@ class DualLoopController:
             azimuth_rate_ref_deg_s,
             pitch_deg,
             azimuth_deg,
-            dtheta_dphi,
+            dtheta_dpitch,
             dt_s,
         )

@@ -181,7 +181,7 @@ def test_dual_loop_controller_matches_the_kernel_step_by_step() -> None:
         meas = 10 + 0.01 * t
         args = dict(pitch_ref_deg=10.5, azimuth_ref_deg=-5.0, pitch_rate_ref_deg_s=1.0,
                     azimuth_rate_ref_deg_s=-2.0, pitch_deg=meas, azimuth_deg=-5.1,
-                    dtheta_dphi=0.49, dt_s=DT)
+                    dtheta_dpitch=0.49, dt_s=DT)
         got = ctrl.step(**args)
         want = dual_loop_step(OUTER_FPI, sp, sa, fp, fa, TABLE_III.pitch.params(),
                               TABLE_III.azimuth.params(), NO_COMP, sc, *args.values())
@@ -262,5 +262,5 @@ def test_lut_inference_config_tracks_exact_closely() -> None:
     for t in range(50):
         args = dict(pitch_ref_deg=10 + 0.02 * t, azimuth_ref_deg=0.0, pitch_rate_ref_deg_s=0.0,
                     azimuth_rate_ref_deg_s=0.0, pitch_deg=10.0, azimuth_deg=0.05,
-                    dtheta_dphi=0.5, dt_s=DT)
+                    dtheta_dpitch=0.5, dt_s=DT)
         assert lut.step(**args) == pytest.approx(exact.step(**args), abs=0.05)
