@@ -78,7 +78,7 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
     idle_timeout_s: float = HTTP_IDLE_TIMEOUT_S
     stats: DoorStats = DoorStats()
 
-    def connection_made(self, transport: Any) -> None:  # type: ignore[override]
+    def connection_made(self, transport: Any) -> None:
         self._last_data_s = self._connected_s = self.loop.time()
         self._idle_timer: Any = None
         self._head_bytes = 0

@@ -84,7 +84,8 @@ class PreciseEpollSelector(selectors.EpollSelector):
         if self._timer is None:
             log.warning("no timerfd on this system: event loop timers round up to 1 ms")
         else:
-            self._selector.register(self._timer.fd, select.EPOLLIN)
+            # the epoll object of EpollSelector (CPython keeps it there; the stubs omit it)
+            self._selector.register(self._timer.fd, select.EPOLLIN)  # type: ignore[attr-defined]
 
     @property
     def precise(self) -> bool:

@@ -125,7 +125,7 @@ TABLE_IV = Geometry()
 _MOVED_LOADERS = ("geometry_from_mapping", "geometry_from_toml", "load_geometry")
 
 
-def __getattr__(name: str) -> object:
+def __getattr__(name: str) -> Any:
     """The loaders live in :mod:`pedestal_core.geometry_loader`; ``backend/app.py`` still
     imports two of them from here until it is pointed there (then this goes)."""
     if name in _MOVED_LOADERS:

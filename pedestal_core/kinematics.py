@@ -184,8 +184,8 @@ def forward(
     gamma = 0.5 * (t1 + t2)
     theta = 0.5 * (t1 - t2)
     eta = np.arctan2(g.H0_mm, g.R_mm * np.cos(theta))
-    num = g.d1_mm**2 + g.H0_mm**2 + g.Rp_mm**2 + g.R_mm**2 - g.L_mm**2
-    num = num - 2.0 * g.d1_mm * g.R_mm * np.sin(theta)
+    num = (g.d1_mm**2 + g.H0_mm**2 + g.Rp_mm**2 + g.R_mm**2 - g.L_mm**2
+           - 2.0 * g.d1_mm * g.R_mm * np.sin(theta))
     arg = num / (2.0 * g.Rp_mm * np.sqrt(g.R_mm**2 * np.cos(theta) ** 2 + g.H0_mm**2))
     bad = np.abs(arg) > 1.0
     if bad.any():

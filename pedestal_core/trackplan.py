@@ -218,7 +218,7 @@ def _unwind_ramps(az: NDArray[np.float64], step_budget_deg: float) -> NDArray[np
     centred on the jump (the fastest way back into the envelope; a minimax fit would take
     twice as long)."""
     out = az.copy()
-    for j in np.flatnonzero(np.abs(np.diff(az)) > 180.0) + 1:
+    for j in (np.flatnonzero(np.abs(np.diff(az)) > 180.0) + 1).tolist():
         half = int(math.ceil(abs(az[j] - az[j - 1]) / step_budget_deg / 2.0)) + 1
         a, b = max(j - half, 0), min(j + half, az.size - 1)
         out[a:b + 1] = np.linspace(az[a], az[b], b - a + 1)
@@ -295,9 +295,10 @@ def plan_track(
 
     preposition_s = None
     if start_pose_deg is not None:
-        a1, a2 = inverse(*np.radians(start_pose_deg), geometry)
+        start_pitch_rad, start_az_rad = np.radians(start_pose_deg)
+        a1, a2 = inverse(start_pitch_rad, start_az_rad, geometry)
         b1, b2 = inverse(np.radians(command_pitch[0]), np.radians(command_az[0]), geometry)
-        preposition_s = math.degrees(max(abs(b1 - a1), abs(b2 - a2))) / v
+        preposition_s = math.degrees(max(abs(float(b1 - a1)), abs(float(b2 - a2)))) / v
     return TrackPlan(
         pass_=pass_, lead_s=lead_s, t_unix_s=t, target_pitch_deg=target_pitch,
         target_azimuth_deg=target_az, command_pitch_deg=command_pitch,

@@ -298,7 +298,7 @@ class AxisSine:
         phase = math.radians(self.phase_deg)
         ends = sorted((phase, self.omega_rad_s * duration_s + phase))
         k = np.arange(math.ceil(ends[0] / (math.pi / 2)), math.floor(ends[1] / (math.pi / 2)) + 1)
-        return (k * (math.pi / 2) - phase) / self.omega_rad_s
+        return np.asarray((k * (math.pi / 2) - phase) / self.omega_rad_s, dtype=np.float64)
 
     def sample(self, t: NDArray[np.float64]) -> tuple[Any, Any]:
         arg = self.omega_rad_s * t + math.radians(self.phase_deg)
@@ -664,7 +664,8 @@ def trajectory_from_spec(spec: Mapping[str, Any]) -> Trajectory:
         }
         return PointToPoint(start, end, **kwargs)
     if kind == "waypoints":
-        return Waypoints(spec.get("points"))
+        points: Any = spec.get("points")  # checked by Waypoints, which names the field
+        return Waypoints(points)
     text = spec.get("text")
     if not isinstance(text, str):
         raise TrajectoryError("text", str(text), "not CSV text")

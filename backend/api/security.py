@@ -148,7 +148,7 @@ class DoorPolicy:
     ):
         """Checks 1 and 3 of the module docstring (``headers``: lower-case names)."""
         host = headers.get("host")
-        if not self.host_allowed(host):
+        if host is not None and not self.host_allowed(host):  # no Host: allowed
             return Refusal(403, f"Host {host[:80]!r} is not a name this console serves; "
                            "add it to the allowed_hosts setting")  # fmt: skip
         if not (websocket or method.upper() in STATE_CHANGING_METHODS):

@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, TypeAdapter, ValidationError
 
-from backend.services.fields import StrictBody, number
+from backend.services.fields import StrictBody, StrictNumber, number_field
 from pedestal_core.trajectory import (
     MAX_ACCEL_DEG_S2,
     MAX_DURATION_S,
@@ -21,8 +21,8 @@ from pedestal_core.trajectory import (
 
 MAX_CSV_CHARS = 8 * 1024 * 1024
 
-Angle = number("degrees", ge=-360.0, le=360.0)
-Duration = number("seconds", ge=MIN_DURATION_S, le=MAX_DURATION_S)
+Angle = Annotated[StrictNumber, number_field("degrees", ge=-360.0, le=360.0)]
+Duration = Annotated[StrictNumber, number_field("seconds", ge=MIN_DURATION_S, le=MAX_DURATION_S)]
 
 
 class PaperSpec(StrictBody):
@@ -37,7 +37,9 @@ class AxisSineSpec(StrictBody):
 
     offset_deg: Angle = 0.0
     amplitude_deg: Angle = 0.0
-    omega_rad_s: number("rad/s", ge=-MAX_OMEGA_RAD_S, le=MAX_OMEGA_RAD_S) = 0.0
+    omega_rad_s: Annotated[
+        StrictNumber, number_field("rad/s", ge=-MAX_OMEGA_RAD_S, le=MAX_OMEGA_RAD_S)
+    ] = 0.0
     phase_deg: Angle = 0.0
     function: Literal["sin", "cos"] = "sin"
 
@@ -58,13 +60,26 @@ class PointToPointSpec(StrictBody):
     kind: Literal["point-to-point"]
     start: PoseSpec
     end: PoseSpec
-    max_rate_deg_s: number("deg/s", ge=MIN_RATE_DEG_S, le=MAX_RATE_DEG_S) = 10.0
-    max_accel_deg_s2: number("deg/s^2", ge=MIN_RATE_DEG_S, le=MAX_ACCEL_DEG_S2) = 20.0
-    dwell_s: number("rest at the end, s", ge=0.0, le=MAX_DURATION_S) = 0.0
+    max_rate_deg_s: Annotated[
+        StrictNumber, number_field("deg/s", ge=MIN_RATE_DEG_S, le=MAX_RATE_DEG_S)
+    ] = 10.0
+    max_accel_deg_s2: Annotated[
+        StrictNumber, number_field("deg/s^2", ge=MIN_RATE_DEG_S, le=MAX_ACCEL_DEG_S2)
+    ] = 20.0
+    dwell_s: Annotated[
+        StrictNumber, number_field("rest at the end, s", ge=0.0, le=MAX_DURATION_S)
+    ] = 0.0
 
 
 Waypoint = Annotated[
-    list[number("t_s (from 0, rising), pitch_deg, azimuth_deg", ge=-360.0, le=MAX_DURATION_S)],
+    list[
+        Annotated[
+            StrictNumber,
+            number_field(
+                "t_s (from 0, rising), pitch_deg, azimuth_deg", ge=-360.0, le=MAX_DURATION_S
+            ),
+        ]
+    ],
     Field(min_length=3, max_length=3, description="[t_s, pitch_deg, azimuth_deg]"),
 ]
 """One row; the core refuses t_s < 0 and angles beyond +-360 deg by name."""

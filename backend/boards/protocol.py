@@ -50,31 +50,79 @@ class ProtocolError(ValueError):
         self.limit = limit
 
 
-def _codes(prefix: str, names: tuple[str, ...]) -> dict[str, int]:
-    return {name: getattr(board_wire, prefix + name) for name in names}
+class MessageType(enum.IntEnum):
+    """Type byte of a frame (``firmware/core/wire.py``'s table). Host->board
+    codes have bit 7 clear, board->host codes set: read-only QUERY, HELLO; book-keeping and
+    stopping CLEAR, ZERO, ESTOP, DISABLE (can stop the motors, never start them); motion SPEED,
+    ENABLE, HOME (the only ones that can make a motor turn); replies FEEDBACK, HELLO_INFO,
+    ERROR."""
 
+    QUERY = board_wire.QUERY
+    HELLO = board_wire.HELLO
+    CLEAR = board_wire.CLEAR
+    ZERO = board_wire.ZERO
+    ESTOP = board_wire.ESTOP
+    DISABLE = board_wire.DISABLE
+    SPEED = board_wire.SPEED
+    ENABLE = board_wire.ENABLE
+    HOME = board_wire.HOME
+    FEEDBACK = board_wire.FEEDBACK
+    HELLO_INFO = board_wire.HELLO_INFO
+    ERROR = board_wire.ERROR
 
-MessageType = enum.IntEnum("MessageType", _codes("", board_wire.TYPE_NAMES), module=__name__)
-MessageType.__doc__ = """Type byte of a frame (``firmware/core/wire.py``'s table). Host->board
-codes have bit 7 clear, board->host codes set: read-only QUERY, HELLO; book-keeping and
-stopping CLEAR, ZERO, ESTOP, DISABLE (can stop the motors, never start them); motion SPEED,
-ENABLE, HOME (the only ones that can make a motor turn); replies FEEDBACK, HELLO_INFO, ERROR."""
 
 MOTION_TYPES = frozenset({MessageType.SPEED, MessageType.ENABLE, MessageType.HOME})
 READ_ONLY_TYPES = frozenset({MessageType.QUERY, MessageType.HELLO})
 REPLY_TYPES = frozenset({MessageType.FEEDBACK, MessageType.HELLO_INFO, MessageType.ERROR})
 
-ResultCode = enum.IntEnum("ResultCode", _codes("", board_wire.RESULT_NAMES), module=__name__)
-ResultCode.__doc__ = """``result`` of a FEEDBACK reply and ``code`` of an ERROR reply."""
 
-StatusBit = enum.IntFlag("StatusBit", _codes("ST_", board_wire.STATUS_NAMES), module=__name__)
-StatusBit.__doc__ = """FEEDBACK ``status`` bits; their lower-case names are
-``BoardFeedback.status`` strings."""
+class ResultCode(enum.IntEnum):
+    """``result`` of a FEEDBACK reply and ``code`` of an ERROR reply."""
 
-Capability = enum.IntFlag(
-    "Capability", _codes("CAP_", board_wire.CAPABILITY_NAMES), module=__name__
-)
-Capability.__doc__ = """HELLO_INFO ``capabilities`` bits."""
+    OK = board_wire.OK
+    BAD_LENGTH = board_wire.BAD_LENGTH
+    UNKNOWN_TYPE = board_wire.UNKNOWN_TYPE
+    NOT_ENABLED = board_wire.NOT_ENABLED
+    LATCHED = board_wire.LATCHED
+    BAD_VALUE = board_wire.BAD_VALUE
+    BUSY = board_wire.BUSY
+    UNSUPPORTED = board_wire.UNSUPPORTED
+    VERSION = board_wire.VERSION
+    WRONG_DIRECTION = board_wire.WRONG_DIRECTION
+
+
+class StatusBit(enum.IntFlag):
+    """FEEDBACK ``status`` bits; their lower-case names are
+    ``BoardFeedback.status`` strings."""
+
+    ENABLED = board_wire.ST_ENABLED
+    ESTOP = board_wire.ST_ESTOP
+    WATCHDOG = board_wire.ST_WATCHDOG
+    DRIVER_FAULT = board_wire.ST_DRIVER_FAULT
+    ZEROED = board_wire.ST_ZEROED
+    HOMING = board_wire.ST_HOMING
+
+
+class Capability(enum.IntFlag):
+    """HELLO_INFO ``capabilities`` bits."""
+
+    ZERO = board_wire.CAP_ZERO
+    HOME = board_wire.CAP_HOME
+    VOLTAGE = board_wire.CAP_VOLTAGE
+    CURRENT = board_wire.CAP_CURRENT
+
+
+def _same_table(codes: type[enum.Enum], names: tuple[str, ...]) -> None:
+    """The enums name the firmware's codes (``firmware/core/wire.py``'s ``*_NAMES``): a code
+    added to one end only fails here, at import."""
+    if tuple(codes.__members__) != names:
+        raise ImportError(f"{codes.__name__} {tuple(codes.__members__)} != firmware {names}")
+
+
+_same_table(MessageType, board_wire.TYPE_NAMES)
+_same_table(ResultCode, board_wire.RESULT_NAMES)
+_same_table(StatusBit, board_wire.STATUS_NAMES)
+_same_table(Capability, board_wire.CAPABILITY_NAMES)
 
 
 def status_names(status: int) -> frozenset[str]:
@@ -422,9 +470,11 @@ class FrameDecoder:
         try:
             body = cobs.decode(chunk)
         except cobs.DecodeError:
-            return self._framing_error(chunk)
+            self._framing_error(chunk)
+            return None
         if len(body) < 4:
-            return self._framing_error(chunk)
+            self._framing_error(chunk)
+            return None
         content, (crc,) = body[:-2], _CRC.unpack(body[-2:])
         if crc16(content) != crc:
             self.stats.crc_errors += 1
@@ -445,4 +495,3 @@ class FrameDecoder:
     def _framing_error(self, chunk: bytes) -> None:
         self.stats.framing_errors += 1
         self.stats.garbage_bytes += len(chunk) + 1
-        return None

@@ -16,11 +16,12 @@ import math
 import time
 from typing import TYPE_CHECKING
 
-from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback
+from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, BoardLinkError
 from pedestal_core.kinematics import inverse
 
 if TYPE_CHECKING:
     from backend.settings import Settings
+    from pedestal_core.drive import SpeedLoopDrive
     from pedestal_core.geometry import Geometry
 
 MAX_CATCH_UP_S = 1.0
@@ -42,7 +43,7 @@ class SimulatedBoard(Board):
         self._start_azimuth_deg = settings.sim_start_azimuth_deg
         self._command = DISABLED
         self._last_s = 0.0
-        self._drive = None
+        self._drive: SpeedLoopDrive | None = None
         self._zero_offsets_deg = (0.0, 0.0)
         self.link.details["stalls"] = 0
 
@@ -72,6 +73,8 @@ class SimulatedBoard(Board):
             self.link.details["stalls"] = int(self.link.details["stalls"]) + 1
             elapsed = MAX_CATCH_UP_S
         previous = self._command
+        if self._drive is None:
+            raise BoardLinkError("the simulated board is not open")
         fb = self._drive.advance(
             previous.speed1_ref_deg_s,
             previous.speed2_ref_deg_s,

@@ -314,12 +314,12 @@ def render(
                 f"{_mband(r, 'azimuth')} |"
             )
     add("")
-    quoted = QUOTED_BANDS["pi"]["pitch"][1] - QUOTED_BANDS["pi"]["pitch"][0]
+    quoted_deg = QUOTED_BANDS["pi"]["pitch"][1] - QUOTED_BANDS["pi"]["pitch"][0]
     for name, runs in sens.items():
         width = float(np.ptp(runs["pi"].scores.band_deg("measured", "pitch")))
         add(
-            f"- {name}: PI pitch error range {width:.2f} deg wide, {width / quoted:.0%} of the "
-            f"paper's {quoted:.1f} deg."
+            f"- {name}: PI pitch error range {width:.2f} deg wide, {width / quoted_deg:.0%} of the "
+            f"paper's {quoted_deg:.1f} deg."
         )
     add("")
 

@@ -84,12 +84,13 @@ def compare_section(
     seed0 = seeds[0]
     runs: dict[str, SimResult] = {}
     for label in (pi, fpi):
-        kw = {"plant": setup.plant, "speed_gains": setup.speed_gains}
-        runs[label] = simulate(traj, controllers[label], config=setup.sim_config(seed=seed0), **kw)
+        runs[label] = simulate(traj, controllers[label], config=setup.sim_config(seed=seed0),
+                               plant=setup.plant, speed_gains=setup.speed_gains)
         first = traj.sample_array(0.0)
         step = setup.sim_config(seed=seed0, duration_s=min(6.0, args.exp_duration),
                                 start_pose_deg=(float(first[0]) - STEP_DEG, float(first[1])))
-        runs[f"{label}|step"] = simulate(traj, controllers[label], config=step, **kw)
+        runs[f"{label}|step"] = simulate(traj, controllers[label], config=step,
+                                         plant=setup.plant, speed_gains=setup.speed_gains)
     wins = windows(args.exp_duration)
     plot_wins = {**wins, "step": (0.0, min(6.0, args.exp_duration))}
     fig = "fpi_vs_pi_windows.png"

@@ -213,12 +213,12 @@ def _config(args: argparse.Namespace, setup: PlantSetup | None = None) -> SimCon
             seed=args.seed,
         )
     except SimulationError as exc:
-        flag = {
+        flags = {
             "controller_rate_hz": "--controller-rate",
             "plant_rate_hz": "--plant-rate",
             "duration_s": "--duration",
         }
-        name = next((f for key, f in flag.items() if str(exc).startswith(key)), "--plant-rate")
+        name = next((f for key, f in flags.items() if str(exc).startswith(key)), "--plant-rate")
         raise CliError(f"argument {name}: {exc}") from exc
 
 

@@ -17,7 +17,7 @@ import json
 import re
 from collections.abc import Iterator
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 from backend.recording.columns import COLUMN_NAMES, UNITS
 from backend.recording.store import SessionRecord, SessionStore
@@ -26,7 +26,16 @@ Format = Literal["csv", "json"]
 MEDIA_TYPES: dict[str, str] = {"csv": "text/csv; charset=utf-8", "json": "application/json"}
 
 
+@overload
+def iso_utc(unix_s: float) -> str: ...
+@overload
+def iso_utc(unix_s: None) -> None: ...
+@overload
+def iso_utc(unix_s: float | None) -> str | None: ...
+
+
 def iso_utc(unix_s: float | None) -> str | None:
+    """ISO 8601 UTC with milliseconds; None stays None."""
     if unix_s is None:
         return None
     return datetime.fromtimestamp(unix_s, UTC).isoformat(timespec="milliseconds")

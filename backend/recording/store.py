@@ -228,7 +228,10 @@ class SessionStore:
                 meta.software_version,
             ),
         )
-        return int(cur.lastrowid)
+        row_id = cur.lastrowid  # set by the INSERT above
+        if row_id is None:
+            raise StoreUnavailable("the session row was not inserted")
+        return int(row_id)
 
     def append_samples(
         self, session_id: int, first_seq: int, rows: Sequence[Sample], dropped: int = 0

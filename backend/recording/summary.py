@@ -132,7 +132,7 @@ class SummaryAccumulator:
                 self._modes[str(mode)] = None
             if r[_FAULTS]:
                 for fault in str(r[_FAULTS]).split("; "):
-                    self._faults.setdefault(fault, float(r[_T]))
+                    self._faults.setdefault(fault, float(r[_T]))  # type: ignore[arg-type]
 
     def add_all(self, batches: Iterable[Sequence[Sample]]) -> SummaryAccumulator:
         for batch in batches:
@@ -140,7 +140,8 @@ class SummaryAccumulator:
         return self
 
     def result(self) -> dict[str, Any]:
-        duration = 0.0 if self._t0 is None else float(self._t_last - self._t0)
+        duration = (0.0 if self._t0 is None or self._t_last is None
+                    else float(self._t_last - self._t0))  # fmt: skip
         axes = {axis: acc.result() for axis, acc in self._axes.items()}
         return {
             "duration_s": duration,

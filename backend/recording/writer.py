@@ -240,12 +240,13 @@ class SessionWriter:
             self._pending.extend(rows[:room])
             if len(rows) > room:
                 self._dropped_total += len(rows) - room
-        if not self._pending or not self._ensure_store():
+        store = self._store if self._pending and self._ensure_store() else None
+        if store is None:
             return
         session = self._open
         dropped_now = self._dropped_total
         try:
-            self._store.append_samples(
+            store.append_samples(
                 session.id,
                 session.next_seq,
                 self._pending,
@@ -267,11 +268,12 @@ class SessionWriter:
         if isinstance(item, _Begin):
             if self._open is not None:
                 self._finish("superseded by a new session")
-            if not self._ensure_store():
+            store = self._store if self._ensure_store() else None
+            if store is None:
                 item.future.set_exception(StoreUnavailable(self._error or "store unavailable"))
                 return
             try:
-                session_id = self._store.create_session(item.meta)
+                session_id = store.create_session(item.meta)
             except Exception as exc:
                 self._error = f"recording unavailable: {exc}"
                 item.future.set_exception(StoreUnavailable(self._error))

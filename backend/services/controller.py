@@ -18,7 +18,13 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
 from backend.control_loop import warm_up
 from backend.services.excerpt import excerpt
-from backend.services.fields import integer
+from backend.services.fields import (
+    WHOLE_NUMBER,
+    StrictInteger,
+    StrictNumber,
+    integer_field,
+    number_field,
+)
 from pedestal_core.control import (
     DEFAULT_LUT_SIZE,
     DEFAULT_RATE_LIMIT_DEG_S,
@@ -52,11 +58,10 @@ the simulated plant does; the correction's rate limit stays below the slider cap
 (32.8 deg/s), so no setting removes it."""
 
 
-def _gain(name: str, description: str, default: float | None = None) -> Any:
+def _gain(name: str, description: str) -> Any:
+    """The limits of gain ``name`` (:data:`GAIN_LIMITS`), for ``Annotated[StrictNumber, ...]``."""
     low, high = GAIN_LIMITS[name]
-    extra = {} if default is None else {"default": default}
-    return Annotated[float, Strict(), Field(ge=low, le=high, allow_inf_nan=False,
-                                            description=description, **extra)]  # fmt: skip
+    return number_field(description, ge=low, le=high)
 
 
 class AxisGainsModel(BaseModel):
@@ -64,15 +69,15 @@ class AxisGainsModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
-    kp0: _gain("kp0", "PI initial proportional gain, 1/s")
-    ki0: _gain("ki0", "PI initial integral gain, 1/s^2")
-    k_e: _gain("k_e", "quantisation factor of e, 1/deg") = 1.0
-    k_ec: _gain("k_ec", "quantisation factor of ec, s/deg") = 1.0
-    ku1: _gain("ku1", "scaling factor of dKp") = 1.0
-    ku2: _gain("ku2", "scaling factor of dKi") = 1.0
-    rate_limit_deg_s: _gain(
-        "rate_limit_deg_s", "output and integrator limit of the correction"
-    ) = DEFAULT_RATE_LIMIT_DEG_S
+    kp0: Annotated[StrictNumber, _gain("kp0", "PI initial proportional gain, 1/s")]
+    ki0: Annotated[StrictNumber, _gain("ki0", "PI initial integral gain, 1/s^2")]
+    k_e: Annotated[StrictNumber, _gain("k_e", "quantisation factor of e, 1/deg")] = 1.0
+    k_ec: Annotated[StrictNumber, _gain("k_ec", "quantisation factor of ec, s/deg")] = 1.0
+    ku1: Annotated[StrictNumber, _gain("ku1", "scaling factor of dKp")] = 1.0
+    ku2: Annotated[StrictNumber, _gain("ku2", "scaling factor of dKi")] = 1.0
+    rate_limit_deg_s: Annotated[
+        StrictNumber, _gain("rate_limit_deg_s", "output and integrator limit of the correction")
+    ] = DEFAULT_RATE_LIMIT_DEG_S
     tau_ec_s: Annotated[float, Strict()] = Field(
         0.0, ge=0, le=10, description="time constant of the fuzzy input's error-rate filter, s"
     )
@@ -98,9 +103,11 @@ class ControllerConfig(BaseModel):
 
     mode: Literal["none", "pi", "fpi"]
     inference: Literal["exact", "lut"] = "exact"
-    lut_size: integer("grid points per input of the lookup table", ge=2, le=MAX_LUT_SIZE) = (
-        DEFAULT_LUT_SIZE
-    )
+    lut_size: Annotated[
+        StrictInteger,
+        integer_field("grid points per input of the lookup table", ge=2, le=MAX_LUT_SIZE),
+        WHOLE_NUMBER,
+    ] = DEFAULT_LUT_SIZE
     pitch: AxisGainsModel
     azimuth: AxisGainsModel
     fis_pitch: dict[str, Any] | None = Field(

@@ -17,13 +17,15 @@ SQLITE_MAX_INT = 2**63 - 1
 """Largest integer SQLite stores: ids and offsets above it are refused with a 422."""
 
 
-def number(description: str, *, ge: float, le: float, **field: Any) -> Any:
-    """A strict finite JSON number in [ge, le] (an int is a number too)."""
-    return Annotated[
-        float,
-        Strict(),
-        Field(ge=ge, le=le, allow_inf_nan=False, description=description, **field),
-    ]
+StrictNumber = Annotated[float, Strict()]
+"""A JSON number (an int is a number too), not a string or a boolean."""
+StrictInteger = Annotated[int, Strict()]
+
+
+def number_field(description: str, *, ge: float, le: float, **field: Any) -> Any:
+    """The limits of a finite number in [ge, le]:
+    ``x: Annotated[StrictNumber, number_field("what, unit", ge=..., le=...)]``."""
+    return Field(ge=ge, le=le, allow_inf_nan=False, description=description, **field)
 
 
 def _whole(value: Any) -> Any:
@@ -33,12 +35,15 @@ def _whole(value: Any) -> Any:
     return value
 
 
-def integer(description: str, *, ge: int, le: int, **field: Any) -> Any:
-    """A JSON integer in [ge, le] (``3`` or ``3.0``; not ``3.5``, ``"3"`` or ``true``)."""
-    return Annotated[
-        int, Strict(), Field(ge=ge, le=le, description=description, **field),
-        BeforeValidator(_whole),
-    ]
+WHOLE_NUMBER = BeforeValidator(_whole)
+"""Takes ``3.0`` as the integer 3 (after :func:`integer_field`'s limits in the annotation)."""
+
+
+def integer_field(description: str, *, ge: int, le: int, **field: Any) -> Any:
+    """The limits of a JSON integer in [ge, le] (``3`` or ``3.0``; not ``3.5``, ``"3"`` or
+    ``true``): ``n: Annotated[StrictInteger, integer_field("what", ge=..., le=...),
+    WHOLE_NUMBER]``."""
+    return Field(ge=ge, le=le, description=description, **field)
 
 
 class StrictBody(BaseModel):

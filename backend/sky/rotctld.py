@@ -44,8 +44,8 @@ from backend.sky.pointing import (
     wrap_azimuth_deg,
 )
 from backend.sky.rotctld_protocol import (
-    QUIT,
     ArgumentError,
+    Quit,
     Request,
     RigError,
     RotatorLimits,
@@ -277,7 +277,7 @@ class RotctldServer:
                     await writer.drain()
                     break
                 request = parse_line(raw.decode("utf-8", errors="replace"))
-                if request is QUIT:
+                if isinstance(request, Quit):
                     break
                 if request is not None:
                     reply = await self.handle(request, owner=task)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from collections.abc import Coroutine
+from collections.abc import Callable, Coroutine
 from typing import Any
 
 import viser
@@ -104,9 +104,9 @@ class ViewerPanel:
             self.numbers = gui.add_markdown("waiting for the control loop")
         self._last_numbers = ""
         if allow_commands:
-            self.estop_button.on_click(lambda _event: self.estop())
-            self.goto_button.on_click(lambda _event: self.goto())
-            self.stop_button.on_click(lambda _event: self.stop())
+            self.estop_button.on_click(_on_click(self.estop))
+            self.goto_button.on_click(_on_click(self.goto))
+            self.stop_button.on_click(_on_click(self.stop))
         server.on_client_connect(lambda _client: self.start_from_pose(commands.state()))
 
     def start_from_pose(self, state: StatePublic) -> None:
@@ -114,7 +114,8 @@ class ViewerPanel:
         pressing Go to without typing does not move the dish; done when a browser connects."""
         pose = self._field_values(state)
         if pose is not None:
-            self.pitch.value, self.azimuth.value = pose
+            # viser's stubs show value as read-only; its handles set it (and the browser's field)
+            self.pitch.value, self.azimuth.value = pose  # type: ignore[misc]
 
     def _field_values(self, state: StatePublic) -> tuple[float, float] | None:
         """The pose rounded to the fields' 0.1 deg step and kept within their limits (a jog
@@ -168,3 +169,12 @@ class ViewerPanel:
         log.info("viser panel: %s", status)
         self.status.content = status
         return status
+
+
+def _on_click(action: Callable[[], object]) -> Callable[[object], None]:
+    """A button handler that runs ``action`` and drops its result (a handler returns None)."""
+
+    def handler(_event: object) -> None:
+        action()
+
+    return handler

@@ -354,8 +354,8 @@ def _add_static(
         "/compass/ticks", ticks_mm / MM_PER_UNIT, colors=(90, 90, 90), thickness=_mm(1.5)
     )
     labels = {}
-    for text, bearing_deg in (("N", 0.0), ("E", 90.0), ("S", 180.0), ("W", 270.0)):
-        b = math.radians(bearing_deg)
+    for text, label_bearing_deg in (("N", 0.0), ("E", 90.0), ("S", 180.0), ("W", 270.0)):
+        b = math.radians(label_bearing_deg)
         labels[text] = scene.add_label(
             f"/compass/{text}",
             text,

@@ -6,13 +6,15 @@ Each answers 202 with the mode the loop is in afterwards; 409 when the mode forb
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from fastapi import APIRouter, status
 
 from backend.api.deps import CommandsDep
 from backend.api.responses import responses
 from backend.services.commands import MIN_GOTO_RATE_DEG_S
 from backend.services.commands import CommandsAccepted as CommandAccepted
-from backend.services.fields import StrictBody, number
+from backend.services.fields import StrictBody, StrictNumber, number_field
 
 router = APIRouter(tags=["motion"])
 
@@ -24,27 +26,53 @@ RATE_DEG_S = 100.0
 
 
 class GotoRequest(StrictBody):
-    pitch_deg: number("target pitch (elevation), within the envelope",
-                      ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
-    azimuth_deg: number("target azimuth (compass), within the envelope",
-                        ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
-    max_rate_deg_s: number(
-        "attitude rate limit of this move, at most the console's max_rate_deg_s (GET /config);"
-        " default: the configured goto rate", ge=MIN_GOTO_RATE_DEG_S, le=RATE_DEG_S,
-    ) | None = None
+    pitch_deg: Annotated[
+        StrictNumber,
+        number_field("target pitch (elevation), within the envelope", ge=-ANGLE_DEG, le=ANGLE_DEG),
+    ]
+    azimuth_deg: Annotated[
+        StrictNumber,
+        number_field("target azimuth (compass), within the envelope", ge=-ANGLE_DEG, le=ANGLE_DEG),
+    ]
+    max_rate_deg_s: Annotated[
+        StrictNumber,
+        number_field(
+            "attitude rate limit of this move, at most the console's max_rate_deg_s (GET /config);"
+            " default: the configured goto rate",
+            ge=MIN_GOTO_RATE_DEG_S,
+            le=RATE_DEG_S,
+        ),
+    ] | None = None
 
 
 class ZeroRequest(StrictBody):
-    pitch_deg: number("the pitch the pedestal stands at now (a known pose)",
-                      ge=-ANGLE_DEG, le=ANGLE_DEG)  # fmt: skip
-    azimuth_deg: number("the azimuth the pedestal stands at now", ge=-ANGLE_DEG, le=ANGLE_DEG)
+    pitch_deg: Annotated[
+        StrictNumber,
+        number_field(
+            "the pitch the pedestal stands at now (a known pose)", ge=-ANGLE_DEG, le=ANGLE_DEG,
+        ),
+    ]
+    azimuth_deg: Annotated[
+        StrictNumber,
+        number_field("the azimuth the pedestal stands at now", ge=-ANGLE_DEG, le=ANGLE_DEG),
+    ]
 
 
 class JogRequest(StrictBody):
-    pitch_rate_deg_s: number("pitch rate, at most max_rate_deg_s (GET /config) either way",
-                             ge=-RATE_DEG_S, le=RATE_DEG_S)  # fmt: skip
-    azimuth_rate_deg_s: number("azimuth rate, at most max_rate_deg_s either way",
-                               ge=-RATE_DEG_S, le=RATE_DEG_S)  # fmt: skip
+    pitch_rate_deg_s: Annotated[
+        StrictNumber,
+        number_field(
+            "pitch rate, at most max_rate_deg_s (GET /config) either way",
+            ge=-RATE_DEG_S,
+            le=RATE_DEG_S,
+        ),
+    ]
+    azimuth_rate_deg_s: Annotated[
+        StrictNumber,
+        number_field(
+            "azimuth rate, at most max_rate_deg_s either way", ge=-RATE_DEG_S, le=RATE_DEG_S,
+        ),
+    ]
 
 
 @router.post("/goto", status_code=status.HTTP_202_ACCEPTED, responses=responses(409))

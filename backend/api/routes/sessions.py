@@ -20,7 +20,13 @@ from backend.api.responses import responses
 from backend.recording.export import MEDIA_TYPES, file_name, iso_utc, iter_export
 from backend.recording.recorder import MAX_DECIMATION, MAX_NAME_LENGTH, RecordingConflict
 from backend.recording.store import SessionRecord, SessionStore, StoreUnavailable
-from backend.services.fields import SQLITE_MAX_INT, StrictBody, integer
+from backend.services.fields import (
+    SQLITE_MAX_INT,
+    WHOLE_NUMBER,
+    StrictBody,
+    StrictInteger,
+    integer_field,
+)
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
@@ -36,9 +42,11 @@ class SessionCreate(StrictBody):
         pattern=r"\S",
         description="shown and in files; at least one character that is not a space",
     )
-    decimation: integer(
-        "record every Nth tick (default: settings)", ge=1, le=MAX_DECIMATION
-    ) | None = None
+    decimation: Annotated[
+        StrictInteger,
+        integer_field( "record every Nth tick (default: settings)", ge=1, le=MAX_DECIMATION ),
+        WHOLE_NUMBER,
+    ] | None = None
 
 
 class SessionPublic(BaseModel):

@@ -20,6 +20,7 @@ import asyncio
 import contextlib
 import json
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -178,7 +179,7 @@ async def _receive(telemetry: _Telemetry) -> None:
 
 
 async def _answer(
-    message: dict[str, Any], telemetry: _Telemetry, rate: MessageRate, now_s: float
+    message: Mapping[str, Any], telemetry: _Telemetry, rate: MessageRate, now_s: float
 ) -> dict[str, Any]:
     """The reply to one client frame: an ack, or an error that quotes a short excerpt of the
     frame (never the frame itself: a 4 MB frame gets a 200-byte reply); ``{}`` for a frame

@@ -70,9 +70,10 @@ class SerialBoard(Board):
         opener: PortOpener | None = None,
     ) -> None:
         super().__init__()
-        self.port_path = port or (str(settings.serial_port) if settings.serial_port else None)
-        if not self.port_path:
+        port_path = port or (str(settings.serial_port) if settings.serial_port else None)
+        if not port_path:
             raise ValueError("board = 'serial' needs serial_port (--serial-port PATH)")
+        self.port_path: str = port_path
         self.baud = baud or settings.serial_baud
         self.link_timeout_s = link_timeout_s
         self.open_timeout_s = open_timeout_s
