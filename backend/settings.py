@@ -62,7 +62,7 @@ class Settings(BaseModel):
         200.0,
         gt=0,
         le=1000,
-        description="control loop rate; 200 Hz is the paper's controller rate (Step 3)",
+        description="control loop rate; 200 Hz is the paper's controller rate (section 5)",
     )
     data_dir: Path = Field(
         Path("data"), description="where recorded sessions and other state are kept"

@@ -1,6 +1,6 @@
-"""The control loop and the estop under each attack of issue 16, against the same service
-idle in the same run (the baseline): loop period p50/p99/max and error p99, overruns, and the
-estop's latency.
+"""The control loop and the estop under each attack on the doors (backend/doors.py), against
+the same service idle in the same run (the baseline): loop period p50/p99/max and error p99,
+overruns, and the estop's latency.
 
 The service runs as its own process (``pedestal serve``, simulated board, rotctld on, no
 viser); the attacks come from this process and from attacker processes
@@ -170,7 +170,7 @@ def _scenarios(api: str, rotctld_port: int, http: httpx.Client
         ("lookup-table builds (601), back to back", lambda: _repeat(lambda: _lut_build(http))),
         ("240 h predictions, back to back", lambda: _repeat(lambda: _prediction(http))),
         ("two busy processes beside it", _busy_processes),
-        # last: the service before issue 16 died here (select()'s 1024 descriptors)
+        # last: a service on select() died here (select()'s 1024 descriptors)
         ("1,100 idle connections per door", lambda: _idle_connections(api, rotctld_port)),
     ]
 

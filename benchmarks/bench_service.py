@@ -1,11 +1,11 @@
 """The console service under load: control-loop period statistics at 200 Hz while 20
 WebSocket clients take 50 Hz telemetry and another client sends 100 REST requests per second,
-plus those requests' latency (issue: Step 5). Target: p99 period error under 1 ms, no overrun.
+plus those requests' latency. Target: p99 period error under 1 ms, no overrun.
 
 The service runs as its own process (``pedestal serve``, simulated board, a trajectory
 running); the load comes from this process. The baseline is the same service measured in the
 same run with no clients connected. ``BENCH_SERVICE_S`` shortens the loaded window (default
-60 s, as the issue asks); the baseline window is a sixth of it (at least 5 s).
+60 s); the baseline window is a sixth of it (at least 5 s).
 ``BENCH_SERVICE_PREFIX="nice -n -10"`` (or ``"chrt -f 20"``) runs the service at a raised
 priority (needs the right to), as a lab machine shared with other work should.
 """

@@ -2,7 +2,7 @@
 
 A single seed's ITAE is not a verdict: the seed draws each motor's friction mismatch and the
 encoders' phase, and with Coulomb friction, backlash and integral action a long time-weighted
-ITAE is close to chaotic (notes/plant.md). :func:`compare_over_seeds` runs every controller on
+ITAE is close to chaotic (docs/plant.md). :func:`compare_over_seeds` runs every controller on
 every seed of one setup (:class:`pedestal_core.calibration.PlantSetup`) and reports, per
 controller and score (``measured``, ``true``), the mean, min and max over the seeds of the
 ITAE (Eq. 23, pitch + azimuth and per axis) and of the error band's edges and width.

@@ -4,7 +4,7 @@
   ``[H0 - Rp sin(phi - alpha)]^2 + [Rp cos(phi - alpha) - R cos theta]^2
   + (R sin theta - d1)^2 = L^2``.
 * Inverse (the paper's Eqs. 6-9 are missing from its text; this is the branch its Jacobian and
-  forward solution belong to, see ``shared/notes/kinematics.md``):
+  forward solution belong to, derived in ``docs/kinematics.md``):
   ``theta = pi - arcsin((P - Q sin(phi - alpha)) / sqrt(T)) - arctan(Rp cos(phi - alpha) / d1)``
   with P, Q, T of Eq. 13, and ``theta1 = gamma + theta`` (slider D),
   ``theta2 = gamma - theta`` (slider A).
@@ -291,7 +291,7 @@ def joint_positions(
     In the frame that turns with the column (``h`` towards the hinges, i.e. behind the dish,
     ``r`` 90 deg clockwise from ``h``, ``z`` up): pivot (0, 0, H0); hinges
     P1,2 = (Rp cos(phi - alpha), -+d1, H0 - Rp sin(phi - alpha)); sliders
-    (R cos theta, +-R sin theta, 0) (see ``shared/notes/kinematics.md``).
+    (R cos theta, +-R sin theta, 0) (see ``docs/kinematics.md``).
     """
     g = geometry
     phi = _checked_pitch(pitch_rad, g, check_limits)

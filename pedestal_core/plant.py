@@ -45,12 +45,12 @@ rated power       2.2 W                   Table V. 0.333 N.m x 85 rpm = 2.96 W >
                                           Table V's 0.333 N.m is read as a peak torque and
                                           2.2 W at 85 rpm (0.247 N.m) as the rated point
 gear ratio N      78                      not in the paper; JGA25-370-class gearboxes near
-                                          85-100 rpm at 12 V are 1:78 (notes/plant.md)
+                                          85-100 rpm at 12 V are 1:78 (docs/plant.md)
 no-load speed     100 rpm (output), 12 V  chosen: 15 % droop to the rated point
 no-load current   0.10 A                  370-size motor + gearbox, vendor listings 0.05-0.15
 armature R        7.3 ohm                 gives 0.254 N.m (2.26 W) at 85 rpm with the Ke
                                           below; Pololu 25D medium winding is 6.7 ohm
-Ke = Kt           0.013798 V.s/rad        (V - R I0) / w0, w0 = 100 rpm x 78 (notes/plant.md)
+Ke = Kt           0.013798 V.s/rad        (V - R I0) / w0, w0 = 100 rpm x 78 (docs/plant.md)
 armature L        2.0 mH                  370-size motors 1-3 mH (tau_e = 0.27 ms)
 inertia J         1.25e-7 kg.m^2          rotor 1.0e-7 (1 g.cm^2) + gearbox input 0.2e-7 +
                                           slider and rods through (r_p/(R N))^2, ~5e-9

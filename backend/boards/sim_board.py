@@ -1,4 +1,4 @@
-"""The simulated motor board: the Step 3 plant under its PD speed loops, in real time.
+"""The simulated motor board: pedestal_core.plant under its PD speed loops, in real time.
 
 Wraps :class:`pedestal_core.drive.SpeedLoopDrive` (two DC gear motors, friction, backlash,
 attitude-dependent load, encoder quantisation, inner PD speed loops of Eq. 15). Each

@@ -3,7 +3,7 @@
 Opens a pty, prints its device path on stdout (first line, once the plant is ready) and with
 ``--link PATH`` points a symbolic link there, then serves the protocol until SIGTERM/SIGINT
 or ``--close-after``. The board is the reference firmware (firmware/core: protocol, state
-machine, watchdog, PD speed loops) on the host HAL, the Step 3 plant; the fault flags drop
+machine, watchdog, PD speed loops) on the host HAL, the simulated plant; the fault flags drop
 or corrupt frames, add latency, or make it go silent or close.
 
     pedestal serve --board serial --serial-port /tmp/pedestal-board &

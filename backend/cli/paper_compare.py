@@ -3,7 +3,7 @@ compensation on the calibrated plant (`--plant prototype`), each over several pl
 with its spread, next to the paper's figures, with plots of where FPI and PI differ.
 
 Controllers: nPCtrl, PI and FPI with Table III's values, plus every ``--compare LABEL=FILE``
-(a ``pedestal tune`` result or an OuterLoopConfig JSON). The issue-18 targets are checked on
+(a ``pedestal tune`` result or an OuterLoopConfig JSON). The accuracy targets are checked on
 the one with the lowest mean true ITAE: its measured error band at most a third of the
 paper's FPI band on each axis, and its true ITAE at most 10 % of Table III PI's.
 """
@@ -163,7 +163,7 @@ def compare_section(
             b_m["azimuth_width_deg"].mean, target_a),
         "true ITAE <= 10 % of Table III PI's": (b_t["itae_total"].mean, 0.1 * pi_true),
     }
-    lines.append(f"- Lowest mean true ITAE: **{best}**. Issue-18 targets (mean over the seeds):")
+    lines.append(f"- Lowest mean true ITAE: **{best}**. Accuracy targets (mean over the seeds):")
     for name, (value, limit) in checks.items():
         lines.append(f"  - {name}: {value:,.3f} against {limit:,.3f}: "
                      f"{'met' if value <= limit else 'not met'}")

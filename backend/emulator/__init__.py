@@ -1,7 +1,7 @@
 """The motor board emulator (``pedestal board-emulator``): a process behind a pseudo-terminal
 that runs the reference firmware (``firmware/core``: protocol, state machine, watchdog, PD
-speed loops of Eq. 15) on a host HAL backed by the Step 3 plant, so the emulator and a
-flashed Pico can never drift apart.
+speed loops of Eq. 15) on a host HAL backed by the simulated plant
+(:mod:`pedestal_core.plant`), so the emulator and a flashed Pico can never drift apart.
 
 Modules: :mod:`.host_hal` the firmware's hardware layer on the simulated plant and the
 real-time runner, :mod:`.line` the serial line's timing at a baud rate and the fault

@@ -1,6 +1,6 @@
 """The firmware's host HAL: the reference firmware's core on the simulated plant.
 
-:class:`PlantHal` is what ``firmware/hal_pico.py`` is on the Pico, backed by the Step 3
+:class:`PlantHal` is what ``firmware/hal_pico.py`` is on the Pico, backed by the simulated
 plant of :mod:`pedestal_core.plant` (the plant a :class:`pedestal_core.drive.SpeedLoopDrive`
 packs): the encoders read the plant's quantised counts, a PWM duty becomes armature volts
 (``duty / 65535 x supply``), the estop input is a flag, and a current sensor (which the

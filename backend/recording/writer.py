@@ -5,8 +5,8 @@ tuple to a ``collections.deque`` (one atomic operation under the GIL, no lock th
 hold) and returns; when the queue already holds ``capacity`` items it drops the sample and
 counts it instead, so the loop never waits on disk, however slow or broken the disk is.
 
-The writer wakes every ``commit_interval_s`` (default 0.25 s, at most 0.5 s: the issue allows
-losing at most the last half second to a ``kill -9``), drains the queue and commits what it
+The writer wakes every ``commit_interval_s`` (default 0.25 s, at most 0.5 s, so that a ``kill -9``
+loses at most the last half second), drains the queue and commits what it
 took in one transaction. Session starts and ends travel through the same queue, so every
 sample lands in the session that was open when the loop produced it. A failing disk (full,
 read-only, gone) does not raise into anyone: the writer keeps the unwritten rows (up to

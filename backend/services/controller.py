@@ -4,7 +4,7 @@ Wraps :class:`pedestal_core.control.OuterLoopConfig` (mode none | pi | fpi, per-
 Eqs. 16-17, the fuzzy systems): the body is checked by pydantic (each gain finite, limits
 positive; 422 names the field), the fuzzy systems by :mod:`pedestal_core.fuzzy`. Accepted
 bodies: the configuration itself (``{"mode": "fpi", "pitch": {...}, "azimuth": {...}}``), a
-preset (``{"preset": "table-iii"}``), or a Step 4 tuning file as written by ``pedestal tune``
+preset (``{"preset": "table-iii"}``), or a tuning file as written by ``pedestal tune``
 (its ``controller`` entry is used). The service starts on paper Table III (FPI).
 """
 
@@ -205,7 +205,7 @@ def parse_controller_document(body: dict[str, Any]) -> tuple[ControllerConfig, s
                   "msg": f"{mixed[0]} is a configuration field beside a tuning file's "
                   "controller entry; send one or the other"}]
             )
-        body = body["controller"]  # a Step 4 tuning file, accepted as is
+        body = body["controller"]  # a `pedestal tune` result file, accepted as is
     try:
         return ControllerConfig.model_validate(body), None
     except ValidationError as exc:

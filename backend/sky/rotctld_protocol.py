@@ -1,7 +1,7 @@
 """Hamlib's rotctld network protocol: parse one request line, format one reply (no I/O).
 
 What the real daemon does (Hamlib ``tests/rotctl_parse.c``, ``doc/man1/rotctld.1``, and a
-session captured against Debian's rotctld 4.5.4, ``shared/notes/rotctld.md``):
+session captured against Debian's rotctld 4.5.4, ``docs/rotctld.md``):
 
 * One command per line, ``\\n`` or ``\\r\\n``; a command is one character (``P``) or a
   backslash and its long name (``\\set_pos``), then arguments separated by blanks.

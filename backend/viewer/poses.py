@@ -11,7 +11,7 @@ z = 0. One scene unit is one metre, so every Table IV length appears at true sca
 * ``platform`` (child of ``column``): at the pitch pivot (0, 0, H0), turned about the column's
   local x by the pitch. Its local +y is the boresight. On it the Hooke hinges are fixed at
   (+-d1, -sqrt(Rp^2 - d^2), d) (P1 at +d1): the column-frame points of
-  ``shared/notes/kinematics.md``, P1,2 = (Rp cos(phi - alpha), -+d1, H0 - Rp sin(phi - alpha))
+  ``docs/kinematics.md``, P1,2 = (Rp cos(phi - alpha), -+d1, H0 - Rp sin(phi - alpha))
   measured towards the back of the dish, rotated back by the pitch, with alpha = arcsin(d/Rp).
 * ``slider_d`` / ``slider_a``: on the rail at bearing theta + 180 deg, local +y radially out.
 * ``rod_d`` / ``rod_a``: a segment node whose local z runs from the slider's ball joint

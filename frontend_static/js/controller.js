@@ -1,6 +1,6 @@
 // Controller: the outer attitude controller's mode (none | PI | FPI, paper section 4), its
 // per-axis gains (Eqs. 16-17: kp0, ki0, the quantisation and scaling factors), and loading a
-// tuned parameter file from Step 4 (sent to PUT /api/v1/controller as is). The active values
+// tuned parameter file written by `pedestal tune` (sent to PUT /api/v1/controller as is). The active values
 // are what GET /api/v1/controller answers, shown after every change and every reconnection.
 
 import { api } from "./api.js";

@@ -1,6 +1,6 @@
 // The dashboard's entry point: one telemetry link and one configuration shared by every panel.
-// A panel is a module with an init function taking what it needs; to add one (the 3D view of
-// Step 9, say), write frontend_static/js/<panel>.js and call its init here.
+// A panel is a module with an init function taking what it needs; to add one (a new card,
+// say), write frontend_static/js/<panel>.js and call its init here.
 
 import { initActivity } from "./activity.js";
 import { Config } from "./config.js";

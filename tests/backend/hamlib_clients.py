@@ -1,7 +1,7 @@
 """Two rotctld clients as ground stations run them, over real sockets with their own timing,
 replaying a satellite pass against a console's rotctld server (tests and benchmarks/).
 
-* Gpredict (``src/gtk-rot-ctrl.c``, shared/notes/rotctld.md): each cycle (1 s, at least
+* Gpredict (``src/gtk-rot-ctrl.c``, docs/rotctld.md): each cycle (1 s, at least
   0.7 s of sleep) it compares the target with the position it last read (azimuth reduced
   modulo 360) and sends ``P %.2f %.2f`` when either axis is more than its tolerance (5 deg)
   off, then reads ``p`` about 100 ms later. Rotator type -180..+180: it sends -180..180.

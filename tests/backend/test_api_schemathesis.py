@@ -1,4 +1,4 @@
-"""The whole API under schemathesis (issue 17): every operation of the served OpenAPI schema,
+"""The whole API under schemathesis: every operation of the served OpenAPI schema,
 all four phases (examples, coverage, fuzzing, stateful links between operations), every check
 schemathesis has (no 5xx, status codes, content types, headers and response bodies as
 documented, schema-violating requests refused, schema-valid requests accepted, Allow headers,

@@ -1,4 +1,4 @@
-"""Every door of the service bounded (backend/doors.py): each attack of issue 16 run on the real
+"""Every door of the service bounded (backend/doors.py): each attack on the doors run on the real
 server with real sockets, asserting the outcome: the process lives, an estop sent during the
 attack takes effect within 2 control periods counted by the loop's own ticks, and no fault.
 

@@ -1,5 +1,5 @@
-"""Issue 17, tried at the doors where they were found, on a real console: every hostile input
-the issue lists (and its neighbours) answers a 4xx naming the field, never a 500, never an
+"""Hostile inputs, tried at the doors where they were found, on a real console: every one of
+them (and its neighbours) answers a 4xx naming the field, never a 500, never an
 echo of more than a short excerpt, and nothing moves."""
 
 from __future__ import annotations

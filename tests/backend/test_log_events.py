@@ -1,4 +1,4 @@
-"""The events Step 11 asks the logs to carry, raised by the real parts: a fault of the control
+"""The events the logs carry for an operator, raised by the real parts: a fault of the control
 loop, and the loss and recovery of the serial board's link."""
 
 from __future__ import annotations

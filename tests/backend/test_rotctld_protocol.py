@@ -1,5 +1,5 @@
 """rotctld request parsing and reply formatting, against bytes captured from Hamlib 4.5.4's
-rotctld (shared/notes/rotctld.md) and the differences we chose (RPRT -11, -21, comma)."""
+rotctld (docs/rotctld.md) and the differences we chose (RPRT -11, -21, comma)."""
 
 from __future__ import annotations
 

@@ -204,7 +204,7 @@ def test_every_line_is_answered_even_unknown_and_malformed_ones(pedestal) -> Non
         assert client.ask(b"\\set_level SPEED 3\n") == b"RPRT -4\n"
         assert client.ask(b"P 1,5 2,5\r\n") == b"RPRT 0\n"
         for lax in (b"P 1_0 4_5\n", b"P inf 10\n", b"P nan 10\n", b"P 0x10 10\n"):
-            assert client.ask(lax) == b"RPRT -1\n", lax  # only plain decimals (issue 17)
+            assert client.ask(lax) == b"RPRT -1\n", lax  # only plain decimals
         assert client.ask(b"+P 10 20\n", lines=2) == b"set_pos: 10 20\nRPRT 0\n"
         reply = client.ask(b";p\n")
         assert reply.startswith(b"get_pos:;Azimuth: ") and reply.endswith(b";RPRT 0\n")
@@ -222,7 +222,7 @@ def test_several_clients_at_once_and_a_refusal_during_estop(pedestal) -> None:
             assert http.get("/rotctld").json()["clients"] == 2
             http.post("/estop")
         assert a.ask(b"P 10 20\n") == b"RPRT -9\n"  # rejected: estop is latched
-        assert b.ask(b"R 1\n") == b"RPRT -9\n"  # R never clears an estop (issue 17)
+        assert b.ask(b"R 1\n") == b"RPRT -9\n"  # R never clears an estop
         assert _state(console)["mode"] == "estop"
         with console.client() as http:
             assert http.post("/reset").status_code == 202  # the operator's act

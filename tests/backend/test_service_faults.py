@@ -46,7 +46,7 @@ def test_a_pose_beyond_the_envelope_margin_faults_with_motors_off_until_it_is_fi
 def test_after_an_envelope_fault_the_operator_recovers_with_a_slow_move_back_inside(
     console_factory, tmp_path
 ):
-    """Issue 17 item 4: POST /recover clears an envelope fault and moves slowly back to the
+    """POST /recover clears an envelope fault and moves slowly back to the
     nearest pose 0.5 deg inside; nothing else is taken until then; then it holds."""
     geometry = tmp_path / "narrow.toml"
     geometry.write_text(NARROW)

@@ -39,7 +39,7 @@ old command for longer (the real-time loop's quality, measured in benchmarks/), 
 samples on, up to MAX_SAMPLES, until it has these."""
 MAX_SAMPLES = 1500
 TARGET_RMS_DEG = 0.02
-"""The issue's target for the reported pose outside the plan's departures."""
+"""The target for the reported pose outside the plan's departures."""
 
 
 @pytest.fixture(scope="module")

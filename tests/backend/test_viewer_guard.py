@@ -1,4 +1,4 @@
-"""The 3D view's doors (issue 17): viser's WebSocket handshake passes the console's Host and
+"""The 3D view's doors: viser's WebSocket handshake passes the console's Host and
 Origin policy, the view binds loopback, and with a token its panel cannot command."""
 
 from __future__ import annotations

@@ -275,7 +275,7 @@ def test_any_point_to_point_ends_on_target_within_its_limits(start, end, rate, a
 
 
 def test_a_step_between_two_close_waypoints_cannot_slip_between_the_check_samples():
-    """Issue 17: 35 deg in 5 ms passed a check that sampled every 10 ms with two points."""
+    """35 deg in 5 ms once passed a check that sampled every 10 ms with two points."""
     fast = trajectory_from_spec({"kind": "waypoints", "points": [[0, 45, 0], [0.005, 80, 0]]})
     with pytest.raises(TrajectoryError) as exc:
         fast.check()

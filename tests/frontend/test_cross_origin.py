@@ -1,6 +1,7 @@
-"""Issue 17 in a real browser: a web page on another origin (or one that rebinds its DNS name
-to 127.0.0.1) can neither create nor start a trajectory, nor stop, estop, reset, goto or jog
-the pedestal, with the default settings (no token) and the trajectory's real id in hand.
+"""Cross-origin requests in a real browser: a web page on another origin (or one that rebinds
+its DNS name to 127.0.0.1) can neither create nor start a trajectory, nor stop, estop, reset,
+goto or jog the pedestal, with the default settings (no token) and the trajectory's real id in
+hand.
 
 The attacker's page comes from a second HTTP server on 127.0.0.1 (another port, so another
 origin); its script sends what a hostile page can send without a CORS preflight (``no-cors``

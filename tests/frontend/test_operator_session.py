@@ -1,4 +1,4 @@
-"""What tripped a new operator in a whole session at 1366x768 (issue 19), each in Debian's
+"""What tripped a new operator in a whole session at 1366x768, each in Debian's
 chromium against a real console (simulated board): the latched estop and its reset, the
 readouts under the big digits, arrow keys in focused controls, chart axes and scales, the
 approach of a trajectory, an estopped run in the list and its CSV, delete without a modal,
@@ -430,7 +430,7 @@ def test_desktop_screenshot(page: Page, artifacts_dir: Path) -> None:
     page.screenshot(path=str(artifacts_dir / "dashboard-1366x768-full.png"), full_page=True)
 
 
-# -- beyond the issue: an activity log and a sky plot of the pointing ------------------------
+# -- what an operator is shown besides: an activity log and a sky plot of the pointing -------
 
 
 def test_the_activity_log_holds_the_estop_the_refusal_and_the_reset_in_order(

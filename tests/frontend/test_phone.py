@@ -1,5 +1,5 @@
-"""The dashboard on a phone (390x844, touch), where a new operator found it barely usable
-(issue 19, item 4): the part that stays on screen must leave room for the rest, the page must
+"""The dashboard on a phone (390x844, touch), where a new operator found it barely usable:
+the part that stays on screen must leave room for the rest, the page must
 not scroll sideways, and a touch on a pad button must land on the button."""
 
 from __future__ import annotations

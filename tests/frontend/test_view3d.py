@@ -1,4 +1,4 @@
-"""The dashboard with its embedded 3D view (issue 19, items 1, 3 and 12), in Debian's chromium
+"""The dashboard with its embedded 3D view, in Debian's chromium
 with software WebGL against a real console with its viser server: Esc and the arrow keys act
 while the focus is inside the view; the view is marked stale while the console is away and
 reloads itself once it is back; the rest of the page (charts, Go, Start, old errors) follows
