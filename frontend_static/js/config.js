@@ -28,13 +28,9 @@ export class Config {
     }
     this.raw = raw;
     this.limits = raw.limits ?? null;
-    this.maxRateDegS = findMaxRate(raw);
+    // the attitude rate limit the go-to and jog rates must respect (ConfigPublic.limits)
+    const maxRate = raw.limits?.max_rate_deg_s;
+    this.maxRateDegS = typeof maxRate === "number" && maxRate > 0 ? maxRate : null;
     for (const fn of this.listeners) fn(this);
   }
-}
-
-/** The attitude rate limit the go-to and jog rates must respect, if the server states one. */
-function findMaxRate(raw) {
-  const candidates = [raw.limits?.max_rate_deg_s, raw.rates?.max_rate_deg_s, raw.max_rate_deg_s];
-  return candidates.find((v) => typeof v === "number" && v > 0) ?? null;
 }

@@ -93,3 +93,18 @@ def test_openapi_docs_list_the_api(shared_console):
         spec = http.get(shared_console.base_url + "/openapi.json").json()
     for path in ("/api/v1/state", "/api/v1/goto", "/api/v1/trajectories", "/api/v1/controller"):
         assert path in spec["paths"]
+
+
+def test_the_openapi_document_types_every_figure_of_the_config(shared_console):
+    """A client finds each figure of GET /config in one named field (the rate limit the
+    dashboard checks its go-to and jog against is limits.max_rate_deg_s)."""
+    with shared_console.client() as http:
+        spec = http.get(shared_console.base_url + "/openapi.json").json()
+        config = http.get("/config").json()
+    schemas = spec["components"]["schemas"]
+    for model, section in (("GeometryPublic", "geometry"), ("LimitsPublic", "limits"),
+                           ("RatesPublic", "rates")):  # fmt: skip
+        properties = schemas[model]["properties"]
+        assert set(properties) == set(config[section]), model
+        assert all(p["type"] == "number" for p in properties.values()), model
+    assert "max_rate_deg_s" in schemas["LimitsPublic"]["required"]

@@ -6,26 +6,17 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 from fastapi import APIRouter
-from pydantic import BaseModel, Field
 
 from backend.api.deps import ConsoleDep, ViewerDep
+from backend.api.schemas.config import (
+    ConfigPublic,
+    GeometryPublic,
+    LimitsPublic,
+    RatesPublic,
+    ViserPublic,
+)
 
 router = APIRouter(tags=["config"])
-
-
-class ViserPublic(BaseModel):
-    enabled: bool = Field(description="false when the service runs with --no-viser")
-    port: int | None = Field(description="the port the 3D view is bound to (null when off)")
-
-
-class ConfigPublic(BaseModel):
-    geometry: dict[str, float]
-    limits: dict[str, float]
-    alpha_deg: float
-    rates: dict[str, float]
-    board: str
-    versions: dict[str, str]
-    viser: ViserPublic
 
 
 def _version(package: str) -> str:
@@ -41,20 +32,20 @@ async def read_config(console: ConsoleDep, viewer: ViewerDep) -> ConfigPublic:
     limits = console.commands.limits
     s = console.settings
     return ConfigPublic(
-        geometry=g["geometry"],
-        limits={
+        geometry=GeometryPublic(**g["geometry"]),
+        limits=LimitsPublic(
             **g["limits"],
-            "max_rate_deg_s": limits.max_rate_deg_s,
-            "max_slider_speed_deg_s": limits.max_slider_speed_deg_s,
-            "accel_deg_s2": limits.accel_deg_s2,
-        },
+            max_rate_deg_s=limits.max_rate_deg_s,
+            max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
+            accel_deg_s2=limits.accel_deg_s2,
+        ),
         alpha_deg=g["alpha_deg"],
-        rates={
-            "loop_rate_hz": s.rate_hz,
-            "goto_rate_deg_s": s.goto_rate_deg_s,
-            "jog_deadman_s": s.jog_deadman_s,
-            "ws_default_rate_hz": min(50.0, s.rate_hz),
-        },
+        rates=RatesPublic(
+            loop_rate_hz=s.rate_hz,
+            goto_rate_deg_s=s.goto_rate_deg_s,
+            jog_deadman_s=s.jog_deadman_s,
+            ws_default_rate_hz=min(50.0, s.rate_hz),
+        ),
         board=s.board,
         versions={
             name: _version(name)
