@@ -45,13 +45,8 @@ from backend.settings import Settings, SettingsError, check_exposure, is_loopbac
 from backend.sky import run_sky
 from backend.viewer.client import router as viewer_client_router
 from backend.viewer.server import run_viewer
-from pedestal_core.geometry import (
-    TABLE_IV,
-    Geometry,
-    GeometryError,
-    geometry_from_mapping,
-    load_geometry,
-)
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
+from pedestal_core.geometry_loader import geometry_from_mapping, load_geometry
 
 log = logging.getLogger(__name__)
 

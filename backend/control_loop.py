@@ -179,7 +179,7 @@ def warm_up(controller: DualLoopController) -> None:
         azimuth_rate_ref_deg_s=0.0,
         pitch_deg=45.0,
         azimuth_deg=0.0,
-        dtheta_dphi=0.5,
+        dtheta_dpitch=0.5,
         dt_s=0.005,
     )
 
@@ -459,11 +459,11 @@ class ControlLoop:
         if self._kin_theta_lo < theta < self._kin_theta_hi:
             pitch = table_lookup(self._kin.pitch_rad, theta)
             return math.degrees(pitch), azimuth_deg, table_lookup(self._kin.dtheta_dpitch, theta)
-        pitch, azimuth = forward(
+        exact_pitch, exact_azimuth = forward(
             math.radians(theta1_deg), math.radians(theta2_deg), self.geometry, check_limits=False
         )
-        k = float(dtheta_dpitch(pitch, self.geometry, check_limits=False))
-        return math.degrees(pitch), math.degrees(azimuth), k
+        k = float(np.asarray(dtheta_dpitch(exact_pitch, self.geometry, check_limits=False)))
+        return math.degrees(exact_pitch), math.degrees(exact_azimuth), k
 
     def _update_measured(self, fb: BoardFeedback) -> None:
         try:
@@ -512,7 +512,7 @@ class ControlLoop:
             azimuth_rate_ref_deg_s=ref.azimuth_rate_deg_s,
             pitch_deg=pitch,
             azimuth_deg=azimuth,
-            dtheta_dphi=self._k,
+            dtheta_dpitch=self._k,
             dt_s=self.period_s,
         )
         limit = self.max_slider_speed_deg_s

@@ -110,23 +110,28 @@ class ConsoleServer(uvicorn.Server):
     """uvicorn's server that reports its bound address once it listens."""
 
     def __init__(
-        self, config: uvicorn.Config, on_started: Callable[[str], None] | None = None
+        self,
+        config: uvicorn.Config,
+        on_started: Callable[[str], None] | None = None,
+        *,
+        realtime_priority: int = 0,
     ) -> None:
         super().__init__(config)
         self._on_started = on_started
         self.base_url = ""
         self.http_door: DoorStats = config.http.stats  # type: ignore[union-attr]
+        self.realtime_priority = realtime_priority
+        """SCHED_FIFO priority of the event loop thread once serving (0: none)."""
 
-    async def startup(self, sockets: list | None = None) -> None:  # type: ignore[override]
+    async def startup(self, sockets: list | None = None) -> None:
         await super().startup(sockets)
         # Everything built at start-up (app, numba dispatchers, pydantic schemas) lives as long
         # as the service: move it out of the cyclic collector's sight, so that a full
         # collection during a tick walks only what was allocated since.
         gc.collect()
         gc.freeze()
-        priority = self.config.app.state.settings.service_realtime_priority
-        if priority > 0:
-            realtime_event_loop_thread(priority)
+        if self.realtime_priority > 0:
+            realtime_event_loop_thread(self.realtime_priority)
         if self.servers and self.servers[0].sockets:
             host, port = self.servers[0].sockets[0].getsockname()[:2]
             self.base_url = f"http://{host}:{port}"
@@ -160,7 +165,8 @@ def make_server(
         timeout_keep_alive=int(HTTP_IDLE_TIMEOUT_S),
         lifespan="on",
     )
-    return ConsoleServer(config, on_started)
+    return ConsoleServer(config, on_started,
+                         realtime_priority=settings.service_realtime_priority)
 
 
 def serve(settings: Settings, *, on_started: Callable[[str], None] | None = None) -> int:

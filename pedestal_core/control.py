@@ -473,17 +473,10 @@ class DualLoopController:
         azimuth_rate_ref_deg_s: float,
         pitch_deg: float,
         azimuth_deg: float,
-        dtheta_dpitch: float | None = None,
+        dtheta_dpitch: float,
         dt_s: float,
-        dtheta_dphi: float | None = None,
     ) -> tuple[float, float]:
-        """One tick of :func:`dual_loop_step` on this controller's state. ``dtheta_dphi`` is
-        the former name of ``dtheta_dpitch``, accepted until ``backend/control_loop.py``
-        passes the new one."""
-        if dtheta_dpitch is None:
-            if dtheta_dphi is None:
-                raise TypeError("step() needs dtheta_dpitch")
-            dtheta_dpitch = dtheta_dphi
+        """One tick of :func:`dual_loop_step` on this controller's state."""
         return dual_loop_step(
             self.config.mode_code,
             self.state_pitch,

@@ -122,14 +122,3 @@ TABLE_IV = Geometry()
 """The prototype of the paper, Table IV."""
 
 
-_MOVED_LOADERS = ("geometry_from_mapping", "geometry_from_toml", "load_geometry")
-
-
-def __getattr__(name: str) -> Any:
-    """The loaders live in :mod:`pedestal_core.geometry_loader`; ``backend/app.py`` still
-    imports two of them from here until it is pointed there (then this goes)."""
-    if name in _MOVED_LOADERS:
-        import pedestal_core.geometry_loader as loader
-
-        return getattr(loader, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

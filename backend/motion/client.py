@@ -462,9 +462,12 @@ class MotionClient:
         on without its channel is killed after a second."""
         if self._channel is not None and self._aio is not None:
             self._aio.remove_reader(self._channel.fileno())
-            proc = self._proc
-            self._aio.call_later(1.0, lambda: proc is not None and proc.poll() is None
-                                 and proc.kill())  # fmt: skip
+            self._aio.call_later(1.0, self._kill_if_alive, self._proc)
+
+    @staticmethod
+    def _kill_if_alive(proc: subprocess.Popen[bytes] | None) -> None:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
 
     def _on_exit(self) -> None:
         """The pidfd is readable: the motion process has exited."""

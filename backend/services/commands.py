@@ -32,7 +32,7 @@ import asyncio
 import logging
 import math
 from collections.abc import Callable, Coroutine
-from typing import Any
+from typing import Any, cast
 
 from pydantic import BaseModel, Field
 
@@ -44,7 +44,12 @@ from backend.services.limits import MotionLimits
 from backend.services.snapshot import SnapshotCache
 from backend.services.state import StatePublic
 from backend.services.telemetry import TelemetryHub
-from backend.services.trajectories import InvalidTrajectory, TrajectoryInfo, TrajectoryStore
+from backend.services.trajectories import (
+    InvalidTrajectory,
+    RunStatus,
+    TrajectoryInfo,
+    TrajectoryStore,
+)
 from pedestal_core.kinematics import inverse
 from pedestal_core.modes import Mode
 
@@ -137,7 +142,11 @@ class CommandService:
         self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
         self.telemetry = TelemetryHub(loop)
         self.snapshots.trajectory_names = self.trajectories.name_of
-        loop.on_trajectory_end = self.trajectories.mark
+        loop.on_trajectory_end = self._trajectory_ended
+
+    def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
+        """The loop's report of a trajectory's end ("completed" or "stopped")."""
+        self.trajectories.mark(trajectory_id, cast(RunStatus, how), elapsed_s)
 
     @staticmethod
     async def _send(command: Coroutine[Any, Any, Mode]) -> Mode:
@@ -314,7 +323,7 @@ class CommandService:
             raise TrajectoryNotFound(trajectory_id)
         progress = self._loop.trajectory_progress()
         if progress is not None and progress[0] == trajectory_id and progress[1] != "done":
-            self.trajectories.mark(trajectory_id, progress[1], progress[2])
+            self.trajectories.mark(trajectory_id, cast(RunStatus, progress[1]), progress[2])
         return item.info
 
     def get_controller(self) -> ControllerConfig:

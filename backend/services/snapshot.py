@@ -2,7 +2,7 @@
 loop's latest tick, outside the tick, and caches it (and its JSON) until the next tick, so 20
 WebSocket clients and a REST poller cost one build and one encode per tick at most.
 
-The recorder (Step 6) reports the session being recorded through :attr:`SnapshotCache.recording`.
+The session recorder reports the session being recorded through :attr:`SnapshotCache.recording`.
 """
 
 from __future__ import annotations
@@ -97,13 +97,13 @@ class SnapshotCache:
             theta1_deg=s.theta1_deg if s else nan,
             theta2_deg=s.theta2_deg if s else nan,
             target=AttitudePublic(pitch_deg=s.ref_pitch_deg, azimuth_deg=s.ref_azimuth_deg)
-            if has_ref
+            if has_ref and s is not None
             else None,
             goal=AttitudePublic(pitch_deg=loop.goal[0], azimuth_deg=loop.goal[1])
             if loop.goal is not None
             else None,
             error=AttitudePublic(pitch_deg=s.error_pitch_deg, azimuth_deg=s.error_azimuth_deg)
-            if has_ref
+            if has_ref and s is not None
             else None,
             motors=MotorsPublic(
                 speed1_deg_s=_finite_or_zero(s.speed1_deg_s) if s else 0.0,

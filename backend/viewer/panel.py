@@ -154,7 +154,7 @@ class ViewerPanel:
     def stop(self) -> str:
         return self._send(self._commands.stop(source="viser"), "stop accepted")
 
-    def _send(self, command: Coroutine[Any, Any, None], accepted: str) -> str:
+    def _send(self, command: Coroutine[Any, Any, object], accepted: str) -> str:
         future = asyncio.run_coroutine_threadsafe(command, self._service_loop)
         try:
             future.result(timeout=COMMAND_TIMEOUT_S)
