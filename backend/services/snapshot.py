@@ -54,7 +54,10 @@ class SnapshotCache:
         self._generation += 1
 
     def state(self) -> StatePublic:
-        key = (self._loop.ticks, self._generation)
+        # keyed by the tick of the sample it shows (the loop's own count runs ahead of the
+        # samples that reached the service), so that a state's figures are of one tick
+        latest = self._loop.latest
+        key = (latest.tick if latest is not None else -1, self._generation)
         if self._state is None or key != self._key:
             self._state = self._build(self._loop.latest)
             self._key = key
@@ -119,7 +122,7 @@ class SnapshotCache:
             controller=ControllerSummary(mode=loop.controller_mode),
             loop=LoopStats(
                 rate_hz=loop.rate_hz,
-                ticks=loop.ticks,
+                ticks=s.tick if s else 0,
                 overruns=loop.overruns,
                 period_p50_ms=stats.p50_s * 1e3,
                 period_p99_ms=stats.p99_s * 1e3,

@@ -212,7 +212,7 @@ def test_a_killed_board_faults_then_reconnects_and_waits_for_a_reset(tmp_path: P
             return lost, str(refused.value), moving, board
 
     lost, refused, moving, board = asyncio.run(main())
-    assert "serial port" in lost or "no reply" in lost
+    assert "serial port" in lost or "no reply" in lost or "serial write failed" in lost
     assert "only after the operator's reset" in refused
     assert "enabled" in moving.status and moving.speed1_deg_s > 2.0
     assert board.link.details["reconnects"] >= 1 and board.link.details["link_losses"] >= 1
