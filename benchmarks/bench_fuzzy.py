@@ -21,7 +21,7 @@ import numpy as np
 from benchmarks.timing import best_of, row
 from pedestal_core.control import TABLE_III, fpi_step
 from pedestal_core.fuzzy import SET_NAMES_7, FuzzySystem, table_ii_system
-from pedestal_core.fuzzy_kernels import fis_eval
+from pedestal_core.fuzzy.kernels import fis_eval
 
 N_LOOP = 200_000
 N_SKFUZZY = 30

@@ -19,7 +19,7 @@ the dataclass wrappers below) compute identically. Kernels (stable interface)::
         ec_f = (tau ec_f + dt ec) / (tau + dt)): raw differencing at 200 Hz puts the
         encoder's counts into ec, the filter keeps the trend.
         dKp, dKi = F[clip(k_e e), clip(k_ec ec)] (fis: a packed fuzzy system, see
-        pedestal_core.fuzzy_kernels); Kp = max(kp0 + ku1 dKp, 0), Ki = max(ki0 + ku2 dKi, 0)
+        pedestal_core.fuzzy.kernels); Kp = max(kp0 + ku1 dKp, 0), Ki = max(ki0 + ku2 dKi, 0)
         (the paper does not say; a negative gain would make the feedback positive, and
         Table III's values never reach zero: pitch Kp >= 1.05, Ki >= 52.7);
         u = Kp e + integral(Ki e dt). Anti-windup by clamping: the integral does not grow
@@ -73,7 +73,7 @@ from pedestal_core.fuzzy import (
     system_to_dict,
     table_ii_system,
 )
-from pedestal_core.fuzzy_kernels import fis_eval
+from pedestal_core.fuzzy.kernels import fis_eval
 
 PD_STATE_SIZE = 3
 PI_STATE_SIZE = 4

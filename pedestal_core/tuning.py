@@ -13,11 +13,11 @@ Codings (per axis; the vector is pitch's block, then azimuth's):
 
 * ``feature`` (16 per axis, 32 in all as in the paper): kp0, ki0, k_e, k_ec, ku1, ku2,
   (M, l) of e, (M, l) of ec, (M, l) of the outputs, (theta, j) of the dKp rule base,
-  (theta, j) of the dKi rule base (:func:`pedestal_core.fuzzy_coding.feature_system`).
+  (theta, j) of the dKi rule base (:func:`pedestal_core.fuzzy.coding.feature_system`).
   l and j are integer variables b in {0, 1} with l = 2 b - 1, so integrality keeps them
   in {-1, 1}.
 * ``full`` (6 + 160 per axis): the six gains and every centre, width, vertex and rule
-  (:func:`pedestal_core.fuzzy_coding.full_system`; the 98 rules per axis are integers).
+  (:func:`pedestal_core.fuzzy.coding.full_system`; the 98 rules per axis are integers).
 * ``pi``: plain PI (kp, ki per axis), tuned the same way so that comparisons are fair.
 
 Switchable additions (issue 18), tuned by the same DE: ``ec_filter`` appends the error-rate
@@ -64,14 +64,15 @@ from pedestal_core.control import (
     BacklashCompensation,
     OuterLoopConfig,
 )
-from pedestal_core.fuzzy import FuzzySystem, table_ii_system
-from pedestal_core.fuzzy_coding import (
+from pedestal_core.fuzzy import (
+    FuzzySystem,
     feature_system,
     full_bounds,
     full_integrality,
     full_size,
     full_system,
     full_vector,
+    table_ii_system,
 )
 from pedestal_core.simulate import POSES, PreparedRun, run_scores
 

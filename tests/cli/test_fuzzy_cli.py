@@ -11,8 +11,7 @@ from pathlib import Path
 import pytest
 
 from pedestal_core.control import TABLE_III
-from pedestal_core.fuzzy import system_from_fis, table_ii_system
-from pedestal_core.fuzzy_coding import feature_system
+from pedestal_core.fuzzy import feature_system, system_from_fis, table_ii_system
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:

@@ -10,8 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pedestal_core.control import TABLE_III
-from pedestal_core.fuzzy import table_ii_system
-from pedestal_core.fuzzy_coding import feature_rules
+from pedestal_core.fuzzy import feature_rules, table_ii_system
 from pedestal_core.simulate import SimConfig, prepare, run_itae, run_scores
 from pedestal_core.trajectory import paper_sim
 from pedestal_core.tuning import (

@@ -5,7 +5,7 @@ vertex ``i`` at ``sign(i) |i / h|^P`` times the universe's half-width, h = (k - 
 (Eq. 18; Z stays at 0, the others are symmetric). Gaussian inputs sit at those vertices
 with ``sigma = (mean gap to the neighbours) / (2 sqrt(2 ln 2))`` (neighbours cross near 0.5);
 output triangles run from the previous vertex to the next one (the end sets mirror their one
-neighbour). P = 1 reproduces :func:`pedestal_core.fuzzy.table_ii_system`'s even sets exactly.
+neighbour). P = 1 reproduces :func:`pedestal_core.fuzzy.system.table_ii_system`'s even sets exactly.
 
 A rule base from (M, l, theta, j), Eqs. 20-21: k "red points" on the line through the origin
 at angle theta in the normalised phase plane [-1, 1]^2 (x = e, y = ec), point ``i`` at
@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core.fuzzy import FuzzyError, FuzzySystem
+from pedestal_core.fuzzy.system import FuzzyError, FuzzySystem
 
 _FWHM = 2.0 * math.sqrt(2.0 * math.log(2.0))
 

@@ -16,13 +16,13 @@ from pedestal_core.fuzzy import (
     TABLE_II_DKP,
     FuzzyError,
     FuzzySystem,
+    feature_system,
     system_from_dict,
     system_from_fis,
     system_to_dict,
     system_to_fis,
     table_ii_system,
 )
-from pedestal_core.fuzzy_coding import feature_system
 
 SYSTEM = table_ii_system()
 inputs = st.floats(-3.0, 3.0, allow_nan=False)

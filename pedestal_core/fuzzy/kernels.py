@@ -2,7 +2,7 @@
 
 The simulator's compiled loop, the simulated board and the Python controllers all evaluate a
 fuzzy system through :func:`fis_eval`, so they compute identically. A system is packed by
-:meth:`pedestal_core.fuzzy.FuzzySystem.pack` into one 1-D float64 array:
+:meth:`pedestal_core.fuzzy.system.FuzzySystem.pack` into one 1-D float64 array:
 
 ===========================  =========================================================
 slice                        content

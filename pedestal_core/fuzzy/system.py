@@ -3,9 +3,9 @@
 Two inputs (e, ec), two outputs (dKp, dKi), one universe (default [-3, 3]) for all four,
 k sets each (default 7: NB NM NS Z PS PM PB). Inputs are Gaussian sets (centre, sigma),
 outputs triangles (a, b, c); Mamdani min/min/max with centroid defuzzification. The compiled
-inference lives in :mod:`pedestal_core.fuzzy_kernels`; this module holds the data, the
+inference lives in :mod:`pedestal_core.fuzzy.kernels`; this module holds the data, the
 paper's defaults, evaluation from Python, and JSON / MATLAB ``.fis`` I/O. The codings of
-Eqs. 18-21 (feature) and full coding live in :mod:`pedestal_core.fuzzy_coding`.
+Eqs. 18-21 (feature) and full coding live in :mod:`pedestal_core.fuzzy.coding`.
 
 Default sets (Fig. 7 shows their shape, not their numbers; these are MATLAB's defaults for
 7 evenly spaced sets on [-3, 3]): Gaussian centres -3..3 step 1 with
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core import fuzzy_kernels as fk
+from pedestal_core.fuzzy import kernels as fk
 
 SET_NAMES_7: tuple[str, ...] = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
 INPUT_NAMES: tuple[str, str] = ("e", "ec")
@@ -150,7 +150,7 @@ class FuzzySystem:
         return int(self.input_sets.shape[1])
 
     def pack(self, method: str = "exact", n: int | None = None) -> NDArray[np.float64]:
-        """The packed float64 array the compiled kernels take (layout: fuzzy_kernels).
+        """The packed float64 array the compiled kernels take (layout: :mod:`.kernels`).
 
         ``method``: "exact" (analytic centroid), "sampled" (n output samples, default 101) or
         "lut" (n x n table with bilinear interpolation, default 121). Cached per (method, n).

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pedestal_core.fuzzy import TABLE_II_RULES, FuzzyError, table_ii_system
-from pedestal_core.fuzzy_coding import (
+from pedestal_core.fuzzy.coding import (
     feature_rules,
     feature_system,
     feature_vertices,
