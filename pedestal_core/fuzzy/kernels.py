@@ -11,7 +11,8 @@ slice                        content
 ``[1]``, ``[2]``             universe low, high (shared by e, ec, dKp, dKi; [-3, 3])
 ``[3]``                      method: 0 exact centroid, 1 sampled centroid, 2 lookup table
 ``[4]``                      n: output samples (method 1) or grid points per axis (method 2)
-``[HEADER : +4k]``           input sets, Gaussian (centre, sigma): e sets 0..k-1, then ec
+``[HEADER : +4k]``           input sets, Gaussian (centre, g = 1 / (sqrt(2) sigma)):
+                             e sets 0..k-1, then ec (g spares a division per membership)
 ``[.. : +6k]``               output sets, triangle (a, b, c): dKp sets 0..k-1, then dKi
 ``[.. : +2k^2]``             rules: output set index (``-1`` = no rule) for dKp then dKi,
                              each row-major ``[i_ec, i_e]`` (Table II: rows ec, columns e)
@@ -39,6 +40,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 HEADER = 5
 METHOD_EXACT = 0
@@ -63,10 +66,18 @@ def interval_stride(k: int) -> int:
     return IV_LINES + 3 * k
 
 
+IT_HEAD = 3
+"""Floats before an interval table's rows: the interval count; the all-pairs flag (1: every
+interval is a pair of complementary edges, the case of a partition of triangles, and the
+centroid takes the branch-free :func:`_centroid_pairs`; 2: moreover interval i pairs sets
+``first + i`` and ``first + i + 1``, sets sorted along the universe, so the firing strengths are
+read in order, without looking up their indices); ``first``."""
+
+
 @numba.njit(cache=True)
 def interval_size(k: int) -> int:
-    """Floats of one output's interval table: its count, then 3k + 1 intervals."""
-    return 1 + (3 * k + 1) * interval_stride(k)
+    """Floats of one output's interval table: count, all-pairs flag, then 3k + 1 intervals."""
+    return IT_HEAD + (3 * k + 1) * interval_stride(k)
 
 
 @numba.njit(cache=True)
@@ -110,7 +121,7 @@ def fill_intervals(fis: np.ndarray, out: np.ndarray) -> None:
             if x1 <= x0:
                 continue
             xm = 0.5 * (x0 + x1)
-            row = 1 + n_int * stride
+            row = IT_HEAD + n_int * stride
             t[row + IV_X0] = x0
             t[row + IV_X1] = x1
             n_l = 0
@@ -145,6 +156,18 @@ def fill_intervals(fis: np.ndarray, out: np.ndarray) -> None:
                     t[row + IV_PAIR] = 1.0
             n_int += 1
         t[0] = n_int
+        all_pairs = 2.0 if n_int > 0 else 0.0
+        first = t[IT_HEAD + IV_LINES + 2]
+        for i in range(n_int):
+            row = IT_HEAD + i * stride
+            if t[row + IV_PAIR] == 0.0:
+                all_pairs = 0.0
+            elif all_pairs == 2.0:
+                q = row + IV_LINES
+                if t[q + 2] != first + i or t[q + 5] != first + i + 1:
+                    all_pairs = 1.0
+        t[1] = all_pairs
+        t[2] = first
 
 
 @numba.njit(cache=True)
@@ -157,13 +180,33 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 @numba.njit(cache=True)
-def gauss_mf(x: float, centre: float, sigma: float) -> float:
-    """Gaussian membership ``exp(-(x - c)^2 / (2 sigma^2))`` (MATLAB gaussmf)."""
-    d = (x - centre) / sigma
+def gauss_mf(x: float, centre: float, g: float) -> float:
+    """Gaussian membership ``exp(-(x - c)^2 / (2 sigma^2)) = exp(-((x - c) g)^2)`` (MATLAB
+    gaussmf), ``g = 1 / (sqrt(2) sigma)`` as packed."""
+    d = (x - centre) * g
     dd = d * d
-    if dd > 60.0:
+    if dd > 30.0:
         return 0.0  # below exp(-30) = 9.4e-14: under W_EPS, a rule firing this low is skipped
-    return np.exp(-0.5 * dd)
+    return np.exp(-dd)
+
+
+STACK_K_MAX = 15
+"""Up to this many sets per variable, :func:`fis_infer`'s working memory is on the stack (a
+heap allocation per call cost a sixth of the whole inference)."""
+_STACK_FLOATS = (4 + SCRATCH_PER_SET) * STACK_K_MAX + 2
+
+
+@intrinsic
+def _stack_f64(typingctx, n):  # noqa: ANN001, ANN202 - numba intrinsic signature
+    """Pointer to ``n`` (a compile-time constant) float64 on the calling function's stack."""
+    if not isinstance(n, types.IntegerLiteral):
+        return None
+    size = n.literal_value
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+
+    return types.CPointer(types.float64)(n), codegen
 
 
 @numba.njit(cache=True)
@@ -178,7 +221,7 @@ def tri_mf(y: float, a: float, b: float, c: float) -> float:
     return 1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _memberships(
     fis: np.ndarray, x_e: float, x_ec: float, mu_e: np.ndarray, mu_ec: np.ndarray
 ) -> None:
@@ -189,7 +232,7 @@ def _memberships(
         mu_ec[s] = gauss_mf(x_ec, fis[HEADER + 2 * k + 2 * s], fis[HEADER + 2 * k + 2 * s + 1])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _firing(fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, w: np.ndarray) -> None:
     """Firing strength of each output set, max over its rules of min(mu_e, mu_ec): dKp's sets
     in ``w[0:k]``, dKi's in ``w[k:2k]`` (one pass over the rules for both outputs)."""
@@ -264,50 +307,83 @@ _THIRD = 1.0 / 3.0
 def _pair_integrals(a: float, b: float) -> tuple[float, float]:
     """Area and moment on u in [0, 1] of ``max(min(a, 1 - u), min(b, u))``: a falling and a
     rising edge across the whole interval (neighbouring sets of a partition) clipped at their
-    firing strengths a and b, in closed form.
+    firing strengths a and b, in closed form and without branches (selects only).
 
-    For a >= b, with m = min(b, 1/2), the envelope is: a on [0, 1 - a], 1 - u on
-    [1 - a, 1 - m], u on [1 - m, max(b, 1 - m)], b on [max(b, 1 - m), 1]. For a < b mirror it
-    (u -> 1 - u swaps a and b; the moment becomes area - moment)."""
-    mirror = a < b
-    if mirror:
-        a, b = b, a
-    m = b if b < 0.5 else 0.5
-    p1 = 1.0 - a
+    With A = max(a, b), B = min(a, b) and m = min(B, 1/2), the envelope is (for a >= b): A on
+    [0, 1 - A], 1 - u on [1 - A, 1 - m], u on [1 - m, max(B, 1 - m)], B on [max(B, 1 - m), 1].
+    For a < b it is mirrored (u -> 1 - u): the moment becomes area - moment."""
+    big = a if a > b else b
+    small = b if a > b else a
+    m = small if small < 0.5 else 0.5
+    p1 = 1.0 - big
     p2 = 1.0 - m
-    p3 = b if b > p2 else p2
-    # a on [0, p1]
-    area = a * p1
-    moment = 0.5 * a * p1 * p1
-    # 1 - u on [p1, p2]
-    s2 = p2 * p2 - p1 * p1
-    area += (p2 - p1) - 0.5 * s2
-    moment += 0.5 * s2 - (p2 * p2 * p2 - p1 * p1 * p1) * _THIRD
-    # u on [p2, p3]
-    s3 = p3 * p3 - p2 * p2
-    area += 0.5 * s3
-    moment += (p3 * p3 * p3 - p2 * p2 * p2) * _THIRD
-    # b on [p3, 1]
-    area += b * (1.0 - p3)
-    moment += 0.5 * b * (1.0 - p3 * p3)
-    if mirror:
-        moment = area - moment
+    p3 = small if small > p2 else p2
+    p1s = p1 * p1
+    p2s = p2 * p2
+    p3s = p3 * p3
+    area = big * p1 + (p2 - p1) - 0.5 * (p2s - p1s) + 0.5 * (p3s - p2s) + small * (1.0 - p3)
+    moment = (
+        0.5 * big * p1s
+        + 0.5 * (p2s - p1s)
+        + (p3s * p3 - 2.0 * p2s * p2 + p1s * p1) * _THIRD
+        + 0.5 * small * (1.0 - p3s)
+    )
+    moment = area - moment if a < b else moment
     return area, moment
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _centroid_pairs(fis: np.ndarray, t: int, n_int: int, stride: int, w: np.ndarray) -> float:
+    """Centroid when every static interval is a pair (``all-pairs`` flag): one branch-free
+    closed form per interval (:func:`_pair_integrals`)."""
+    area = 0.0
+    moment = 0.0
+    in_order = fis[t + 1] == 2.0
+    first = int(fis[t + 2])
+    for i in range(n_int):
+        row = t + IT_HEAD + i * stride
+        x0 = fis[row + IV_X0]
+        length = fis[row + IV_X1] - x0
+        if in_order:
+            wf = w[first + i]
+            wr = w[first + i + 1]
+        else:
+            q = row + IV_LINES
+            wf = w[int(fis[q + 2])]
+            wr = w[int(fis[q + 5])]
+        a_u, m_u = _pair_integrals(wf, wr)
+        area += length * a_u
+        moment += length * (x0 * a_u + length * m_u)
+    if area <= 0.0:
+        return 0.5 * (fis[1] + fis[2])
+    return moment / area
+
+
+@numba.njit(cache=True, inline="always")
 def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarray) -> float:
     """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe (module docstring):
     the sum of every static interval's exact area and moment, closed form for a pair of
-    complementary edges (:func:`_pair_integrals`), else :func:`_interval_integrals`."""
+    complementary edges (:func:`_pair_integrals`), else :func:`_interval_integrals`. Inlined
+    into its callers, with the all-pairs case (:func:`_centroid_pairs`): a call per centroid
+    cost as much as the pairs' arithmetic."""
     k = int(fis[0])
     stride = IV_LINES + 3 * k
-    t = HEADER + 10 * k + 2 * k * k + out * (1 + (3 * k + 1) * stride)
+    t = HEADER + 10 * k + 2 * k * k + out * (IT_HEAD + (3 * k + 1) * stride)
+    n_int = int(fis[t])
+    if fis[t + 1] != 0.0:
+        return _centroid_pairs(fis, t, n_int, stride, w)
+    return _centroid_general(fis, t, n_int, stride, w, scratch)
+
+
+@numba.njit(cache=True)
+def _centroid_general(
+    fis: np.ndarray, t: int, n_int: int, stride: int, w: np.ndarray, scratch: np.ndarray
+) -> float:
+    """:func:`_centroid_exact` for interval tables that are not all pairs."""
     area = 0.0
     moment = 0.0
-    n_int = int(fis[t])
     for i in range(n_int):
-        row = t + 1 + i * stride
+        row = t + IT_HEAD + i * stride
         x0 = fis[row + IV_X0]
         x1 = fis[row + IV_X1]
         if fis[row + IV_PAIR] != 0.0:
@@ -453,7 +529,7 @@ def _centroid_sampled(fis: np.ndarray, out: int, w: np.ndarray, n: int) -> float
     return num / den
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> tuple[float, float]:
     """(dKp, dKi) by full inference, method 0 (exact) or 1 (n samples); inputs clipped."""
     k = int(fis[0])
@@ -461,7 +537,10 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     hi = fis[2]
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
-    buf = np.empty((4 + SCRATCH_PER_SET) * k + 2)
+    if k <= STACK_K_MAX:
+        buf = numba.carray(_stack_f64(_STACK_FLOATS), _STACK_FLOATS)
+    else:
+        buf = np.empty((4 + SCRATCH_PER_SET) * k + 2)
     mu_e = buf[0:k]
     mu_ec = buf[k : 2 * k]
     w = buf[2 * k : 4 * k]
@@ -508,7 +587,7 @@ def _lut_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     return r0, r1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     """(dKp, dKi) for quantised inputs (x_e, x_ec), by the method stored in the packed array."""
     method = int(fis[3])

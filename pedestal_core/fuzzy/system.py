@@ -171,7 +171,7 @@ class FuzzySystem:
             body = np.concatenate(
                 [
                     np.asarray(head),
-                    self.input_sets.ravel(),
+                    _packed_input_sets(self.input_sets).ravel(),
                     self.output_sets.ravel(),
                     self.rules.astype(np.float64).ravel(),
                     np.zeros(2 * fk.interval_size(k)),
@@ -194,6 +194,13 @@ class FuzzySystem:
             if not isinstance(x, (int, float, np.floating, np.integer)) or math.isnan(x):
                 raise FuzzyError(f"{name} = {x!r} is not a number")
         return fk.fis_eval(self.pack(method, n), float(e), float(ec))
+
+
+def _packed_input_sets(input_sets: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Input sets as the kernels take them: (centre, 1 / (sqrt(2) sigma))."""
+    out = input_sets.copy()
+    out[..., 1] = 1.0 / (math.sqrt(2.0) * input_sets[..., 1])
+    return out
 
 
 def _names_to_indices(table: tuple[tuple[str, ...], ...]) -> list[list[int]]:

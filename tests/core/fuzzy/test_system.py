@@ -16,6 +16,8 @@ from pedestal_core.fuzzy import (
     TABLE_II_DKP,
     FuzzyError,
     FuzzySystem,
+    even_input_sets,
+    even_output_sets,
     feature_system,
     system_from_dict,
     system_from_fis,
@@ -79,6 +81,38 @@ def test_exact_centroid_of_overlapping_unordered_triangles_equals_dense_integrat
     # sets that are no partition: up to 7 lines per interval, the general path of the kernel
     outs = np.array([[(a, a + w1, a + w1 + w2) for a, w1, w2 in t] for t in (tri_p, tri_i)])
     fs = FuzzySystem(SYSTEM.input_sets, outs, SYSTEM.rules)
+    dkp, dki = fs.evaluate(e, ec)
+    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-9)
+    assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.permutations(range(7)), inputs, inputs)
+def test_exact_centroid_of_a_partition_listed_out_of_order_equals_dense_integration(
+    order: list[int], e: float, ec: float
+) -> None:
+    # the same partition with its sets stored in another order (rules renumbered): every
+    # interval is still a pair, but its sets are not neighbours in the list
+    order_a = np.array(order)
+    inverse = np.argsort(order_a)
+    outs = SYSTEM.output_sets[:, order_a]
+    fs = FuzzySystem(SYSTEM.input_sets, outs, inverse[SYSTEM.rules])
+    dkp, dki = fs.evaluate(e, ec)
+    assert (dkp, dki) == pytest.approx(SYSTEM.evaluate(e, ec), abs=1e-12)
+    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-9)
+
+
+@settings(max_examples=5, deadline=None)
+@given(inputs, inputs)
+def test_exact_centroid_with_more_sets_than_the_stack_buffer_equals_dense_integration(
+    e: float, ec: float
+) -> None:
+    # 17 sets a variable: above STACK_K_MAX, the kernel's working memory is allocated
+    k = 17
+    rules = np.clip(
+        np.add.outer(np.arange(k), np.arange(k)) - (k - 1) // 2, 0, k - 1
+    ).astype(np.int64)
+    fs = FuzzySystem(even_input_sets(k), even_output_sets(k), np.stack([rules, rules[::-1]]))
     dkp, dki = fs.evaluate(e, ec)
     assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-9)
     assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-9)
