@@ -350,14 +350,24 @@ def _closed_loop(
     st_a: NDArray[np.float64],
     acc: NDArray[np.float64],
     out: NDArray[np.float64],
-) -> None:
+    stop_pose: int,
+    stop_prev: float,
+    stop_runs: float,
+    stop_above: float,
+) -> int:
     """Controller ticks ``k0 .. k1 - 1``; every state array is carried between calls.
 
     ``refs[k] = (pitch, azimuth, pitch rate, azimuth rate)`` at ``t = k dt_c`` (deg, deg/s).
     ``out`` has one row per tick (or zero rows: no recording, ITAE only).
+
+    Early stop (the tuner's, :func:`run_total_itae_bounded`): after each tick, if
+    ``(stop_prev + ITAE pitch + ITAE azimuth of pose stop_pose) / stop_runs > stop_above``
+    the run returns; ``stop_above = inf`` never stops. Returns the next tick to run (k1 when
+    not stopped).
     """
     record = out.shape[0] > 0
     n = refs.shape[0]
+    o_stop = A_POSE * stop_pose
     for k in range(k0, k1):
         t = k * dt_c
         # what the controller sees: encoders -> Eq. 10
@@ -422,9 +432,12 @@ def _closed_loop(
             row[20] = s[1, S_U]
             row[21] = s[0, S_I]
             row[22] = s[1, S_I]
+        if (stop_prev + (acc[o_stop + A_ITAE_P] + acc[o_stop + A_ITAE_A])) / stop_runs > stop_above:
+            return k + 1
         if k < n - 1:
             for _ in range(n_sub):
                 drive_step(pp, lt, s, pd, meas, gains, r1, r2, h, True)
+    return k1
 
 
 # ---- preparing and running -----------------------------------------------------------------
@@ -509,7 +522,8 @@ def _execute(
     record: bool,
     progress: Callable[[float], None] | None = None,
     chunk_ticks: int = 2000,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    stop: tuple[int, float, float, float] = (0, 0.0, 1.0, math.inf),
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
     mode, fis_p, fis_a, par_p, par_a, comp = _controller_arrays(controller)
     s = np.zeros((2, N_STATE))
     pd = np.zeros((2, _PD_SIZE))
@@ -522,9 +536,10 @@ def _execute(
     n = run.n_ticks
     out = np.zeros((n if record else 0, N_COLUMNS))
     step = n if progress is None else max(1, chunk_ticks)
+    reached = 0
     for k0 in range(0, n, step):
         k1 = min(n, k0 + step)
-        _closed_loop(
+        reached = _closed_loop(
             k0,
             k1,
             run.plant_params,
@@ -550,17 +565,45 @@ def _execute(
             st_a,
             acc,
             out,
+            *stop,
         )
         if progress is not None:
-            progress(k1 / n)
-    return acc, out
+            progress(reached / n)
+        if reached < k1:
+            break
+    return acc, out, reached
 
 
 def run_scores(run: PreparedRun, controller: OuterLoopConfig) -> RunScores:
     """Both scores (``measured`` and ``true``) of this controller on a prepared run, no
     recording: the lean entry point for the tuner (picklable inputs)."""
-    acc, _ = _execute(run, controller, record=False)
+    acc, _, _ = _execute(run, controller, record=False)
     return RunScores.from_acc(acc)
+
+
+def run_total_itae_bounded(
+    run: PreparedRun,
+    controller: OuterLoopConfig,
+    pose: str,
+    *,
+    prev: float = 0.0,
+    runs: int = 1,
+    above: float = math.inf,
+) -> tuple[float, bool]:
+    """Pitch + azimuth ITAE of one pose, stopping as soon as ``(prev + ITAE so far) / runs``
+    exceeds ``above``: ``(ITAE, complete)``. ITAE only grows with time (Eq. 23 adds
+    ``t |e| dt >= 0`` each tick, and floating-point addition and division by a positive number
+    are monotone), so a stopped run's full value would exceed ``above`` too. The tuner passes
+    a candidate's parent's score: a trial that cannot win its place is not run to the end,
+    and the evolution is unchanged (:func:`pedestal_core.tuning.tune`). A complete run gives
+    exactly :meth:`RunScores.total_itae`."""
+    if pose not in POSES:
+        raise SimulationError(f"score = {pose!r} must be one of {', '.join(POSES)}")
+    acc, _, reached = _execute(
+        run, controller, record=False, stop=(POSES.index(pose), prev, float(runs), above)
+    )
+    total = RunScores.from_acc(acc).total_itae(pose)
+    return total, reached >= run.n_ticks
 
 
 def run_itae(
@@ -579,7 +622,7 @@ def run_prepared(
 ) -> SimResult:
     """Run with recording; ``progress(fraction)`` is called after each chunk if given."""
     start = time.perf_counter()
-    acc, out = _execute(run, controller, record=True, progress=progress)
+    acc, out, _ = _execute(run, controller, record=True, progress=progress)
     wall = time.perf_counter() - start
     return SimResult(
         trajectory_name=run.trajectory_name,

@@ -74,7 +74,7 @@ from pedestal_core.fuzzy import (
     full_vector,
     table_ii_system,
 )
-from pedestal_core.simulate import POSES, PreparedRun, run_scores
+from pedestal_core.simulate import POSES, PreparedRun, run_scores, run_total_itae_bounded
 
 CODINGS: tuple[str, ...] = ("feature", "full", "pi")
 PENALTY_ITAE = 1e12
@@ -328,6 +328,63 @@ class Objective:
         total /= len(self.run)
         return total if math.isfinite(total) else PENALTY_ITAE
 
+    def bounded(self, z: NDArray[np.float64], above: float) -> float:
+        """:meth:`__call__`, but the seeds' runs stop as soon as the running mean exceeds
+        ``above`` (:func:`pedestal_core.simulate.run_total_itae_bounded`): then a value above
+        ``above`` that is at most the full objective; else exactly :meth:`__call__`'s."""
+        try:
+            controller = self.coding.decode(z)
+        except ValueError:
+            return PENALTY_ITAE
+        n = len(self.run)
+        total = 0.0
+        for run in self.run:
+            value, complete = run_total_itae_bounded(
+                run, controller, self.score, prev=total, runs=n, above=above
+            )
+            total += value
+            if not complete:
+                break
+        total /= n
+        return total if math.isfinite(total) else PENALTY_ITAE
+
+
+@dataclass(frozen=True)
+class _BoundedCall:
+    """``(z, above) -> Objective.bounded(z, above)``, one picklable object for a whole run (a
+    Dask mapper scatters it once)."""
+
+    objective: Objective
+
+    def __call__(self, item: tuple[NDArray[np.float64], float]) -> float:
+        return self.objective.bounded(item[0], item[1])
+
+
+class _EarlyStopMapper:
+    """The map scipy's differential evolution calls, stopping trials that cannot win.
+
+    With ``updating="deferred"`` scipy builds trial i of a generation against population
+    member i and keeps the trial only if its score is lower than or equal to the member's.
+    After each generation the callback hands this mapper the population's scores; the next
+    map (the trials, in member order) then runs trial i with ``above`` = member i's score, and
+    a trial stopped early returns a value above it, so it is rejected exactly as its full
+    score would have been, and accepted trials always run to the end: the evolution, the
+    population and every reported score are the same as without early stopping, for less
+    simulation. Maps of another length (the initial population) run unbounded."""
+
+    def __init__(self, base: Mapper, objective: Objective) -> None:
+        self.base = base
+        self.call = _BoundedCall(objective)
+        self.parent_scores: NDArray[np.float64] | None = None
+
+    def __call__(self, func: Callable[[Any], float], iterable: Iterable[Any]) -> list[float]:
+        items = list(iterable)
+        scores = self.parent_scores
+        self.parent_scores = None  # one use: the callback sets them again after each map
+        if scores is None or len(scores) != len(items):
+            return list(self.base(func, items))
+        return list(self.base(self.call, list(zip(items, scores.tolist(), strict=True))))
+
 
 @dataclass
 class Checkpoint:
@@ -424,13 +481,16 @@ def tune(
     workers: int | Mapper = 1,
     resume: Checkpoint | None = None,
     on_generation: Callable[[Checkpoint], bool | None] | None = None,
+    early_stop: bool = True,
 ) -> TuneResult:
     """Run differential evolution for ``generations`` (counted from the start of the run, so a
     resumed run goes on to the same total). ``workers``: a process count or a map-like callable
     (Dask). ``run``: one prepared run or several (plant seeds; the objective is their mean);
     ``score``: ``measured`` or ``true`` (:data:`pedestal_core.simulate.POSES`).
     ``on_generation(checkpoint)`` is called after every generation; returning True stops the
-    run cleanly after that generation.
+    run cleanly after that generation. ``early_stop``: trials that cannot replace their
+    population member stop simulating once their ITAE passes the member's
+    (:class:`_EarlyStopMapper`; same evolution, less work).
     """
     if not (isinstance(generations, int) and 1 <= generations <= 100_000):
         raise TuningError(f"generations = {generations!r} must be an integer in [1, 100000]")
@@ -474,6 +534,8 @@ def tune(
         }
         history.append(entry)
         last.setdefault("new", []).append(entry)
+        if mapper is not None:
+            mapper.parent_scores = energies.copy()
         cp = Checkpoint(
             generation=gen + 1,
             population=np.array(intermediate_result.population, dtype=np.float64),
@@ -489,22 +551,43 @@ def tune(
             return True
         return False
 
-    if remaining > 0:
-        differential_evolution(
-            objective,
-            coding.all_bounds(),
-            maxiter=remaining,
-            popsize=1,  # ignored: init sets the population
-            init=init,
-            rng=rng,
-            polish=False,
-            updating="deferred",
-            workers=workers,
-            integrality=coding.integrality(),
-            callback=callback,
-            tol=0.0,
-            atol=0.0,
-        )
+    pool = None
+    mapper: _EarlyStopMapper | None = None
+    de_workers: int | Mapper = workers
+    if early_stop:
+        base: Mapper = map
+        if callable(workers):
+            base = workers
+        elif workers != 1:
+            import multiprocessing  # the pool scipy would make for an int, made here
+
+            pool = multiprocessing.get_context("fork").Pool(
+                None if workers == -1 else int(workers)
+            )
+            base = pool.map
+        mapper = _EarlyStopMapper(base, objective)
+        de_workers = mapper
+    try:
+        if remaining > 0:
+            differential_evolution(
+                objective,
+                coding.all_bounds(),
+                maxiter=remaining,
+                popsize=1,  # ignored: init sets the population
+                init=init,
+                rng=rng,
+                polish=False,
+                updating="deferred",
+                workers=de_workers,
+                integrality=coding.integrality(),
+                callback=callback,
+                tol=0.0,
+                atol=0.0,
+            )
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
     cp = last.get("cp")
     if cp is None:  # maxiter reached before a generation was reported (remaining == 0)
         raise TuningError(f"nothing to do: the checkpoint is already at {done} generations")

@@ -142,6 +142,47 @@ def test_a_map_like_worker_gives_the_serial_result(short_run) -> None:
     assert calls and calls[0] == 6  # whole generations at once (deferred updating)
 
 
+def test_early_stopping_gives_the_same_evolution_and_stops_some_trials(short_run) -> None:
+    seeds = (short_run, prepare(paper_sim(), config=SimConfig(duration_s=3.0, seed=1)))
+    calls = []
+
+    def mapper(func, iterable):  # records what each generation's map was asked to do
+        items = list(iterable)
+        values = list(map(func, items))
+        calls.append((items, values))
+        return values
+
+    full = tune(seeds, Coding("pi"), generations=4, popsize=8, seed=3, early_stop=False)
+    fast = tune(seeds, Coding("pi"), generations=4, popsize=8, seed=3, workers=mapper)
+    np.testing.assert_array_equal(full.checkpoint.population, fast.checkpoint.population)
+    np.testing.assert_array_equal(full.checkpoint.energies, fast.checkpoint.energies)
+    assert full.history == [dict(h, wall_s=f["wall_s"]) for h, f in zip(
+        fast.history, full.history, strict=True)]
+    objective = Objective(Coding("pi"), seeds)
+    bounded = [(z, above, v) for items, values in calls[2:] for (z, above), v in
+               zip(items, values, strict=True)]  # generations 2..4: trials with their bounds
+    assert len(bounded) == 3 * 8
+    stopped = 0
+    for z, above, value in bounded:
+        exact = objective(z)
+        if value == exact:
+            continue
+        stopped += 1
+        assert above < value <= exact  # stopped early: above its member, so rejected anyway
+    assert stopped > 0
+
+
+def test_bounded_objective_is_exact_when_it_stays_below_and_stops_above(short_run) -> None:
+    coding = Coding("pi")
+    z = coding.start()
+    objective = Objective(coding, short_run)
+    exact = objective(z)
+    assert objective.bounded(z, float("inf")) == exact
+    assert objective.bounded(z, exact) == exact  # never above: runs to the end
+    partial = objective.bounded(z, exact / 10)
+    assert exact / 10 < partial < exact
+
+
 def test_resume_continues_the_run_from_its_checkpoint(short_run) -> None:
     coding = Coding("pi")
     first = tune(short_run, coding, generations=2, popsize=6, seed=5)
