@@ -29,6 +29,7 @@ envelope margin latch ``fault``), the outer controller and the tick listeners.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import time
@@ -73,7 +74,8 @@ ESTOP = BoardCommand(False, 0.0, 0.0, estop=True)
 @dataclass(frozen=True, slots=True)
 class TickSample:
     """One tick, as tick listeners and the state snapshot see it. NaN where there is no
-    reference (idle, estop, fault). Errors are reference minus measured."""
+    reference (idle, estop, fault). Errors are reference minus measured. ``*_true_deg``: the
+    pose behind the tooth gap where the board is simulated (NaN from a real board)."""
 
     tick: int
     t_s: float
@@ -100,9 +102,8 @@ class TickSample:
     faults: tuple[str, ...]
     trajectory_id: str | None
     trajectory_elapsed_s: float
-    true_theta1_deg: float = math.nan
-    """Simulated board only: the slider rail angles behind the tooth gap (NaN otherwise)."""
-    true_theta2_deg: float = math.nan
+    pitch_true_deg: float = math.nan
+    azimuth_true_deg: float = math.nan
 
 
 TickListener = Callable[[TickSample], None]
@@ -527,6 +528,10 @@ class ControlLoop:
         ra = machine.azimuth.pos if has_ref else nan
         progress = self.trajectory_progress()
         cmd = self._command
+        true_p = true_a = nan
+        if fb is not None and fb.theta1_true_deg is not None and fb.theta2_true_deg is not None:
+            with contextlib.suppress(KinematicsError):
+                true_p, true_a, _ = self._forward(fb.theta1_true_deg, fb.theta2_true_deg)
         sample = TickSample(
             tick=self.ticks,
             t_s=t_s,
@@ -553,8 +558,8 @@ class ControlLoop:
             faults=tuple(machine.faults),
             trajectory_id=progress[0] if progress else None,
             trajectory_elapsed_s=progress[2] if progress else nan,
-            true_theta1_deg=fb.true_theta1_deg if fb else nan,
-            true_theta2_deg=fb.true_theta2_deg if fb else nan,
+            pitch_true_deg=true_p,
+            azimuth_true_deg=true_a,
         )
         self.latest = sample
         for listener in tuple(self._listeners):

@@ -50,7 +50,9 @@ DISABLED = BoardCommand(enabled=False, speed1_ref_deg_s=0.0, speed2_ref_deg_s=0.
 class BoardFeedback:
     """One feedback sample: slider rail angles (encoder-quantised) and speeds in deg,
     deg/s, motor voltages in V, currents in A, ``t_s`` the board's own clock, and status flags
-    (e.g. ``{"estop"}``, ``{"watchdog"}``)."""
+    (e.g. ``{"estop"}``, ``{"watchdog"}``). ``theta1_true_deg``, ``theta2_true_deg``: the
+    sliders' actual rail angles behind the tooth gap, which only a simulated board knows
+    (``None`` from a real one); they give a recorded session its ``true`` score."""
 
     t_s: float
     theta1_deg: float
@@ -62,10 +64,8 @@ class BoardFeedback:
     current1_a: float
     current2_a: float
     status: frozenset[str] = frozenset()
-    true_theta1_deg: float = math.nan
-    """A simulated board only: the rail angle behind the gear's tooth gap, which no encoder
-    sees (NaN on a real board)."""
-    true_theta2_deg: float = math.nan
+    theta1_true_deg: float | None = None
+    theta2_true_deg: float | None = None
 
 
 @dataclass(slots=True)

@@ -89,7 +89,7 @@ class SimulatedBoard(Board):
                 command.zero_theta_deg[1] - fb.theta2_deg,
             )
         offset1, offset2 = self._zero_offsets_deg
-        true1, true2 = self._drive.true_rail_deg()
+        true1, true2 = self._drive.true_rail_deg()  # behind the tooth gap: the sim knows it
         return BoardFeedback(
             t_s=fb.t_s,
             theta1_deg=fb.theta1_deg + offset1,
@@ -101,6 +101,6 @@ class SimulatedBoard(Board):
             current1_a=fb.current1_a,
             current2_a=fb.current2_a,
             status=frozenset({"estop"}) if previous.estop else frozenset(),
-            true_theta1_deg=true1 + offset1,
-            true_theta2_deg=true2 + offset2,
+            theta1_true_deg=true1 + offset1,
+            theta2_true_deg=true2 + offset2,
         )

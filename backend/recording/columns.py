@@ -13,6 +13,9 @@ it); ``loop_t_s`` is the control loop's own clock (the state's and the WebSocket
 doing: ``approach`` (a trajectory driving to its first pose), ``running`` (on the trajectory's
 clock), else the mode (``hold``, ``estop``, ``goto``, ...). Both came after the first release:
 rows recorded before them have ``loop_t_s`` and ``phase`` empty and the loop clock in ``t_s``.
+``*_true_*``: the pose behind the tooth gap and the error to it, known only where the board is
+simulated (empty from a real board and in rows recorded before these columns); the measured
+columns are the encoder-derived pose, the paper's.
 """
 
 from __future__ import annotations
@@ -51,6 +54,13 @@ SAMPLE_COLUMNS: tuple[Column, ...] = (
     Column("faults", "TEXT", "", "active faults, separated by '; '"),
     Column("loop_t_s", "REAL", "s", "control-loop clock (the state's t_s)"),
     Column("phase", "TEXT", "", "approach|running (a trajectory), else the mode"),
+    Column("pitch_true_deg", "REAL", "deg",
+           "true pitch, behind the tooth gap (simulated board only; empty from a real one)"),
+    Column("azimuth_true_deg", "REAL", "deg",
+           "true azimuth, behind the tooth gap (simulated board only)"),
+    Column("pitch_error_true_deg", "REAL", "deg", "desired minus true pitch (simulated board)"),
+    Column("azimuth_error_true_deg", "REAL", "deg",
+           "desired minus true azimuth (simulated board)"),
 )
 
 COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in SAMPLE_COLUMNS)

@@ -96,6 +96,10 @@ def sample_row(s: Any, t0_s: float, phase: str) -> Sample:
         "; ".join(s.faults),
         s.t_s,
         phase,
+        s.pitch_true_deg,
+        s.azimuth_true_deg,
+        s.ref_pitch_deg - s.pitch_true_deg,
+        s.ref_azimuth_deg - s.azimuth_true_deg,
     )
 
 

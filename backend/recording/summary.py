@@ -5,11 +5,12 @@ Per axis (pitch, azimuth): ITAE, ``J = integral of t |e(t)| dt`` (paper Eq. 23, 
 session's first sample, and the error band ``[min, max]`` of the signed tracking error
 (desired minus actual), as ``pedestal simulate`` reports it, plus the RMS error.
 
-What "actual" is: the pose the control loop computed from the board's encoder readings
-(Eq. 10), i.e. the ``measured`` score of ``pedestal_core.simulate`` (the paper's, Table VI).
-The board cannot see behind the tooth gap, so a recording has no ``true`` score; the
-summary says so by name: ``scores = {"measured": {axis: ...}}`` (``axes`` holds the same
-numbers, kept for readers of earlier summaries). Only samples
+What "actual" is, with the names of ``pedestal_core.simulate``'s two scores: ``measured``, the
+pose the control loop computed from the board's encoder readings (Eq. 10, the paper's score,
+Table VI), and ``true``, the pose behind the tooth gap, which only a simulated board knows
+(its ``*_true_*`` columns). ``scores = {"measured": {axis: ...}, "true": {axis: ...}}``,
+``true`` only where some sample has it (a real board's session has ``measured`` alone);
+``axes`` holds the measured numbers again, kept for readers of earlier summaries. Only samples
 that have a target (a non-NULL error) count; a stretch without a target breaks the ITAE sum
 rather than bridging it. Also: duration, sample count, the modes seen and every distinct fault
 with the loop time it first appeared.
@@ -29,6 +30,7 @@ from pedestal_core.itae import error_band, itae
 AXES: tuple[str, ...] = ("pitch", "azimuth")
 _T = INDEX["t_s"]
 _ERR = {"pitch": INDEX["pitch_error_deg"], "azimuth": INDEX["azimuth_error_deg"]}
+_ERR_TRUE = {"pitch": INDEX["pitch_error_true_deg"], "azimuth": INDEX["azimuth_error_true_deg"]}
 _MODE = INDEX["mode"]
 _FAULTS = INDEX["faults"]
 
@@ -106,6 +108,7 @@ class SummaryAccumulator:
 
     def __init__(self) -> None:
         self._axes = {axis: _AxisAccumulator() for axis in AXES}
+        self._axes_true = {axis: _AxisAccumulator() for axis in AXES}
         self._t0: float | None = None
         self._t_last: float | None = None
         self.samples = 0
@@ -121,11 +124,13 @@ class SummaryAccumulator:
         self._t_last = float(t[-1])
         self.samples += len(rows)
         rel = t - self._t0
-        for axis, col in _ERR.items():
-            e = np.fromiter(
-                (math.nan if r[col] is None else r[col] for r in rows), dtype=float, count=len(rows)
-            )
-            self._axes[axis].add(rel, e)
+        for accs, columns in ((self._axes, _ERR), (self._axes_true, _ERR_TRUE)):
+            for axis, col in columns.items():
+                e = np.fromiter(
+                    (math.nan if r[col] is None else r[col] for r in rows),
+                    dtype=float, count=len(rows),
+                )
+                accs[axis].add(rel, e)
         for r in rows:
             mode = r[_MODE]
             if mode not in self._modes:
@@ -143,10 +148,13 @@ class SummaryAccumulator:
         duration = (0.0 if self._t0 is None or self._t_last is None
                     else float(self._t_last - self._t0))  # fmt: skip
         axes = {axis: acc.result() for axis, acc in self._axes.items()}
+        scores: dict[str, Any] = {"measured": axes}
+        if any(acc.count for acc in self._axes_true.values()):
+            scores["true"] = {axis: acc.result() for axis, acc in self._axes_true.items()}
         return {
             "duration_s": duration,
             "samples": self.samples,
-            "scores": {"measured": axes},
+            "scores": scores,
             "axes": axes,
             "modes": list(self._modes),
             "faults": [{"fault": f, "first_t_s": t} for f, t in self._faults.items()],

@@ -44,9 +44,12 @@ function cell(content) {
   return td;
 }
 
-/** "pitch / azimuth" of one summary entry per axis (summary.axes.<axis>.<key>). */
-function perAxis(summary, key, digits) {
-  const axes = summary?.axes;
+/** "pitch / azimuth" of one summary entry per axis (summary.scores.<pose>.<axis>.<key>).
+ * pose "measured": the encoder-derived pose (the paper's score; summary.axes in sessions
+ * recorded before the scores had names); "true": the pose behind the tooth gap, which only
+ * a simulated board knows (absent from a real board's session: "—"). */
+function perAxis(summary, key, digits, pose = "measured") {
+  const axes = summary?.scores?.[pose] ?? (pose === "measured" ? summary?.axes : undefined);
   if (!axes) return "—";
   const show = (v) => (Array.isArray(v) ? `[${v.map((x) => fmt(x, digits)).join(", ")}]` : fmt(v, digits));
   return `${show(axes.pitch?.[key])} / ${show(axes.azimuth?.[key])}`;
@@ -116,6 +119,7 @@ export function initSessions(telemetry) {
       cell(session.state === "recording" ? "recording…" : fmtDuration(summary.duration_s)),
       stateCell(session),
       cell(perAxis(session.summary, "itae", 3)),
+      cell(perAxis(session.summary, "itae", 3, "true")),
       cell(perAxis(session.summary, "error_band_deg", 2)),
       cell(links),
       cell(del),
@@ -186,7 +190,7 @@ export function initSessions(telemetry) {
 function emptyRow() {
   const tr = document.createElement("tr");
   const td = cell("no recorded sessions");
-  td.colSpan = 9;
+  td.colSpan = 10;
   tr.append(td);
   return tr;
 }

@@ -20,11 +20,14 @@ def row(
     e_az: float | None = None,
     mode: str = "trajectory",
     faults: str = "",
+    e_true: tuple[float | None, float | None] = (None, None),
 ) -> tuple:
     values: list = [0.0] * len(COLUMN_NAMES)
     values[INDEX["t_s"]] = t_s
     values[INDEX["pitch_error_deg"]] = e_pitch
     values[INDEX["azimuth_error_deg"]] = e_az
+    values[INDEX["pitch_error_true_deg"]] = e_true[0]
+    values[INDEX["azimuth_error_true_deg"]] = e_true[1]
     values[INDEX["mode"]] = mode
     values[INDEX["faults"]] = faults
     values[INDEX["phase"]] = mode
@@ -43,7 +46,19 @@ def test_constant_error_gives_the_rectangle_sum_of_e_t():
     assert s["axes"]["pitch"]["rms_error_deg"] == pytest.approx(0.2)
 
 
-def test_a_recording_is_scored_as_the_simulators_measured_pose_and_has_no_true_score():
+def test_a_simulated_boards_recording_also_has_the_true_score_of_its_true_columns():
+    rows = [row(i / 200, 0.05, -0.02, e_true=(0.05 + 0.1, -0.02 - 0.3)) for i in range(801)]
+    s = SummaryAccumulator().add_all([rows]).result()
+    assert set(s["scores"]) == {"measured", "true"}
+    t = np.arange(801) / 200
+    for axis, e_m, e_t in (("pitch", 0.05, 0.15), ("azimuth", -0.02, -0.32)):
+        assert s["scores"]["measured"][axis]["itae"] == pytest.approx(itae(t, e_m + 0 * t))
+        assert s["scores"]["true"][axis]["itae"] == pytest.approx(itae(t, e_t + 0 * t))
+        assert s["scores"]["true"][axis]["error_band_deg"] == pytest.approx([e_t, e_t])
+    assert s["axes"] == s["scores"]["measured"]
+
+
+def test_a_real_boards_recording_is_scored_as_the_simulators_measured_pose_and_has_no_true():
     rows = [row(i / 200, 0.05 * math.sin(i / 30), -0.02) for i in range(801)]
     s = SummaryAccumulator().add_all([rows]).result()
     assert set(s["scores"]) == {"measured"}  # a board cannot see behind the tooth gap

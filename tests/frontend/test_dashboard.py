@@ -308,8 +308,10 @@ def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
     expect(page.locator("#traj-progress-text")).to_contain_text("sine: finished after 0:05")
     finished = page.locator("#sessions-body tr").first
     expect(finished).to_contain_text("completed (trajectory)")
-    itae_cell = finished.locator("td").nth(5)  # ITAE pitch / azimuth (Eq. 23)
+    itae_cell = finished.locator("td").nth(5)  # ITAE measured pitch / azimuth (Eq. 23)
     expect(itae_cell).to_have_text(re.compile(r"^\d+\.\d{3} / \d+\.\d{3}$"))
+    true_cell = finished.locator("td").nth(6)  # ITAE true: the simulated board knows the pose
+    expect(true_cell).to_have_text(re.compile(r"^\d+\.\d{3} / \d+\.\d{3}$"))
     # Run it again and stop it part way: the pedestal holds, the bar says where it ended.
     page.click("#traj-start")
     expect(page.locator("#traj-progress-text")).to_contain_text(progress_text)

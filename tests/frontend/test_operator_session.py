@@ -310,7 +310,8 @@ def test_an_estopped_run_is_listed_as_estopped_and_its_csv_holds_the_stop(
     expect(row).to_contain_text("estopped (trajectory)")
     expect(row).to_contain_text("trajectory ended: mode estop")
     expect(row).not_to_contain_text("completed")
-    expect(page.locator("table.sessions thead")).to_contain_text("ITAE pitch / az (°·s²)")
+    expect(page.locator("table.sessions thead")).to_contain_text("ITAE measured pitch / az (°·s²)")
+    expect(page.locator("table.sessions thead")).to_contain_text("ITAE true pitch / az")
     with page.expect_download() as info:
         row.locator("a[data-format=csv]").click()
     rows = list(csv.DictReader(io.StringIO(Path(info.value.path()).read_text())))
