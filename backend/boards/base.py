@@ -14,7 +14,6 @@ control loop then goes to ``fault``.
 from __future__ import annotations
 
 import abc
-import math
 import time
 from dataclasses import dataclass, field
 from types import TracebackType

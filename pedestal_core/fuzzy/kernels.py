@@ -538,7 +538,7 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
     if k <= STACK_K_MAX:
-        buf = numba.carray(_stack_f64(_STACK_FLOATS), _STACK_FLOATS)
+        buf = numba.carray(_stack_f64(_STACK_FLOATS), _STACK_FLOATS)  # type: ignore[call-arg]
     else:
         buf = np.empty((4 + SCRATCH_PER_SET) * k + 2)
     mu_e = buf[0:k]

@@ -12,7 +12,6 @@ gap, which no board can read) is sampled beside it and reported, not asserted on
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterator
 
@@ -20,7 +19,6 @@ import numpy as np
 import pytest
 
 from backend.clock import ClockFrom
-from pedestal_core.kinematics import forward
 from pedestal_core.orbits import Observer, Satellite, parse_tle
 from pedestal_core.trackplan import angular_separation_deg
 from tests.backend.conftest import RunningConsole, run_console, wait_for
@@ -108,10 +106,10 @@ def _track_and_compare(console: RunningConsole, site: Observer) -> None:
         rows, overruns, clean = [], None, 0
         for _ in range(MAX_SAMPLES):
             state = http.get("/state").json()
-            # the simulated board's true rail angles, from the tick stream (the board runs in
-            # the motion process); this tick's sample is within a tick of the state's
+            # the simulated board's true pose (behind the tooth gap), from the tick stream (the
+            # board runs in the motion process); this tick's sample is within a tick of the state
             sample = loop.latest
-            t1, t2 = sample.true_theta1_deg, sample.true_theta2_deg
+            t1, t2 = sample.pitch_true_deg, sample.azimuth_true_deg
             on_time = state["loop"]["overruns"] == overruns
             overruns = state["loop"]["overruns"]
             running = (state["mode"] == "trajectory"
@@ -140,8 +138,7 @@ def _track_and_compare(console: RunningConsole, site: Observer) -> None:
     look = sat.look_angles(t[keep])
     reported = angular_separation_deg(data[keep, 1], data[keep, 2], look.elevation_deg,
                                       look.azimuth_deg)
-    dish = np.array([[math.degrees(v) for v in forward(math.radians(a), math.radians(b))]
-                     for a, b in data[keep][:, 3:5]])
+    dish = data[keep][:, 3:5]  # the true pose (pitch, azimuth) the loop computed per tick
     true_error = angular_separation_deg(dish[:, 0], dish[:, 1], look.elevation_deg,
                                         look.azimuth_deg)
     rms = float(np.sqrt(np.mean(reported**2)))
