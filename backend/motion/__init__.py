@@ -8,6 +8,7 @@ narrow channel (:mod:`backend.motion.channel`): commands in, tick samples out, a
 as a shared counter that no queue can delay.
 
 Public surface: :class:`~backend.motion.client.MotionClient`,
+:class:`~backend.motion.client.MotionHealth`,
 :class:`~backend.motion.client.MotionUnavailable`,
 :class:`~backend.motion.client.MotionRefused` (imported on first use, so that the motion
 process, ``python -m backend.motion``, can take its real-time priority before the heavy
@@ -19,9 +20,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from backend.motion.client import MotionClient, MotionRefused, MotionUnavailable
+    from backend.motion.client import (
+        MotionClient,
+        MotionHealth,
+        MotionRefused,
+        MotionUnavailable,
+    )
 
-__all__ = ["MotionClient", "MotionRefused", "MotionUnavailable"]
+__all__ = ["MotionClient", "MotionHealth", "MotionRefused", "MotionUnavailable"]
 
 
 def __getattr__(name: str) -> Any:

@@ -32,12 +32,13 @@ import asyncio
 import logging
 import math
 from collections.abc import Callable, Coroutine
+from dataclasses import dataclass
 from typing import Any, cast
 
 from pydantic import BaseModel, Field
 
 from backend.logs import event
-from backend.motion import MotionClient, MotionRefused, MotionUnavailable
+from backend.motion import MotionClient, MotionHealth, MotionRefused, MotionUnavailable
 from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.excerpt import excerpt
 from backend.services.limits import MotionLimits
@@ -50,6 +51,7 @@ from backend.services.trajectories import (
     TrajectoryInfo,
     TrajectoryStore,
 )
+from pedestal_core.geometry import Envelope
 from pedestal_core.kinematics import inverse
 from pedestal_core.modes import Mode
 
@@ -91,6 +93,19 @@ class CommandsAccepted(BaseModel):
 
     command: str
     mode: str = Field(description="the mode after the command")
+
+
+@dataclass(frozen=True)
+class ServiceHealth:
+    """What ``GET /health`` reports of the control loop and the board."""
+
+    running: bool
+    """The control loop (in the motion process) is running."""
+    board_connected: bool
+    mode: Mode
+    problems: list[str]
+    """Why the loop is degraded: not running, the board link down, the loop's faults."""
+    motion: MotionHealth
 
 
 class TrajectoryNotFound(LookupError):
@@ -161,7 +176,44 @@ class CommandService:
 
     @property
     def control_loop(self) -> MotionClient:
+        """The loop's mirror, for components that attach tick listeners (the recorder);
+        doors and routes read :attr:`mode`, :attr:`goal`, :attr:`envelope`, :attr:`rate_hz`
+        and :meth:`health` instead."""
         return self._loop
+
+    @property
+    def mode(self) -> Mode:
+        """The loop's mode now."""
+        return self._loop.mode
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        """The (pitch_deg, azimuth_deg) the loop moves to or holds, None without one."""
+        return self._loop.goal
+
+    @property
+    def envelope(self) -> Envelope:
+        """The motion envelope every commanded pose is checked against."""
+        return self._loop.geometry.envelope
+
+    @property
+    def rate_hz(self) -> float:
+        """The control loop's tick rate (the highest telemetry rate there is)."""
+        return self._loop.rate_hz
+
+    def health(self) -> ServiceHealth:
+        """The loop, the board link and the motion process, for ``GET /health``."""
+        loop = self._loop
+        link = loop.board.link
+        problems = []
+        if not loop.running:
+            how = loop.last_exit or "starting"
+            problems.append(f"control loop not running (motion process: {how})")
+        if not link.connected:
+            problems.append(f"board link down: {link.last_error}")
+        problems += loop.faults
+        return ServiceHealth(running=loop.running, board_connected=link.connected,
+                             mode=loop.mode, problems=problems, motion=loop.health())  # fmt: skip
 
     def _log(self, command: str, source: str, **values: Any) -> None:
         log.info("%s from %s %s", command, source, values or "",
@@ -188,7 +240,7 @@ class CommandService:
 
     def _within_envelope(self, pitch_deg: float, azimuth_deg: float) -> tuple[float, float]:
         """The pose, checked against the envelope (``CommandInvalid`` names field and limit)."""
-        env = self._loop.geometry.envelope
+        env = self.envelope
         pitch = _within("pitch_deg", pitch_deg, env.pitch_min_deg, env.pitch_max_deg, "deg")
         azimuth = _within(
             "azimuth_deg", azimuth_deg, env.azimuth_min_deg, env.azimuth_max_deg, "deg"

@@ -195,7 +195,7 @@ class RotctldServer:
         self._move_speed = DEFAULT_MOVE_SPEED
         self._unwind: Unwind | None = None
         self._commands_seen: tuple[PCommand | None, PCommand | None] = (None, None)
-        env = commands.control_loop.geometry.envelope
+        env = commands.envelope
         self._envelope = env
         # Advertise 0..360 as well as the envelope, so that clients with a 0..360 rotator
         # (SatNOGS, rotctl's own range check) send what we then map back (see map_azimuth).
@@ -450,8 +450,8 @@ class RotctldServer:
     def _continues_unwind(self, azimuth_deg: float, to_azimuth_deg: float) -> bool:
         """An unwind runs and this goal lies further on in its direction (the client's next
         step while the pedestal is still on its way round)."""
-        unwind, loop = self._unwind, self._commands.control_loop
-        return (unwind is not None and unwind.active(loop.mode, loop.goal)
+        unwind, commands = self._unwind, self._commands
+        return (unwind is not None and unwind.active(commands.mode, commands.goal)
                 and (to_azimuth_deg - azimuth_deg) * unwind.turn_deg > 0.0)
 
     def unwind_public(
@@ -485,7 +485,7 @@ class RotctldServer:
         except ValueError as exc:
             raise ArgumentError(f"Reset = {request.args[0]!r} is not an integer") from exc
         await self._cancel_jog(stop=False)
-        mode = self._commands.control_loop.mode
+        mode = self._commands.mode
         if mode in ("estop", "fault"):
             raise CommandRejected(
                 f"R refused: clearing an {mode} is the operator's act (POST /api/v1/reset)"

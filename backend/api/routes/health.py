@@ -34,24 +34,18 @@ class HealthPublic(BaseModel):
 @router.get("/health")
 async def health(commands: CommandsDep, request: Request) -> HealthPublic:
     """``status`` is "ok" when the loop runs and the board answers, else "degraded"."""
-    loop = commands.control_loop
-    problems = []
-    if not loop.running:
-        how = loop.last_exit or "starting"
-        problems.append(f"control loop not running (motion process: {how})")
-    if not loop.board.link.connected:
-        problems.append(f"board link down: {loop.board.link.last_error}")
-    problems += loop.faults
+    health = commands.health()
+    problems = list(health.problems)
     recorder = getattr(request.app.state, "recorder", None)
     recording = recorder.health() if recorder is not None else None
     if recording is not None and recording["error"]:
         problems.append(recording["error"])
     return HealthPublic(
         status="ok" if not problems else "degraded",
-        control_loop_running=loop.running,
-        board_connected=loop.board.link.connected,
-        mode=loop.mode,
+        control_loop_running=health.running,
+        board_connected=health.board_connected,
+        mode=health.mode,
         problems=problems,
-        motion=dataclasses.asdict(loop.health()),
+        motion=dataclasses.asdict(health.motion),
         recording=recording,
     )

@@ -112,7 +112,7 @@ async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
     elif kind == "estop":
         await commands.estop(source="ws")
     elif kind == "set_rate":
-        telemetry.set_rate(_check_rate(message.get("rate_hz"), commands.control_loop.rate_hz))
+        telemetry.set_rate(_check_rate(message.get("rate_hz"), commands.rate_hz))
     else:
         raise CommandInvalid("type", kind, "must be one of jog, stop, estop, set_rate")
     return {"type": "ack", "command": kind}
@@ -120,7 +120,7 @@ async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
 
 @router.websocket("/ws")
 async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
-    max_hz = commands.control_loop.rate_hz
+    max_hz = commands.rate_hz
     offered = websocket.scope.get("subprotocols", ())
     await websocket.accept(subprotocol=WS_SUBPROTOCOL if WS_SUBPROTOCOL in offered else None)
     try:
