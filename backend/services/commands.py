@@ -42,8 +42,8 @@ from backend.motion import MotionClient, MotionHealth, MotionRefused, MotionUnav
 from backend.services.controller import ControllerConfig, ControllerService
 from backend.services.excerpt import excerpt
 from backend.services.limits import MotionLimits
-from backend.services.snapshot import SnapshotCache
-from backend.services.state import StatePublic
+from backend.services.snapshot import SnapshotCache, SnapshotContext, SnapshotPart
+from backend.services.state import StatePublic, TrajectoryProgress
 from backend.services.telemetry import TelemetryHub
 from backend.services.trajectories import (
     InvalidTrajectory,
@@ -156,8 +156,23 @@ class CommandService:
         self._controller_lock = asyncio.Lock()
         self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
         self.telemetry = TelemetryHub(loop)
-        self.snapshots.trajectory_names = self.trajectories.name_of
+        self.snapshots.register(self)
         loop.on_trajectory_end = self._trajectory_ended
+
+    def snapshot_part(self, context: SnapshotContext) -> SnapshotPart:
+        """The running trajectory (by its stored name) for the state snapshot."""
+        progress = self._loop.trajectory_progress()
+        if progress is None:
+            return SnapshotPart()
+        tid, phase, elapsed, duration = progress
+        return SnapshotPart(trajectory=TrajectoryProgress(
+            id=tid,
+            name=self.trajectories.name_of(tid),
+            phase=phase,
+            elapsed_s=elapsed,
+            duration_s=duration,
+            progress=min(1.0, elapsed / duration) if duration > 0 else 1.0,
+        ))  # fmt: skip
 
     def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
         """The loop's report of a trajectory's end ("completed" or "stopped")."""

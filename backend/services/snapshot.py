@@ -2,13 +2,17 @@
 loop's latest tick, outside the tick, and caches it (and its JSON) until the next tick, so 20
 WebSocket clients and a REST poller cost one build and one encode per tick at most.
 
-The session recorder reports the session being recorded through :attr:`SnapshotCache.recording`.
+What other components add to it (the running trajectory's name, a forced unwind, the session
+being recorded, their own problems) they add as a :class:`SnapshotContributor`, registered with
+:meth:`SnapshotCache.register`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
 
 from backend.control_loop import TickSample
 from backend.motion import MotionClient
@@ -23,10 +27,41 @@ from backend.services.state import (
     TrajectoryProgress,
     UnwindPublic,
 )
+from pedestal_core.modes import Mode
 
 
 def _finite_or_zero(x: float) -> float:
     return x if math.isfinite(x) else 0.0
+
+
+@dataclass(frozen=True)
+class SnapshotContext:
+    """What a contributor is told at each build: the loop's time, mode and goal."""
+
+    t_s: float
+    mode: Mode
+    goal: tuple[float, float] | None
+    """(pitch_deg, azimuth_deg) the loop moves to or holds, None without one."""
+
+
+@dataclass(frozen=True)
+class SnapshotPart:
+    """One component's part of a snapshot. Faults of all contributors are listed after the
+    loop's, in the order they registered; of the other fields the first one given counts."""
+
+    faults: tuple[str, ...] = ()
+    """Problems that do not stop the loop (the recorder: a read-only or full data directory)."""
+    trajectory: TrajectoryProgress | None = None
+    recording: RecordingPublic | None = None
+    unwind: UnwindPublic | None = None
+    """A forced unwind in progress (rotctld)."""
+
+
+class SnapshotContributor(Protocol):
+    """A component that adds to the state snapshot (:meth:`SnapshotCache.register`); asked
+    once per build, outside the tick, so it must answer from what it holds (no I/O)."""
+
+    def snapshot_part(self, context: SnapshotContext) -> SnapshotPart: ...
 
 
 class SnapshotCache:
@@ -38,16 +73,27 @@ class SnapshotCache:
         self._state: StatePublic | None = None
         self._json: bytes = b""
         self._json_key: tuple[int, int] | None = None
+        self._contributors: list[SnapshotContributor] = []
         self.recording: Callable[[], int | None] | None = None
+        """The session being recorded, set (not registered) by the recorder's component
+        (``backend/recording/component.py``)."""
         self.extra_faults: list[Callable[[], list[str]]] = []
-        """Problems of other components (the recorder: a read-only or full data directory)
-        reported in the state's faults next to the loop's; they do not stop the loop."""
-        self.trajectory_names: Callable[[str], str] = lambda trajectory_id: trajectory_id
-        self.unwind: Callable[[float, str, tuple[float, float] | None], UnwindPublic | None] = (
-            lambda t_s, mode, goal: None)
-        """A forced unwind in progress (set by the sky component: rotctld), given the loop's
-        time, mode and goal."""
+        """The recorder's problems, listed after the registered contributors' faults; set as
+        :attr:`recording` is."""
         self._generation = 0
+
+    def register(self, contributor: SnapshotContributor) -> Callable[[], None]:
+        """Add ``contributor``'s part to every snapshot from the next one on; returns the
+        function that removes it again (at the component's shutdown)."""
+        self._contributors.append(contributor)
+        self.invalidate()
+
+        def unregister() -> None:
+            if contributor in self._contributors:
+                self._contributors.remove(contributor)
+                self.invalidate()
+
+        return unregister
 
     def invalidate(self) -> None:
         """Force a rebuild on the next read (after a command changed the mode between ticks)."""
@@ -79,22 +125,16 @@ class SnapshotCache:
         nan = math.nan
         pitch, azimuth = (s.pitch_deg, s.azimuth_deg) if s else (nan, nan)
         has_ref = s is not None and math.isfinite(s.ref_pitch_deg)
-        progress = loop.trajectory_progress()
-        trajectory = None
-        if progress is not None:
-            tid, phase, elapsed, duration = progress
-            trajectory = TrajectoryProgress(
-                id=tid,
-                name=self.trajectory_names(tid),
-                phase=phase,
-                elapsed_s=elapsed,
-                duration_s=duration,
-                progress=min(1.0, elapsed / duration) if duration > 0 else 1.0,
-            )
+        context = SnapshotContext(t_s=s.t_s if s else 0.0, mode=loop.mode, goal=loop.goal)
+        parts = [contributor.snapshot_part(context) for contributor in self._contributors]
         session = self.recording() if self.recording is not None else None
+        if session is not None:
+            parts.append(SnapshotPart(recording=RecordingPublic(session_id=session)))
+        parts.append(SnapshotPart(faults=tuple(f for source in self.extra_faults
+                                               for f in source())))  # fmt: skip
         return StatePublic(
             t_s=s.t_s if s else 0.0,
-            mode=loop.mode,
+            mode=context.mode,
             pitch_deg=pitch,
             azimuth_deg=azimuth,
             theta1_deg=s.theta1_deg if s else nan,
@@ -102,8 +142,8 @@ class SnapshotCache:
             target=AttitudePublic(pitch_deg=s.ref_pitch_deg, azimuth_deg=s.ref_azimuth_deg)
             if has_ref and s is not None
             else None,
-            goal=AttitudePublic(pitch_deg=loop.goal[0], azimuth_deg=loop.goal[1])
-            if loop.goal is not None
+            goal=AttitudePublic(pitch_deg=context.goal[0], azimuth_deg=context.goal[1])
+            if context.goal is not None
             else None,
             error=AttitudePublic(pitch_deg=s.error_pitch_deg, azimuth_deg=s.error_azimuth_deg)
             if has_ref and s is not None
@@ -118,7 +158,7 @@ class SnapshotCache:
                 current1_a=_finite_or_zero(s.current1_a) if s else 0.0,
                 current2_a=_finite_or_zero(s.current2_a) if s else 0.0,
             ),
-            faults=list(loop.faults) + [f for source in self.extra_faults for f in source()],
+            faults=list(loop.faults) + [f for part in parts for f in part.faults],
             controller=ControllerSummary(mode=loop.controller_mode),
             loop=LoopStats(
                 rate_hz=loop.rate_hz,
@@ -138,7 +178,7 @@ class SnapshotCache:
                 last_error=link.last_error,
                 details=dict(link.details),
             ),
-            trajectory=trajectory,
-            recording=RecordingPublic(session_id=session) if session is not None else None,
-            unwind=self.unwind(s.t_s if s else 0.0, loop.mode, loop.goal),
+            trajectory=next((p.trajectory for p in parts if p.trajectory is not None), None),
+            recording=next((p.recording for p in parts if p.recording is not None), None),
+            unwind=next((p.unwind for p in parts if p.unwind is not None), None),
         )

@@ -46,6 +46,7 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
                                age_limits=ElementAgeLimits.for_beamwidth(
                                    settings.antenna_beamwidth_deg))
     rotctld = None
+    unregister = None
     if settings.rotctld and not rotctld_allowed(settings):
         log.warning("rotctld is off: a token is set and rotctld has no authentication "
                     "(turn it on explicitly with rotctld = true for loopback clients)")
@@ -55,11 +56,12 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
             park_pitch_deg=settings.park_pitch_deg, park_azimuth_deg=settings.park_azimuth_deg,
             smoothing=settings.rotctld_smoothing))
         await rotctld.start()
-        console.commands.snapshots.unwind = rotctld.unwind_public
+        unregister = console.commands.snapshots.register(rotctld)
     try:
         yield Sky(calibration, tracking, rotctld)
     finally:
         await tracking.cancel()
+        if unregister is not None:
+            unregister()
         if rotctld is not None:
-            console.commands.snapshots.unwind = lambda t_s, mode, goal: None
             await rotctld.close()

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from backend.doors import MAX_ROTCTLD_CLIENTS, ROTCTLD_IDLE_TIMEOUT_S, ROTCTLD_LINES_PER_TURN
 from backend.logs import event
 from backend.services.commands import CommandInvalid, CommandRejected, CommandService
+from backend.services.snapshot import SnapshotContext, SnapshotPart
 from backend.services.state import UnwindPublic
 from backend.settings import is_loopback
 from backend.sky.pointing import (
@@ -454,14 +455,13 @@ class RotctldServer:
         return (unwind is not None and unwind.active(commands.mode, commands.goal)
                 and (to_azimuth_deg - azimuth_deg) * unwind.turn_deg > 0.0)
 
-    def unwind_public(
-        self, t_s: float, mode: str, goal: tuple[float, float] | None
-    ) -> UnwindPublic | None:
-        """The forced unwind in progress for the state snapshot, else None."""
+    def snapshot_part(self, context: SnapshotContext) -> SnapshotPart:
+        """The forced unwind in progress for the state snapshot (registered by the sky
+        component with :meth:`~backend.services.snapshot.SnapshotCache.register`)."""
         unwind = self._unwind
-        if unwind is None or not unwind.active(mode, goal):
-            return None
-        return unwind.public(t_s)
+        if unwind is None or not unwind.active(context.mode, context.goal):
+            return SnapshotPart()
+        return SnapshotPart(unwind=unwind.public(context.t_s))
 
     async def _do_get_pos(self, request: Request, owner: object) -> tuple[str, ...]:
         state = self._commands.state()
