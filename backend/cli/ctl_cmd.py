@@ -22,6 +22,7 @@ from typing import Any
 import httpx
 
 from backend.cli import CliError
+from pedestal_core.modes import Mode
 
 _JOG_REFRESH_S = 0.2
 """How often a held jog is repeated: well inside the console's 0.5 s dead-man."""
@@ -144,12 +145,12 @@ def _goto(client: httpx.Client, args: argparse.Namespace) -> int:
     deadline = time.monotonic() + args.timeout
     while time.monotonic() < deadline:
         state = _call(client, "GET", "/state")
-        if state["mode"] not in ("goto",):
+        if state["mode"] != Mode.GOTO:
             print(
                 f"{state['mode']}: pitch {state['pitch_deg']:.3f} deg, "
                 f"azimuth {state['azimuth_deg']:.3f} deg"
             )
-            return 0 if state["mode"] in ("hold", "idle") else 1
+            return 0 if state["mode"] in (Mode.HOLD, Mode.IDLE) else 1
         time.sleep(0.1)
     raise ConsoleRefused(f"the move did not settle within --timeout {args.timeout} s")
 

@@ -53,7 +53,7 @@ from backend.services.trajectories import (
 )
 from pedestal_core.geometry import Envelope
 from pedestal_core.kinematics import inverse
-from pedestal_core.modes import Mode
+from pedestal_core.modes import MOVING, Mode
 
 log = logging.getLogger(__name__)
 
@@ -236,18 +236,18 @@ class CommandService:
         if self._on_command is not None:
             self._on_command(command, source, values)
 
-    def _refuse_in(self, command: str, *modes: str) -> None:
+    def _refuse_in(self, command: str, *modes: Mode) -> None:
         mode = self._loop.mode
         if mode not in modes:
             return
-        if mode == "estop":
+        if mode == Mode.ESTOP:
             raise CommandRejected(f"{command} refused: estop is latched; POST /api/v1/reset")
-        if mode == "fault":
+        if mode == Mode.FAULT:
             faults = "; ".join(self._loop.faults) or "unknown"
             raise CommandRejected(
                 f"{command} refused: the loop is in fault ({faults}); POST /api/v1/reset"
             )
-        if mode == "recover":
+        if mode == Mode.RECOVER:
             raise CommandRejected(
                 f"{command} refused: recovering into the envelope; wait until the mode is hold"
             )
@@ -281,7 +281,7 @@ class CommandService:
                     rate,
                     f"must be in [{MIN_GOTO_RATE_DEG_S:g}, {self.max_rate_deg_s:g}] deg/s",
                 )
-        self._refuse_in("goto", "estop", "fault", "recover")
+        self._refuse_in("goto", Mode.ESTOP, Mode.FAULT, Mode.RECOVER)
         self._log("goto", source, pitch_deg=pitch, azimuth_deg=azimuth, max_rate_deg_s=rate)
         mode = await self._send(self._loop.goto(pitch, azimuth, rate))
         self._snapshots.invalidate()
@@ -292,8 +292,8 @@ class CommandService:
         limit = self.max_rate_deg_s
         pr = _within("pitch_rate_deg_s", pitch_rate_deg_s, -limit, limit, "deg/s")
         ar = _within("azimuth_rate_deg_s", azimuth_rate_deg_s, -limit, limit, "deg/s")
-        self._refuse_in("jog", "estop", "fault", "trajectory", "recover")
-        if self._loop.mode != "jog":
+        self._refuse_in("jog", Mode.ESTOP, Mode.FAULT, Mode.TRAJECTORY, Mode.RECOVER)
+        if self._loop.mode != Mode.JOG:
             self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
         mode = await self._send(self._loop.jog(pr, ar))
         self._snapshots.invalidate()
@@ -349,7 +349,7 @@ class CommandService:
         counters to the slider angles of that pose (inverse kinematics). Only with the motors
         off (mode idle: after start-up, or estop then reset)."""
         pitch, azimuth = self._within_envelope(pitch_deg, azimuth_deg)
-        if self._loop.mode != "idle":
+        if self._loop.mode != Mode.IDLE:
             raise CommandRejected(
                 f"zero refused: the motors must be off (mode idle), mode is {self._loop.mode};"
                 " estop then reset first"
@@ -376,7 +376,9 @@ class CommandService:
         item = self.trajectories.get(trajectory_id)
         if item is None:
             raise TrajectoryNotFound(trajectory_id)
-        self._refuse_in("start_trajectory", "estop", "fault", "trajectory", "recover")
+        self._refuse_in(
+            "start_trajectory", Mode.ESTOP, Mode.FAULT, Mode.TRAJECTORY, Mode.RECOVER
+        )
         self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
         mode = await self._send(self._loop.start_trajectory(item.trajectory, trajectory_id))
         self.trajectories.mark(trajectory_id, "approach", 0.0)
@@ -401,7 +403,7 @@ class CommandService:
         self, config: ControllerConfig, *, source: str, preset: str | None = None
     ) -> Mode:
         """Replace the outer loop; refused while moving (a gain change mid-motion bumps)."""
-        self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
+        self._refuse_in("set_controller", *MOVING)
         async with self._controller_lock:
             try:
                 # a lookup table takes up to ~1 s to build: in a worker thread (the kernel
@@ -410,7 +412,7 @@ class CommandService:
             except ValueError as exc:
                 raise CommandInvalid("controller", config.mode, f"is refused: {exc}") from exc
             # moved meanwhile?
-            self._refuse_in("set_controller", "jog", "goto", "trajectory", "recover")
+            self._refuse_in("set_controller", *MOVING)
             self._controller.adopt(controller, preset)
             self._log("set_controller", source, mode=config.mode, preset=preset)
             mode = await self._send(self._loop.set_controller(controller))

@@ -59,6 +59,7 @@ from backend.sky.rotctld_protocol import (
     parse_move,
     parse_number,
 )
+from pedestal_core.modes import Mode
 
 log = logging.getLogger(__name__)
 
@@ -102,9 +103,9 @@ class Unwind:
     def turn_deg(self) -> float:
         return self.goal[1] - self.from_azimuth_deg
 
-    def active(self, mode: str, goal: tuple[float, float] | None) -> bool:
+    def active(self, mode: Mode, goal: tuple[float, float] | None) -> bool:
         """Still running: the loop is on this goto (a new command ends it)."""
-        return (mode == "goto" and goal is not None
+        return (mode == Mode.GOTO and goal is not None
                 and math.isclose(goal[0], self.goal[0], abs_tol=1e-6)
                 and math.isclose(goal[1], self.goal[1], abs_tol=1e-6))
 
@@ -356,7 +357,7 @@ class RotctldServer:
             return ()  # the same P again: the smooth motion from the first one goes on
         await self._cancel_jog(stop=False)
         goal = state.goal
-        if (goal is not None and state.mode in ("goto", "hold")
+        if (goal is not None and state.mode in (Mode.GOTO, Mode.HOLD)
                 and math.isclose(goal.pitch_deg, pitch, abs_tol=1e-6)
                 and math.isclose(goal.azimuth_deg, azimuth, abs_tol=1e-6)):
             return ()  # the same P again (Gpredict, SatNOGS repeat theirs): nothing changes
@@ -367,7 +368,7 @@ class RotctldServer:
             await self._start_unwind(state.t_s, state.pitch_deg, state.azimuth_deg,
                                      (pitch, azimuth))
             return ()
-        if self.config.smoothing and state.mode != "trajectory":
+        if self.config.smoothing and state.mode != Mode.TRAJECTORY:
             await self._smooth(PCommand(state.t_s, pitch, azimuth), owner)
             return ()
         await self._commands.goto(pitch, azimuth, source=SOURCE)
@@ -413,7 +414,7 @@ class RotctldServer:
         try:
             while True:
                 await asyncio.sleep(SMOOTH_PERIOD_S)
-                if self._commands.state().mode != "jog":
+                if self._commands.state().mode != Mode.JOG:
                     return  # preempted (REST goto, estop, a limit): stop following
                 await self._commands.jog(*self._smoothing_rates(command, rate, limit),
                                          source=SOURCE)
@@ -486,7 +487,7 @@ class RotctldServer:
             raise ArgumentError(f"Reset = {request.args[0]!r} is not an integer") from exc
         await self._cancel_jog(stop=False)
         mode = self._commands.mode
-        if mode in ("estop", "fault"):
+        if mode in (Mode.ESTOP, Mode.FAULT):
             raise CommandRejected(
                 f"R refused: clearing an {mode} is the operator's act (POST /api/v1/reset)"
             )
@@ -511,7 +512,7 @@ class RotctldServer:
     async def _do_get_status(self, request: Request, owner: object) -> tuple[str, ...]:
         state = self._commands.state()
         flags: set[str] = set()
-        if state.mode in ("jog", "goto", "trajectory"):
+        if state.mode in (Mode.JOG, Mode.GOTO, Mode.TRAJECTORY):
             # attitude rates from the measured slider speeds (Eq. 14: azimuth rate is their
             # mean, pitch rate has the sign of their difference since dtheta/dphi > 0)
             s1, s2 = state.motors.speed1_deg_s, state.motors.speed2_deg_s
@@ -543,7 +544,7 @@ class RotctldServer:
         try:
             while True:
                 await asyncio.sleep(JOG_REFRESH_S)
-                if self._commands.state().mode != "jog":
+                if self._commands.state().mode != Mode.JOG:
                     return  # preempted (REST goto, estop, a limit): stop refreshing
                 await self._commands.jog(pitch_rate, az_rate, source=SOURCE)
         except (CommandRejected, CommandInvalid) as exc:
@@ -556,5 +557,5 @@ class RotctldServer:
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await task
-        if stop and self._commands.state().mode == "jog":
+        if stop and self._commands.state().mode == Mode.JOG:
             await self._commands.stop(source=SOURCE)

@@ -28,6 +28,7 @@ from backend.services.commands import CommandInvalid, CommandService
 from backend.sky.pointing import PointingCalibration
 from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
+from pedestal_core.modes import Mode
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle, predict_passes
 from pedestal_core.trackplan import TrackLimits, TrackPlan, envelope_cost, plan_track
 
@@ -290,9 +291,9 @@ class TrackingService:
         deadline = self._clock() + ARRIVAL_TIMEOUT_S
         while True:
             mode = self._commands.state().mode
-            if mode == "hold":
+            if mode == Mode.HOLD:
                 return
-            if mode != "goto":
+            if mode != Mode.GOTO:
                 raise RuntimeError(f"pre-positioning was interrupted (mode {mode})")
             if self._clock() > deadline:
                 raise RuntimeError(f"pre-positioning took more than {ARRIVAL_TIMEOUT_S:g} s")
@@ -306,7 +307,7 @@ class TrackingService:
         job.task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await job.task
-        if self._commands.state().mode in ("goto", "trajectory"):
+        if self._commands.state().mode in (Mode.GOTO, Mode.TRAJECTORY):
             await self._commands.stop(source=SOURCE)
 
     def status(self) -> dict[str, Any] | None:
