@@ -49,7 +49,7 @@ from pedestal_core.modes import (
     Mode,
     ModeChanged,
     ModeMachine,
-    Trajectory,
+    ReferencePath,
 )
 from pedestal_core.plant import table_lookup
 from pedestal_core.simulate import KinematicsTable
@@ -380,7 +380,7 @@ class ControlLoop:
                              rate_deg_s=RECOVER_RATE_DEG_S, slack_deg=RECOVER_SLACK_DEG)
         self._settle()
 
-    def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> None:
+    def start_trajectory(self, trajectory: ReferencePath, trajectory_id: str) -> None:
         self.machine.start_trajectory(trajectory, trajectory_id, self.now_s())
         self._settle()
 

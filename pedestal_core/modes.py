@@ -59,8 +59,10 @@ REFERENCED = MOVING | {Mode.HOLD}
 """Modes in which the outer loop runs on a reference (motors on)."""
 
 
-class Trajectory(Protocol):
-    """What the machine needs of a :mod:`pedestal_core.trajectory` trajectory."""
+class ReferencePath(Protocol):
+    """What the machine follows in mode ``trajectory``: a duration and, at each time ``t_s``
+    from its start, the reference (pitch_deg, azimuth_deg, pitch_rate_deg_s,
+    azimuth_rate_deg_s). A :class:`pedestal_core.trajectory.Trajectory` is one."""
 
     @property
     def duration_s(self) -> float: ...
@@ -135,7 +137,7 @@ class ModeMachine:
     goal_rate_deg_s: float = 0.0
     jog_rates: tuple[float, float] = (0.0, 0.0)
     jog_refreshed_s: float = 0.0
-    trajectory: Trajectory | None = None
+    trajectory: ReferencePath | None = None
     trajectory_id: str | None = None
     trajectory_phase: str = "running"
     trajectory_t0_s: float = 0.0
@@ -271,7 +273,7 @@ class ModeMachine:
         self.recover_limit_deg = self.outside_envelope_deg() + slack_deg
         self._set_mode(Mode.RECOVER)
 
-    def start_trajectory(self, trajectory: Trajectory, trajectory_id: str, t_s: float) -> None:
+    def start_trajectory(self, trajectory: ReferencePath, trajectory_id: str, t_s: float) -> None:
         """Approach the first pose, then follow the trajectory (ignored while latched)."""
         if self.latched:
             return

@@ -52,7 +52,7 @@ from backend.motion.messages import (
 from backend.settings import Settings
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
-from pedestal_core.modes import Mode, Trajectory
+from pedestal_core.modes import Mode, ReferencePath
 
 log = logging.getLogger(__name__)
 
@@ -295,7 +295,7 @@ class MotionClient:
     async def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> Mode:
         return await self._call("zero_encoders", theta1_deg, theta2_deg)
 
-    async def start_trajectory(self, trajectory: Trajectory, trajectory_id: str) -> Mode:
+    async def start_trajectory(self, trajectory: ReferencePath, trajectory_id: str) -> Mode:
         return await self._call("start_trajectory", trajectory, trajectory_id)
 
     async def set_controller(self, controller: DualLoopController) -> Mode:
