@@ -11,11 +11,14 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from typing import Any
 
 from backend.console import Console
 from backend.recording.recorder import Recorder
 from backend.recording.retention import RetentionPolicy
+from backend.services.snapshot import SnapshotContext, SnapshotPart
+from backend.services.state import RecordingPublic
 
 
 def _trajectory_info(console: Console):
@@ -28,6 +31,21 @@ def _trajectory_info(console: Console):
         )
 
     return info
+
+
+@dataclass(frozen=True)
+class RecorderPart:
+    """The recorder's part of the state snapshot: the session being recorded and the
+    recorder's problems (a read-only or full data directory), which do not stop the loop."""
+
+    recorder: Recorder
+
+    def snapshot_part(self, context: SnapshotContext) -> SnapshotPart:
+        session = self.recorder.active_session_id()
+        return SnapshotPart(
+            faults=tuple(self.recorder.faults()),
+            recording=RecordingPublic(session_id=session) if session is not None else None,
+        )
 
 
 @asynccontextmanager
@@ -45,14 +63,10 @@ async def run_recorder(console: Console) -> AsyncIterator[Recorder]:
             max_age_days=s.recording_max_age_days, max_total_mb=s.recording_max_total_mb
         ),
     )
-    snapshots = console.commands.snapshots
     await recorder.start()
-    snapshots.recording = recorder.active_session_id
-    snapshots.extra_faults.append(recorder.faults)
+    unregister = console.commands.snapshots.register(RecorderPart(recorder))
     try:
         yield recorder
     finally:
-        snapshots.recording = None
-        if recorder.faults in snapshots.extra_faults:
-            snapshots.extra_faults.remove(recorder.faults)
+        unregister()
         await recorder.stop()

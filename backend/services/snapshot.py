@@ -74,12 +74,6 @@ class SnapshotCache:
         self._json: bytes = b""
         self._json_key: tuple[int, int] | None = None
         self._contributors: list[SnapshotContributor] = []
-        self.recording: Callable[[], int | None] | None = None
-        """The session being recorded, set (not registered) by the recorder's component
-        (``backend/recording/component.py``)."""
-        self.extra_faults: list[Callable[[], list[str]]] = []
-        """The recorder's problems, listed after the registered contributors' faults; set as
-        :attr:`recording` is."""
         self._generation = 0
 
     def register(self, contributor: SnapshotContributor) -> Callable[[], None]:
@@ -127,11 +121,6 @@ class SnapshotCache:
         has_ref = s is not None and math.isfinite(s.ref_pitch_deg)
         context = SnapshotContext(t_s=s.t_s if s else 0.0, mode=loop.mode, goal=loop.goal)
         parts = [contributor.snapshot_part(context) for contributor in self._contributors]
-        session = self.recording() if self.recording is not None else None
-        if session is not None:
-            parts.append(SnapshotPart(recording=RecordingPublic(session_id=session)))
-        parts.append(SnapshotPart(faults=tuple(f for source in self.extra_faults
-                                               for f in source())))  # fmt: skip
         return StatePublic(
             t_s=s.t_s if s else 0.0,
             mode=context.mode,
