@@ -18,10 +18,11 @@ from backend.motion.scheduling import raise_nice
 REPO = Path(__file__).resolve().parents[2]
 
 
-EMULATOR_PRIORITY = 30
+EMULATOR_PRIORITY = 10
 """The emulator stands in for a microcontroller, whose timing no host load disturbs: once it
-is ready (its imports done at nice -10) all its threads run at ``SCHED_FIFO`` (above the
-motion process's 20) where the system allows."""
+is ready (its imports done at nice -10) all its threads run at ``SCHED_FIFO`` where the
+system allows, below the motion process's 20 (at 30 it preempted the console's serial reader
+on a shared core: a goto over serial tracked 40 times worse than on the simulated board)."""
 
 
 def _hardware_like_priority(pid: int) -> None:
