@@ -6,8 +6,8 @@ The baseline is scikit-fuzzy's ControlSystemSimulation computing the same Table 
 shown too, within about 1e-4); our
 figures are measured inside a compiled loop, as the simulator calls them, on random inputs
 over the universe (the worst case for branch prediction) and on a smooth sweep (what the
-simulator's slowly varying errors give). Targets: issue 3, exact at least 1000 x faster than
-scikit-fuzzy and under 5 us per call; issue 18, the exact centroid (one call, both outputs)
+simulator's slowly varying errors give). Targets: exact inference at least 1000 x faster than
+scikit-fuzzy and under 5 us per call; the exact centroid (one call, both outputs)
 at most 0.3 us.
 """
 

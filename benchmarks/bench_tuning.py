@@ -13,7 +13,7 @@ simulations each, too long for ``make bench`` on a shared machine. The benchmark
   workers, and projects the 150 generations from it;
 
 and prints the load average next to every timing: the machine is shared, and wall time on a
-loaded machine says little. Target (issue 18): under 5 minutes on this 2-core machine.
+loaded machine says little. Target: under 5 minutes on this 2-core machine.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ Codings (per axis; the vector is pitch's block, then azimuth's):
   (:func:`pedestal_core.fuzzy.coding.full_system`; the 98 rules per axis are integers).
 * ``pi``: plain PI (kp, ki per axis), tuned the same way so that comparisons are fair.
 
-Switchable additions (issue 18), tuned by the same DE: ``ec_filter`` appends the error-rate
+Switchable additions, tuned by the same DE: ``ec_filter`` appends the error-rate
 filter's time constant ``tau_ec_s`` to each FPI axis block; ``compensation`` appends the
 tooth-gap compensation (gap of slider 1, gap of slider 2, switching speed; see
 :func:`pedestal_core.control.dual_loop_step`) after both blocks.
@@ -41,9 +41,9 @@ neither reports nor accepts, and it reports integer variables rounded.
 
 Bounds (:class:`Bounds`) default to ranges that hold Table III's values with room around
 them; the paper's k_e = 3 and k_ec = 0.001 suggest it used [0.001, 3] for the quantisation
-factors, which is our default too. kp0 and ki0 were [1, 60] and [0, 150] until issue 18 found
-them binding (ki0 pinned near 150, the optimum with wide bounds near 1,700-2,300): they are
-[1, 150] and [0, 3000] now.
+factors, which is our default too. kp0 and ki0 were [1, 60] and [0, 150] until a tune with
+wide bounds found them binding (ki0 pinned near 150, the optimum with wide bounds near
+1,700-2,300): they are [1, 150] and [0, 3000] now.
 """
 
 from __future__ import annotations
