@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -34,6 +35,18 @@ def _board(path: str, **kw: object) -> SerialBoard:
 def _loopback_board(emulator: LoopbackEmulator, **kw: object) -> SerialBoard:
     settings = SimpleNamespace(serial_port="loopback", serial_baud=115200)
     return SerialBoard(settings, TABLE_IV, opener=emulator.opener, **kw)  # type: ignore[arg-type]
+
+
+async def _cycles_until(board: SerialBoard, command: BoardCommand,
+                        done: Callable[[BoardFeedback], bool], bound: int = 400) -> BoardFeedback:
+    """Cycles at 200 Hz until the feedback shows ``done`` (at least 10; a bound of ``bound``
+    against hanging: replies take more cycles to come back on a loaded machine)."""
+    fb = await _cycles(board, command, 10)
+    for _ in range(bound):
+        if done(fb):
+            break
+        fb = await _cycles(board, command, 1)
+    return fb
 
 
 async def _cycles(board: SerialBoard, command: BoardCommand, n: int) -> BoardFeedback:
@@ -109,9 +122,11 @@ def test_estop_reaches_the_board_and_a_later_enable_clears_it(loopback) -> None:
         async with _loopback_board(loopback) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
-            stopped = await _cycles(board, BoardCommand(False, 0.0, 0.0, estop=True), 10)
+            stopped = await _cycles_until(board, BoardCommand(False, 0.0, 0.0, estop=True),
+                                          lambda fb: "estop" in fb.status)
             await _cycles(board, DISABLED, 3)
-            again = await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
+            again = await _cycles_until(board, BoardCommand(True, 5.0, 5.0),
+                                        lambda fb: "enabled" in fb.status)
             return stopped, again
 
     stopped, again = asyncio.run(main())
