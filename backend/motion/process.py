@@ -18,7 +18,7 @@ At the start of every tick, before the board exchange:
   decelerating stop within the acceleration limit (at most
   ``max_rate / accel`` seconds), then a fault that switches the motors off. An orphaned motion
   process then closes the board (motors off) and exits. The bound from the service's last
-  sign of life to motors off is :func:`stop_bound_s`.
+  sign of life to motors off follows from :func:`deceleration_bound_s`.
 """
 
 from __future__ import annotations
@@ -67,11 +67,12 @@ COMMAND_NAMES = frozenset({
 })  # fmt: skip
 
 
-def stop_bound_s(config: MotionConfig) -> float:
-    """Longest time from the service's last heartbeat to motors off: the timeout, then a
-    stop from the fastest attitude rate at the acceleration limit, plus two periods."""
+def deceleration_bound_s(config: MotionConfig) -> float:
+    """Longest controlled stop: from the fastest attitude rate at the acceleration limit, plus
+    two periods. From the service's last sign of life to motors off it is this (service
+    gone), or ``service_timeout_s`` plus this (service silent)."""
     s = config.settings
-    return config.service_timeout_s + config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
+    return config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
 
 
 LOG_ATTRIBUTES = ("name", "levelno", "levelname", "pathname", "lineno", "funcName",
@@ -215,8 +216,7 @@ class MotionProcess:
         if loop.mode in MOVING:
             loop.stop()
         if loop.mode == Mode.HOLD:
-            s = self.config.settings
-            bound_s = self.config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
+            bound_s = deceleration_bound_s(self.config)
             at_rest = machine.pitch.vel == 0.0 and machine.azimuth.vel == 0.0
             if not at_rest and loop.now_s() - self._stopping_since_s < bound_s:
                 return

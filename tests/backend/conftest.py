@@ -134,6 +134,15 @@ def console_factory(tmp_path: Path) -> Iterator[Callable[..., RunningConsole]]:
         cm.__exit__(None, None, None)
 
 
+def process_alive(pid: int) -> bool:
+    """Running: not gone and not a zombie waiting to be reaped by its parent (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
 def wait_for(
     predicate: Callable[[], Any], timeout_s: float = 20.0, interval_s: float = 0.05
 ) -> Any:

@@ -32,7 +32,7 @@ import pytest
 from websockets.sync.client import connect
 
 from backend.boards.protocol import Feedback, Query, StatusBit
-from tests.backend.conftest import RunningConsole, run_console, wait_for
+from tests.backend.conftest import RunningConsole, process_alive, run_console, wait_for
 from tests.backend.serial_fixtures import REPO, Client, Emulator
 
 SETTLE_TOLERANCE_DEG = 0.2
@@ -212,15 +212,6 @@ def _serve_over_serial(tmp_path: Path, link: Path) -> tuple[subprocess.Popen[str
     return console, line.split("pedestal console on ", 1)[1].split()[0] + "/api/v1"
 
 
-def _alive(pid: int) -> bool:
-    """Running (not gone, not a zombie waiting to be reaped)."""
-    try:
-        with open(f"/proc/{pid}/stat") as stat:
-            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
 def _board_now(link: Path) -> Feedback:
     client = Client(str(link))
     try:
@@ -245,7 +236,7 @@ def test_a_killed_service_leaves_the_motion_process_to_stop_and_switch_off_the_m
         os.kill(console.pid, signal.SIGKILL)
         console.wait(10)
         # the orphaned motion process decelerates, switches the motors off, then exits
-        wait_for(lambda: not _alive(motion_pid))
+        wait_for(lambda: not process_alive(motion_pid))
         fb = _board_now(link)
         assert not fb.status & StatusBit.ENABLED
         assert fb.voltage1_v == 0.0 and fb.voltage2_v == 0.0

@@ -35,19 +35,9 @@ from backend.server import new_event_loop
 from backend.services.limits import motion_limits
 from backend.settings import load_settings
 from pedestal_core.geometry import TABLE_IV
-from tests.backend.conftest import RunningConsole, wait_for
+from tests.backend.conftest import RunningConsole, process_alive, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # a zombie (exited, not yet reaped by its parent) is not alive either
-    with open(f"/proc/{pid}/stat") as stat:
-        return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def _health(c: RunningConsole) -> dict[str, Any]:
@@ -69,7 +59,7 @@ def test_kill_9_of_the_motion_process_is_a_fault_at_once_then_a_restart_in_idle(
         # the new process: idle, motors off, the death listed until the operator's reset
         health = wait_for(lambda: (h := _health(console))["motion"]["restarts"] == 1
                           and h["control_loop_running"] and h)
-        assert health["motion"]["pid"] != motion_pid and not _alive(motion_pid)
+        assert health["motion"]["pid"] != motion_pid and not process_alive(motion_pid)
         state = wait_for(lambda: (s := http.get("/state").json())["loop"]["ticks"] > 10 and s)
         assert state["mode"] == "idle"
         assert state["motors"]["voltage1_v"] == 0 and state["motors"]["voltage2_v"] == 0
@@ -187,7 +177,7 @@ def test_kill_9_of_the_service_stops_the_motion_switches_the_motors_off_and_exit
         assert off["after_s"] <= limits.max_rate_deg_s / limits.accel_deg_s2 + 2 / 200.0
         assert off["mode"] == "fault"
         assert _next_event(events, "motion_exit")["orphaned"] is True
-        wait_for(lambda: not _alive(motion_pid))
+        wait_for(lambda: not process_alive(motion_pid))
 
 
 def test_a_service_that_stops_answering_gets_its_motion_stopped_and_a_fault_reported():
