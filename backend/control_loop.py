@@ -118,6 +118,12 @@ class PeriodSummary:
     error_p99_s: float
 
 
+CLOSE_CONFIRM_CYCLES = 40
+"""Motors-off cycles :meth:`ControlLoop.close` sends at most while the board still reports
+its motors enabled: 0.2 s at 200 Hz, by when the board's own 200 ms watchdog would have
+stopped them anyway."""
+
+
 class PeriodStats:
     """Tick period statistics in O(1) per tick: a 10 us histogram up to 200 ms (longer periods
     land in the last bin, so quantiles saturate there) plus the exact maximum.
@@ -267,7 +273,13 @@ class ControlLoop:
         self._task = asyncio.create_task(self._run(), name="control-loop")
 
     async def close(self) -> None:
-        """Stop the task, send the board one last motors-off command and close it."""
+        """Stop the task, send the board motors-off until its feedback shows the motors
+        disabled (at most :data:`CLOSE_CONFIRM_CYCLES` periods), then close it.
+
+        One motors-off is not enough on a pipelined link: the serial board answers a request
+        with the reply to the previous one, so the feedback that says "disabled" comes a
+        cycle or more after the request that disabled it, and a port closed at once may
+        drop the request itself."""
         if self._task is not None:
             self._task.cancel()
             try:
@@ -276,7 +288,14 @@ class ControlLoop:
                 pass
             self._task = None
         try:
-            await self.board.exchange(DISABLED)
+            for cycle in range(CLOSE_CONFIRM_CYCLES):
+                fb = await self.board.exchange(DISABLED)
+                if cycle and "enabled" not in fb.status:
+                    break
+                await asyncio.sleep(self.period_s)
+            else:
+                log.warning("the board still reports its motors enabled after %d motors-off "
+                            "cycles on shutdown", CLOSE_CONFIRM_CYCLES)  # fmt: skip
         except BoardLinkError as exc:
             log.warning("could not send motors-off on shutdown: %s", exc)
         await self.board.close()

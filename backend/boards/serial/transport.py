@@ -176,10 +176,12 @@ class SerialTransport:
                         extra=event("link_lost", board="serial", reason=reason))  # fmt: skip
 
     def _writer(self) -> None:
-        while not self._stop.is_set():
+        """Write queued frames in order until :meth:`stop`'s sentinel: everything queued
+        before it goes out first (the last motors-off included), while the port is up."""
+        while True:
             data = self._writes.get()
             if data is None:
-                continue
+                break
             with self.lock:
                 port = self._port if self.connected else None
             if port is None:
