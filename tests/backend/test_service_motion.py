@@ -95,13 +95,21 @@ def test_estop_latches_and_cuts_the_motors_in_the_next_tick(console):
                 frames.append(message)
             else:
                 assert message == {"type": "ack", "command": "estop"}
+        # A frame's mode is the newest the service knows (the estop's reply can be ahead of
+        # the tick samples by one), its figures are one tick's. The estop is applied at the
+        # start of the tick after the first estop frame at the latest: that tick sends the
+        # board motors off (zero references); the board's feedback of it still shows the
+        # volts of the period before, and from the tick after on the volts are zero.
         estopped = [f for f in frames if f["mode"] == "estop"]
         first_tick = estopped[0]["loop"]["ticks"]
-        after = [f for f in estopped if f["loop"]["ticks"] > first_tick]
-        assert after, "no frame from the ticks after the estop"
-        for f in after:
-            assert f["motors"]["voltage1_v"] == 0.0 and f["motors"]["voltage2_v"] == 0.0
+        applied = [f for f in estopped if f["loop"]["ticks"] > first_tick]
+        cut = [f for f in applied if f["loop"]["ticks"] > first_tick + 1]
+        assert cut, "no frame from the ticks after the estop"
+        for f in applied:
             assert f["motors"]["speed1_ref_deg_s"] == 0.0
+            assert f["motors"]["speed2_ref_deg_s"] == 0.0
+        for f in cut:
+            assert f["motors"]["voltage1_v"] == 0.0 and f["motors"]["voltage2_v"] == 0.0
         # latched: a goto is refused with 409 and says how to clear it
         refused = http.post("/goto", json={"pitch_deg": 50.0, "azimuth_deg": 0.0})
         assert refused.status_code == 409

@@ -60,6 +60,13 @@ def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, Fra
     return page, view
 
 
+def look_at_view(page: Page) -> None:
+    """Bring the view back on screen, as an operator who reads it would: the form's buttons
+    scroll it away, and chromium throttles the rendering of a frame off screen, so on a slow
+    machine its panel can lag the dashboard by seconds."""
+    page.locator("#view3d-frame").scroll_into_view_if_needed()
+
+
 def mode(console: RunningConsole) -> str:
     return httpx.get(console.api + "/state", timeout=5).json()["mode"]
 
@@ -103,7 +110,10 @@ def test_the_view_panels_estop_button_stops_through_the_command_service(
             expect(page.locator("#mode-text")).to_have_text("goto")
             view.get_by_role("button", name="ESTOP").dispatch_event("click")
             expect(page.locator("#mode-text")).to_have_text("estop")
-            expect(view.get_by_text("ESTOP accepted: motors off, latched")).to_be_visible()
+            look_at_view(page)
+            expect(view.get_by_text("ESTOP accepted: motors off, latched")).to_be_visible(
+                timeout=VIEW_MS
+            )
             expect(page.locator("#estop-banner")).to_be_visible()
         finally:
             page.close()
@@ -117,7 +127,8 @@ def test_after_a_restart_the_view_is_stale_then_reloads_and_the_page_follows_the
         page, view = open_with_view(webgl_browser, first)
         goto_via_form(page, 60, 120, 2)  # still moving when the server goes
         expect(page.locator("#mode-text")).to_have_text("goto")
-        expect(view.get_by_text("goto", exact=True)).to_be_visible()
+        look_at_view(page)
+        expect(view.get_by_text("goto", exact=True)).to_be_visible(timeout=VIEW_MS)
     try:
         # The console is gone: the view is marked stale as the readouts are blanked.
         expect(page.locator("#view3d")).to_have_attribute("data-stale", "true")
@@ -143,6 +154,7 @@ def test_after_a_restart_the_view_is_stale_then_reloads_and_the_page_follows_the
             expect(page.locator("#view3d")).to_have_attribute("data-stale", "false")
             expect(page.locator("#view3d-stale")).to_be_hidden()
             view = page.frame_locator("#view3d-frame")
+            look_at_view(page)
             expect(view.get_by_text("idle", exact=True)).to_be_visible(timeout=VIEW_MS)
             assert wait_for(lambda: mode(second) == "idle")
             expect(page.locator("#charts-stale")).to_be_hidden()
