@@ -70,6 +70,16 @@ async function downloadWithToken(path, link) {
 export function initSessions(telemetry) {
   const body = $("sessions-body");
   let recordingId = undefined;
+  // Sessions whose Delete was pressed once, with the timer that disarms it: kept here, not in
+  // the row, because the list is re-rendered whenever it reloads (a recording that ends, an
+  // estop's refresh), and the second press must find "Confirm delete" where the first left it.
+  const armed = new Map();
+
+  function showDelete(button, id) {
+    const asking = armed.has(id);
+    button.textContent = asking ? "Confirm delete" : "Delete";
+    button.classList.toggle("danger", asking);
+  }
 
   function row(session) {
     const tr = document.createElement("tr");
@@ -95,21 +105,21 @@ export function initSessions(telemetry) {
     const del = document.createElement("button");
     del.type = "button";
     del.className = "btn small";
-    del.textContent = "Delete";
-    let armed = null;
+    del.dataset.deleteId = String(session.id);
+    showDelete(del, session.id);
     del.addEventListener("click", () => {
-      if (armed === null) {
-        del.textContent = "Confirm delete";
-        del.classList.add("danger");
-        armed = setTimeout(() => {
-          armed = null;
-          del.textContent = "Delete";
-          del.classList.remove("danger");
-        }, CONFIRM_MS);
+      if (!armed.has(session.id)) {
+        armed.set(session.id, setTimeout(() => {
+          armed.delete(session.id);
+          // the row may have been re-rendered since: the button that is in the list now
+          const now = body.querySelector(`button[data-delete-id="${session.id}"]`);
+          if (now) showDelete(now, session.id);
+        }, CONFIRM_MS));
+        showDelete(del, session.id);
         return;
       }
-      clearTimeout(armed);
-      armed = null;
+      clearTimeout(armed.get(session.id));
+      armed.delete(session.id);
       remove(session);
     });
     tr.append(

@@ -349,6 +349,11 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
         expect(row.get_by_role("button", name="Confirm delete")).to_be_visible()
         page.click("#estop-btn")  # the page is not blocked: the estop acts at once
         expect(page.locator("#mode-text")).to_have_text("estop")
+        # the list re-rendered meanwhile (a reload, as a recording's end or a reconnection
+        # does) still asks in the row
+        before = row.element_handle()
+        page.click("#sessions-refresh")
+        page.wait_for_function("el => !el.isConnected", arg=before)
         row.get_by_role("button", name="Confirm delete").click()
         expect(page.locator("#sessions-msg")).to_have_text(f"deleted session {session_id}")
         assert dialogs == []
