@@ -128,8 +128,11 @@ def test_exact_centroid_holds_for_feature_coded_systems(
 ) -> None:
     fs = feature_system(((m_in, l_in), (m_in, l_in)), (m_out, l_out), ((theta, 1), (theta, -1)))
     dkp, dki = fs.evaluate(e, ec)
-    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0), abs=1e-6)
-    assert dki == pytest.approx(dense_centroid(fs, e, ec, 1), abs=1e-6)
+    # Narrow output sets (m_out near 0.1) need a finer reference grid than the paper's: at
+    # 120,001 points the trapezoids miss the exact centroid by up to 7e-6, at 600,001 by 3e-7
+    # (m_in 0.5, m_out 0.1016, l_out -1, e 1, ec -3; it converges as h^2).
+    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-6)
+    assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-6)
 
 
 def test_sampled_centroid_with_101_points_differs_from_exact_by_less_than_4e_2() -> None:
