@@ -241,8 +241,6 @@ class ControlLoop:
         n = len(self._kin.pitch_rad) - 2
         self._kin_theta_lo = x0 + dx  # strictly inside: the table's ends hold outside
         self._kin_theta_hi = x0 + (n - 2) * dx
-        self.on_trajectory_end: Callable[[str, str, float], None] | None = None
-        """Called ``(id, "completed" | "stopped", elapsed_s)`` when a trajectory ends."""
         self.pre_tick: Callable[[], None] | None = None
         """Called at the start of every tick, before the board exchange (the motion
         process checks the shared estop counter and the service's heartbeat there)."""
@@ -333,7 +331,7 @@ class ControlLoop:
 
     def _settle(self) -> None:
         """After a command or a tick: reset the outer loop when a new reference was taken
-        from the measured pose, log mode changes, report trajectory ends."""
+        from the measured pose, log mode changes and trajectory ends."""
         machine = self.machine
         if machine.reference_taken:
             machine.reference_taken = False
@@ -343,8 +341,10 @@ class ControlLoop:
                 mode, previous = ev.mode.value, ev.previous.value
                 log.info("mode %s -> %s", previous, mode,
                          extra=event("mode", mode=mode, previous=previous))  # fmt: skip
-            elif self.on_trajectory_end is not None:
-                self.on_trajectory_end(ev.trajectory_id, ev.how, ev.elapsed_s)
+            else:
+                log.info("trajectory %s %s after %.3f s", ev.trajectory_id, ev.how,
+                         ev.elapsed_s, extra=event("trajectory_end", trajectory_id=ev.trajectory_id,
+                                                   how=ev.how, elapsed_s=ev.elapsed_s))  # fmt: skip
 
     @property
     def controller_mode(self) -> str:
@@ -412,6 +412,11 @@ class ControlLoop:
         """(id, phase, elapsed_s, duration_s) of the running trajectory, or None."""
         p = self.machine.progress(self.now_s())
         return None if p is None else (p.trajectory_id, p.phase, p.elapsed_s, p.duration_s)
+
+    def trajectory_ended(self) -> tuple[str, str, float] | None:
+        """(id, "completed" | "stopped", elapsed_s) of the newest trajectory that ended."""
+        e = self.machine.ended
+        return None if e is None else (e.trajectory_id, e.how, e.elapsed_s)
 
     def reset_stats(self) -> None:
         """Restart the period statistics and the overrun count."""

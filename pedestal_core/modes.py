@@ -147,6 +147,9 @@ class ModeMachine:
     reference_taken: bool = False
     """Set when a command took the reference from the measured pose (the caller then resets
     the outer loop's integrators); cleared by :meth:`take_events`."""
+    ended: TrajectoryEnded | None = None
+    """How the newest trajectory that ended did ("completed" or "stopped"), kept until the
+    next one ends: a reader that missed the event still sees it."""
     _events: list[ModeChanged | TrajectoryEnded] = field(default_factory=list)
 
     # ---- what happened ---------------------------------------------------------------
@@ -154,6 +157,10 @@ class ModeMachine:
     def take_events(self) -> list[ModeChanged | TrajectoryEnded]:
         events, self._events = self._events, []
         return events
+
+    def _end(self, ended: TrajectoryEnded) -> None:
+        self.ended = ended
+        self._events.append(ended)
 
     def _set_mode(self, mode: Mode) -> None:
         if mode != self.mode:
@@ -182,9 +189,7 @@ class ModeMachine:
         """Forget the trajectory; one still running is reported as stopped (preempted)."""
         progress = self.progress(t_s)
         if progress is not None and progress.phase != "done":
-            self._events.append(
-                TrajectoryEnded(progress.trajectory_id, "stopped", progress.elapsed_s)
-            )
+            self._end(TrajectoryEnded(progress.trajectory_id, "stopped", progress.elapsed_s))
         self.trajectory = None
         self.trajectory_id = None
         self.approach_arrived_s = None
@@ -364,8 +369,7 @@ class ModeMachine:
             self.trajectory_phase = "done"
             self._set_mode(Mode.HOLD)
             if self.trajectory_id is not None:
-                self._events.append(TrajectoryEnded(self.trajectory_id, "completed",
-                                                    traj.duration_s))  # fmt: skip
+                self._end(TrajectoryEnded(self.trajectory_id, "completed", traj.duration_s))
             return
         p, a, pr, ar = traj.sample(elapsed)
         self.pitch.pos, self.pitch.vel = p, pr

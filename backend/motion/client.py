@@ -47,7 +47,6 @@ from backend.motion.messages import (
     MotionStatus,
     Reply,
     Tick,
-    TrajectoryEnd,
 )
 from backend.settings import Settings
 from pedestal_core.control import DualLoopController
@@ -55,6 +54,11 @@ from pedestal_core.geometry import Geometry
 from pedestal_core.modes import Mode, ReferencePath
 
 log = logging.getLogger(__name__)
+
+TrajectoryListener = Callable[
+    [tuple[str, str, float, float] | None, tuple[str, str, float] | None], None
+]
+"""``listener(progress, ended)``: see :meth:`MotionClient.add_trajectory_listener`."""
 
 START_TIMEOUT_S = 180.0
 """The first start on a fresh clone compiles the numba kernels."""
@@ -123,7 +127,7 @@ class MotionClient:
         self.board = BoardMirror(LinkStatus(board=settings.board))
         self.stats = StatsMirror()
         self.latest: TickSample | None = None
-        self.on_trajectory_end: Callable[[str, str, float], None] | None = None
+        self._trajectory_listeners: list[TrajectoryListener] = []
         self._status: MotionStatus | None = None
         self._listeners: list[TickListener] = []
         self._notes: list[str] = []
@@ -216,6 +220,20 @@ class MotionClient:
         def remove() -> None:
             if listener in self._listeners:
                 self._listeners.remove(listener)
+
+        return remove
+
+    def add_trajectory_listener(self, listener: TrajectoryListener) -> Callable[[], None]:
+        """Call ``listener(progress, ended)`` with every status the loop sends (each tick and
+        each reply) and when the motion process dies: ``progress`` as
+        :meth:`trajectory_progress` (None without a trajectory in the loop, or with the
+        process down), ``ended`` the newest trajectory's end, ``(id, "completed" |
+        "stopped", elapsed_s)`` or None. Returns a function that removes the listener."""
+        self._trajectory_listeners.append(listener)
+
+        def remove() -> None:
+            if listener in self._trajectory_listeners:
+                self._trajectory_listeners.remove(listener)
 
         return remove
 
@@ -434,10 +452,6 @@ class MotionClient:
             elif isinstance(message, LogEntry):
                 record = logging.makeLogRecord(message.record)
                 logging.getLogger(record.name).handle(record)
-            elif isinstance(message, TrajectoryEnd):
-                if self.on_trajectory_end is not None:
-                    self.on_trajectory_end(message.trajectory_id, message.how,
-                                           message.elapsed_s)  # fmt: skip
             elif isinstance(message, Hello):
                 if self._hello is not None and not self._hello.done():
                     self._hello.set_result(message)
@@ -446,6 +460,13 @@ class MotionClient:
         self._status = status
         self.board.link = status.link
         self.stats.period = status.period
+        self._notify_trajectories()
+
+    def _notify_trajectories(self) -> None:
+        progress = self.trajectory_progress()
+        ended = self._status.ended if self._status is not None else None
+        for listener in tuple(self._trajectory_listeners):
+            listener(progress, ended)
 
     def _notify(self, sample: TickSample) -> None:
         for listener in tuple(self._listeners):
@@ -515,6 +536,7 @@ class MotionClient:
                 trajectory_id=None, trajectory_elapsed_s=nan)  # fmt: skip
             self.latest = last
             self._notify(last)
+        self._notify_trajectories()  # the run in the dead loop is over: stopped
         if not self._closing and self._aio is not None:
             self._restart = self._aio.call_later(RESTART_DELAY_S, self._begin_restart)
 

@@ -3,8 +3,10 @@
 In: :class:`MotionConfig` once at start, then :class:`Command` (each answered by a
 :class:`Reply`). Out: :class:`Hello` once the loop runs, :class:`Tick` every control period
 (dropped when the service is slow to read; the next one counts what was lost), and
-:class:`TrajectoryEnd` events and :class:`Reply` messages, which are never dropped (kept and
-sent again on the next tick when the buffer is full). The estop does not travel here: it is
+:class:`LogEntry` and :class:`Reply` messages, which are never dropped (kept and sent again
+on the next tick when the buffer is full). Every :class:`Tick` and :class:`Reply` carries the
+loop's :class:`MotionStatus`, the newest trajectory's end included, so a reader that lost
+ticks still learns how a run ended. The estop does not travel here: it is
 a counter in :class:`backend.motion.channel.SharedBlock`.
 """
 
@@ -56,6 +58,9 @@ class MotionStatus:
     faults: tuple[str, ...]
     goal: tuple[float, float] | None
     progress: tuple[str, str, float, float] | None
+    """(id, phase, elapsed_s, duration_s) of the trajectory in the loop, None without one."""
+    ended: tuple[str, str, float] | None
+    """(id, "completed" | "stopped", elapsed_s) of the newest trajectory that ended."""
     controller_mode: str
     envelope_fault_only: bool
     outside_envelope_deg: float
@@ -95,10 +100,3 @@ class LogEntry:
     record's attributes that :func:`logging.makeLogRecord` takes back."""
 
     record: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class TrajectoryEnd:
-    trajectory_id: str
-    how: str
-    elapsed_s: float

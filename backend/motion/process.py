@@ -47,7 +47,6 @@ from backend.motion.messages import (
     MotionStatus,
     Reply,
     Tick,
-    TrajectoryEnd,
 )
 from backend.motion.scheduling import request_realtime
 from backend.timer_selector import PreciseEpollSelector
@@ -126,7 +125,6 @@ class MotionProcess:
             approach_rate_deg_s=settings.goto_rate_deg_s,
         )
         self.loop.pre_tick = self._pre_tick
-        self.loop.on_trajectory_end = self._trajectory_ended
         self.loop.add_tick_listener(self._on_tick)
         self._estop_seen = shared.get(SharedBlock.ESTOP_SEQ)
         self._pending: deque[Any] = deque()
@@ -151,6 +149,7 @@ class MotionProcess:
             faults=tuple(loop.faults),
             goal=loop.goal,
             progress=loop.trajectory_progress(),
+            ended=loop.trajectory_ended(),
             controller_mode=loop.controller_mode,
             envelope_fault_only=loop.envelope_fault_only(),
             outside_envelope_deg=loop.outside_envelope_deg(),
@@ -241,10 +240,6 @@ class MotionProcess:
                 self._dropped += 1
         except ChannelClosed:
             self._service_lost()
-
-    def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
-        if not self._orphaned:
-            self._send_reliably(TrajectoryEnd(trajectory_id, how, elapsed_s))
 
     @property
     def orphaned(self) -> bool:

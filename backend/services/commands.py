@@ -33,7 +33,7 @@ import logging
 import math
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 from pydantic import BaseModel, Field
 
@@ -47,7 +47,6 @@ from backend.services.state import StatePublic, TrajectoryProgress
 from backend.services.telemetry import TelemetryHub
 from backend.services.trajectories import (
     InvalidTrajectory,
-    RunStatus,
     TrajectoryInfo,
     TrajectoryStore,
 )
@@ -157,7 +156,7 @@ class CommandService:
         self.trajectories = TrajectoryStore(loop.geometry, limits.max_slider_speed_deg_s)
         self.telemetry = TelemetryHub(loop)
         self.snapshots.register(self)
-        loop.on_trajectory_end = self._trajectory_ended
+        loop.add_trajectory_listener(self.trajectories.observe)
 
     def snapshot_part(self, context: SnapshotContext) -> SnapshotPart:
         """The running trajectory (by its stored name) for the state snapshot."""
@@ -173,10 +172,6 @@ class CommandService:
             duration_s=duration,
             progress=min(1.0, elapsed / duration) if duration > 0 else 1.0,
         ))  # fmt: skip
-
-    def _trajectory_ended(self, trajectory_id: str, how: str, elapsed_s: float) -> None:
-        """The loop's report of a trajectory's end ("completed" or "stopped")."""
-        self.trajectories.mark(trajectory_id, cast(RunStatus, how), elapsed_s)
 
     @staticmethod
     async def _send(command: Coroutine[Any, Any, Mode]) -> Mode:
@@ -381,19 +376,15 @@ class CommandService:
         )
         self._log("start_trajectory", source, id=trajectory_id, trajectory_name=item.info.name)
         mode = await self._send(self._loop.start_trajectory(item.trajectory, trajectory_id))
-        self.trajectories.mark(trajectory_id, "approach", 0.0)
         self._snapshots.invalidate()
         return mode
 
     def trajectory_info(self, trajectory_id: str) -> TrajectoryInfo:
         """A stored trajectory with its live progress when it is the one running."""
-        item = self.trajectories.get(trajectory_id)
-        if item is None:
+        info = self.trajectories.info(trajectory_id)
+        if info is None:
             raise TrajectoryNotFound(trajectory_id)
-        progress = self._loop.trajectory_progress()
-        if progress is not None and progress[0] == trajectory_id and progress[1] != "done":
-            self.trajectories.mark(trajectory_id, cast(RunStatus, progress[1]), progress[2])
-        return item.info
+        return info
 
     def get_controller(self) -> ControllerConfig:
         """The outer loop's configuration in force."""

@@ -61,7 +61,21 @@ class _Stored:
     trajectory: Trajectory
     kind: str
     info: TrajectoryInfo
+    """What was stored (status "ready"); :meth:`TrajectoryStore.info` adds the run status."""
     preview: dict[str, list[float]] = field(default_factory=dict)
+    status: RunStatus = "ready"
+    elapsed_s: float = 0.0
+
+    def public(self) -> TrajectoryInfo:
+        duration = self.info.duration_s
+        return self.info.model_copy(update={
+            "status": self.status,
+            "elapsed_s": self.elapsed_s,
+            "progress": min(1.0, self.elapsed_s / duration) if duration > 0 else 1.0,
+        })  # fmt: skip
+
+
+LIVE: tuple[RunStatus, ...] = ("approach", "running")
 
 
 class InvalidTrajectory(ValueError):
@@ -92,7 +106,11 @@ def _build(
 class TrajectoryStore:
     """Holds checked trajectories by id and their run status. Ids are random (``t-`` and 16
     hex digits, 64 bits): a page on another origin cannot guess the id of a trajectory to
-    start it."""
+    start it.
+
+    The run status has one source: the statuses the control loop sends with every tick and
+    every reply, fed to :meth:`observe` (a listener on the loop's mirror). Nothing else sets
+    it."""
 
     def __init__(self, geometry: Geometry, slider_speed_max_deg_s: float) -> None:
         self._geometry = geometry
@@ -124,15 +142,35 @@ class TrajectoryStore:
         item = self._items.get(trajectory_id)
         return item.info.name if item else trajectory_id
 
-    def mark(self, trajectory_id: str, status: RunStatus, elapsed_s: float) -> None:
+    def info(self, trajectory_id: str) -> TrajectoryInfo | None:
+        """The stored trajectory with its run status, or None."""
         item = self._items.get(trajectory_id)
-        if item is None:
-            return
-        duration = item.info.duration_s
-        item.info = item.info.model_copy(
-            update={
-                "status": status,
-                "elapsed_s": elapsed_s,
-                "progress": min(1.0, elapsed_s / duration) if duration > 0 else 1.0,
-            }
-        )
+        return item.public() if item else None
+
+    def observe(
+        self,
+        progress: tuple[str, str, float, float] | None,
+        ended: tuple[str, str, float] | None,
+    ) -> None:
+        """The loop's status: ``progress`` (id, phase, elapsed_s, duration_s) of the
+        trajectory in the loop or None, ``ended`` (id, "completed" | "stopped", elapsed_s) of
+        the newest that ended. A run the loop no longer reports as live, and whose end the
+        service never saw (lost ticks, a motion process that died), is stopped."""
+        live: str | None = None
+        if ended is not None:
+            self._set(ended[0], "completed" if ended[1] == "completed" else "stopped", ended[2])
+        if progress is not None:
+            tid, phase, elapsed, _ = progress
+            if phase in LIVE:
+                live = tid
+                self._set(tid, "approach" if phase == "approach" else "running", elapsed)
+            elif phase == "done":
+                self._set(tid, "completed", elapsed)
+        for tid, item in self._items.items():
+            if item.status in LIVE and tid != live:
+                item.status = "stopped"
+
+    def _set(self, trajectory_id: str, status: RunStatus, elapsed_s: float) -> None:
+        item = self._items.get(trajectory_id)
+        if item is not None:
+            item.status, item.elapsed_s = status, elapsed_s

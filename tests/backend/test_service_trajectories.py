@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
+import os
+import signal
 
 from websockets.sync.client import connect
 
+from backend.services.trajectories import TrajectoryStore
+from pedestal_core.geometry import Geometry
 from tests.backend.conftest import wait_for
 
 # starts where the simulated pedestal rests (45, 0), so the approach is short
@@ -123,3 +128,62 @@ def test_an_unknown_kind_or_a_non_json_body_is_refused_with_422(shared_console):
             "/trajectories", content=b"{not json", headers={"content-type": "application/json"}
         )
         assert garbage.status_code == 422
+
+
+def test_a_trajectory_running_when_the_motion_process_dies_is_reported_stopped(console):
+    with console.client() as http:
+        motion_pid = http.get("/health").json()["motion"]["pid"]
+        tid = http.post("/trajectories", json={"kind": "paper-exp", "duration_s": 30}).json()["id"]
+        http.post(f"/trajectories/{tid}/start")
+        wait_for(lambda: http.get(f"/trajectories/{tid}").json()["status"] == "running",
+                 timeout_s=60)  # fmt: skip
+        os.kill(motion_pid, signal.SIGKILL)
+        info = wait_for(lambda: (t := http.get(f"/trajectories/{tid}").json())["status"]
+                        == "stopped" and t)  # fmt: skip
+        assert 0.0 < info["elapsed_s"] < 30.0
+        # the restarted loop runs no trajectory, and the store keeps saying stopped
+        wait_for(lambda: http.get("/health").json()["motion"]["restarts"] == 1)
+        assert http.get(f"/trajectories/{tid}").json()["status"] == "stopped"
+        assert http.post("/reset").status_code == 202
+
+
+# -- the store's run status, from the loop's statuses alone ------------------------------------
+
+
+def _store_with(*ids: str) -> tuple[TrajectoryStore, list[str]]:
+    store = TrajectoryStore(Geometry(), slider_speed_max_deg_s=32.8)
+    made = [asyncio.run(store.create(WAYPOINTS)).id for _ in ids]
+    return store, made
+
+
+def test_the_store_follows_a_run_from_approach_to_completion():
+    store, (tid,) = _store_with("a")
+    store.observe((tid, "approach", 0.0, 3.0), None)
+    assert store.info(tid).status == "approach"
+    store.observe((tid, "running", 1.5, 3.0), None)
+    info = store.info(tid)
+    assert info.status == "running" and info.elapsed_s == 1.5 and info.progress == 0.5
+    store.observe((tid, "done", 3.0, 3.0), (tid, "completed", 3.0))
+    assert store.info(tid).status == "completed"
+    store.observe(None, (tid, "completed", 3.0))  # a later command cleared it: still completed
+    assert store.info(tid).status == "completed" and store.info(tid).progress == 1.0
+
+
+def test_a_run_whose_end_was_lost_is_stopped_when_another_starts_or_none_is_reported():
+    store, (first, second) = _store_with("a", "b")
+    store.observe((first, "running", 1.0, 3.0), None)
+    # the ticks that carried the first's end were lost; the next status shows the second
+    store.observe((second, "approach", 0.0, 3.0), None)
+    assert store.info(first).status == "stopped" and store.info(first).elapsed_s == 1.0
+    assert store.info(second).status == "approach"
+    store.observe(None, None)  # e.g. the motion process died
+    assert store.info(second).status == "stopped"
+
+
+def test_the_same_trajectory_started_again_is_live_again_despite_its_earlier_end():
+    store, (tid,) = _store_with("a")
+    store.observe(None, (tid, "stopped", 0.7))
+    assert store.info(tid).status == "stopped"
+    store.observe((tid, "approach", 0.0, 3.0), (tid, "stopped", 0.7))
+    assert store.info(tid).status == "approach"
+    assert store.info("t-unknown") is None
