@@ -85,12 +85,12 @@ class TickSample:
     azimuth_deg: float
     theta1_deg: float
     theta2_deg: float
-    ref_pitch_deg: float
-    ref_azimuth_deg: float
-    ref_pitch_rate_deg_s: float
-    ref_azimuth_rate_deg_s: float
-    error_pitch_deg: float
-    error_azimuth_deg: float
+    pitch_ref_deg: float
+    azimuth_ref_deg: float
+    pitch_rate_ref_deg_s: float
+    azimuth_rate_ref_deg_s: float
+    pitch_error_deg: float
+    azimuth_error_deg: float
     speed1_deg_s: float
     speed2_deg_s: float
     speed1_ref_deg_s: float
@@ -565,12 +565,12 @@ class ControlLoop:
             azimuth_deg=azimuth,
             theta1_deg=fb.theta1_deg if fb else nan,
             theta2_deg=fb.theta2_deg if fb else nan,
-            ref_pitch_deg=rp,
-            ref_azimuth_deg=ra,
-            ref_pitch_rate_deg_s=machine.pitch.vel if has_ref else nan,
-            ref_azimuth_rate_deg_s=machine.azimuth.vel if has_ref else nan,
-            error_pitch_deg=rp - pitch,
-            error_azimuth_deg=ra - azimuth,
+            pitch_ref_deg=rp,
+            azimuth_ref_deg=ra,
+            pitch_rate_ref_deg_s=machine.pitch.vel if has_ref else nan,
+            azimuth_rate_ref_deg_s=machine.azimuth.vel if has_ref else nan,
+            pitch_error_deg=rp - pitch,
+            azimuth_error_deg=ra - azimuth,
             speed1_deg_s=fb.speed1_deg_s if fb else nan,
             speed2_deg_s=fb.speed2_deg_s if fb else nan,
             speed1_ref_deg_s=cmd.speed1_ref_deg_s,

@@ -530,8 +530,8 @@ class MotionClient:
             nan = math.nan
             last = replace(
                 self.latest, tick=self.latest.tick + 1, t_s=self.now_s(), mode=Mode.FAULT.value,
-                ref_pitch_deg=nan, ref_azimuth_deg=nan, ref_pitch_rate_deg_s=nan,
-                ref_azimuth_rate_deg_s=nan, error_pitch_deg=nan, error_azimuth_deg=nan,
+                pitch_ref_deg=nan, azimuth_ref_deg=nan, pitch_rate_ref_deg_s=nan,
+                azimuth_rate_ref_deg_s=nan, pitch_error_deg=nan, azimuth_error_deg=nan,
                 speed1_ref_deg_s=0.0, speed2_ref_deg_s=0.0, faults=(reason,),
                 trajectory_id=None, trajectory_elapsed_s=nan)  # fmt: skip
             self.latest = last

@@ -76,12 +76,12 @@ def sample_row(s: Any, t0_s: float, phase: str) -> Sample:
     return (
         s.t_s - t0_s,
         s.tick,
-        s.ref_pitch_deg,
-        s.ref_azimuth_deg,
+        s.pitch_ref_deg,
+        s.azimuth_ref_deg,
         s.pitch_deg,
         s.azimuth_deg,
-        s.error_pitch_deg,
-        s.error_azimuth_deg,
+        s.pitch_error_deg,
+        s.azimuth_error_deg,
         s.theta1_deg,
         s.theta2_deg,
         s.speed1_deg_s,
@@ -98,8 +98,8 @@ def sample_row(s: Any, t0_s: float, phase: str) -> Sample:
         phase,
         s.pitch_true_deg,
         s.azimuth_true_deg,
-        s.ref_pitch_deg - s.pitch_true_deg,
-        s.ref_azimuth_deg - s.azimuth_true_deg,
+        s.pitch_ref_deg - s.pitch_true_deg,
+        s.azimuth_ref_deg - s.azimuth_true_deg,
     )
 
 

@@ -118,7 +118,7 @@ class SnapshotCache:
         link = loop.board.link
         nan = math.nan
         pitch, azimuth = (s.pitch_deg, s.azimuth_deg) if s else (nan, nan)
-        has_ref = s is not None and math.isfinite(s.ref_pitch_deg)
+        has_ref = s is not None and math.isfinite(s.pitch_ref_deg)
         context = SnapshotContext(t_s=s.t_s if s else 0.0, mode=loop.mode, goal=loop.goal)
         parts = [contributor.snapshot_part(context) for contributor in self._contributors]
         return StatePublic(
@@ -128,13 +128,13 @@ class SnapshotCache:
             azimuth_deg=azimuth,
             theta1_deg=s.theta1_deg if s else nan,
             theta2_deg=s.theta2_deg if s else nan,
-            target=AttitudePublic(pitch_deg=s.ref_pitch_deg, azimuth_deg=s.ref_azimuth_deg)
+            target=AttitudePublic(pitch_deg=s.pitch_ref_deg, azimuth_deg=s.azimuth_ref_deg)
             if has_ref and s is not None
             else None,
             goal=AttitudePublic(pitch_deg=context.goal[0], azimuth_deg=context.goal[1])
             if context.goal is not None
             else None,
-            error=AttitudePublic(pitch_deg=s.error_pitch_deg, azimuth_deg=s.error_azimuth_deg)
+            error=AttitudePublic(pitch_deg=s.pitch_error_deg, azimuth_deg=s.azimuth_error_deg)
             if has_ref and s is not None
             else None,
             motors=MotorsPublic(

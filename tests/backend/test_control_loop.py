@@ -50,7 +50,7 @@ def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fa
     ticks = [s.tick for s in samples]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
     assert all(s.mode in ("goto", "hold") for s in samples)
-    assert samples[-1].ref_pitch_deg > samples[0].ref_pitch_deg
+    assert samples[-1].pitch_ref_deg > samples[0].pitch_ref_deg
     assert all(s.period_s > 0 for s in samples[1:])
 
 
