@@ -41,6 +41,7 @@ from backend.recording.columns import Sample
 from backend.recording.retention import RetentionPolicy
 from backend.recording.store import SessionMeta, SessionRecord, SessionStore, StoreUnavailable
 from backend.recording.writer import DEFAULT_COMMIT_INTERVAL_S, SessionWriter, WriterStatus
+from pedestal_core.modes import Mode
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ WRITER_REPLY_TIMEOUT_S = 30.0
 """How long a route waits for the writer to open or close a session (it answers within one
 commit interval unless the disk hangs)."""
 MAX_NAME_LENGTH = 100
-STOP_MODES = ("estop", "fault")
+STOP_MODES = (Mode.ESTOP, Mode.FAULT)
 STOP_TAIL_TICKS = 100
 """At most this many ticks after an estop or a fault are added to the run that it ended (it
 takes one or two for the motors to report 0 V)."""
@@ -125,7 +126,7 @@ class _OpenSession:
 
     def phase(self, sample: Any) -> str:
         """approach | running for a trajectory tick, else the mode."""
-        if sample.mode != "trajectory":
+        if sample.mode != Mode.TRAJECTORY:
             return str(sample.mode)
         if sample.trajectory_elapsed_s > 0.0:
             self.running_trajectory = sample.trajectory_id
@@ -265,7 +266,7 @@ class Recorder:
     def on_tick(self, sample: Any) -> None:
         """The tick listener: the control loop calls it at the end of every tick."""
         mode = sample.mode
-        tid = sample.trajectory_id if mode == "trajectory" else None
+        tid = sample.trajectory_id if mode == Mode.TRAJECTORY else None
         if tid != self._last_trajectory or mode != self._last_mode:
             ending = self._open
             if (
@@ -306,7 +307,7 @@ class Recorder:
                 session.tail_ticks = STOP_TAIL_TICKS
             elif tid is not None:
                 self._close(f"replaced by trajectory {tid}")
-            elif mode == "hold":
+            elif mode == Mode.HOLD:
                 self._close("trajectory finished or stopped; holding")
             else:
                 self._close(f"trajectory ended: mode {mode}")

@@ -9,10 +9,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-Mode = Literal["idle", "jog", "goto", "trajectory", "hold", "estop", "fault", "recover"]
-MODES: tuple[str, ...] = (
-    "idle", "jog", "goto", "trajectory", "hold", "estop", "fault", "recover"
-)
+from pedestal_core.modes import Mode
 
 
 class AttitudePublic(BaseModel):
