@@ -7,10 +7,12 @@ viser); the attacks come from this process and from attacker processes
 (tests/backend/attackers.py). Each scenario is a window of ``BENCH_DOORS_S`` seconds
 (default 10) in which the loop statistics are restarted, the attack runs, and
 ``ESTOP_PROBES`` times a goto is started and then stopped by ``POST /estop`` on a fresh
-connection. The estop's latency is bounded by its REST round trip plus one period (the estop
-is applied to the loop before the reply is written; the board gets it on the next tick), and
-is given in control periods. ``BENCH_SERVICE_PREFIX="chrt -f 20"`` runs the service at a real-time
-priority, as for bench_service. ``BENCH_DOORS_SKIP="1 GB,lookup"`` leaves out the scenarios
+connection. The estop's latency, in control periods, runs from the moment this process asks
+for the connection to the start of the tick that sends the estop to the board (the motion
+process notes that tick's ``time.perf_counter()``, CLOCK_MONOTONIC, which ``/health`` gives as
+``motion.last_estop.applied_at_s``); the REST round trip is given beside it.
+``BENCH_SERVICE_PREFIX="chrt -f 20"`` runs the service at a real-time priority, as for
+bench_service. ``BENCH_DOORS_SKIP="1 GB,lookup"`` leaves out the scenarios
 whose names contain these words (for a run against an older service that reads a 1 GB body
 into memory).
 """
@@ -48,23 +50,33 @@ def _host_port(api: str) -> tuple[str, int]:
     return host, int(port)
 
 
-def _raw_post(api: str, path: str) -> float:
-    """POST with an empty body on a fresh connection; seconds to the reply's first byte."""
+def _raw_post(api: str, path: str) -> tuple[float, float]:
+    """POST with an empty body on a fresh connection: (``time.perf_counter()`` when the
+    connection was asked for, seconds to the reply's first byte)."""
     start = time.perf_counter()
     with socket.create_connection(_host_port(api), timeout=30) as sock:
         sock.sendall(f"POST /api/v1{path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 0\r\n"
                      "Connection: close\r\n\r\n".encode())  # fmt: skip
         sock.recv(1024)
-    return time.perf_counter() - start
+    return start, time.perf_counter() - start
 
 
-def _estop_probe(api: str, http: httpx.Client, k: int) -> float:
-    """A goto, then the estop on a fresh connection: seconds to its reply."""
+def _estop_probe(api: str, http: httpx.Client, k: int) -> tuple[float, float]:
+    """A goto, then the estop on a fresh connection: (seconds from the connect to the start
+    of the tick that sent the estop to the board, by ``/health``'s ``last_estop``; seconds
+    to the reply)."""
     http.post("/reset")
     http.post("/goto", json={"pitch_deg": 60 + 10 * (k % 2), "azimuth_deg": 0,
                              "max_rate_deg_s": 5})  # fmt: skip
     time.sleep(0.3)
-    return _raw_post(api, "/estop")
+    sent, rtt = _raw_post(api, "/estop")
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:  # the reply can come before the tick that applies it
+        applied = http.get("/health").json()["motion"]["last_estop"]
+        if applied is not None and applied["applied_at_s"] > sent:
+            return applied["applied_at_s"] - sent, rtt
+        time.sleep(0.005)
+    raise RuntimeError("the estop was not applied within 10 s")
 
 
 # ---- the attacks: context managers that run while the window is measured --------------
@@ -283,20 +295,20 @@ def _run_service(kind: str, prefix: list[str], flags: list[str], env: dict[str, 
 def _report(name: str, result: dict[str, Any], base: dict[str, Any] | None, alive: bool) -> None:
     loop = result["loop"]
     b = base["loop"] if base else None
-    rtt = np.array(result["probes"]) * 1e3
     period_ms = 1e3 / loop["rate_hz"]
-    periods = (rtt + period_ms) / period_ms
+    latency = np.array([p[0] for p in result["probes"]]) * 1e3 / period_ms
+    rtt = np.array([p[1] for p in result["probes"]]) * 1e3
     print(f"   -- {name}: {'alive' if alive else 'DIED'}, faults {result['faults'] or 'none'}")
     row("  period p50", loop["period_p50_ms"], "ms")
     row("  period p99", loop["period_p99_ms"], "ms")
     row("  period max", loop["period_max_ms"], "ms", b and b["period_max_ms"])
     row("  period error p99", loop["period_error_p99_ms"], "ms", b and b["period_error_p99_ms"])
     row("  overruns", loop["overruns"], "ticks")
+    row("  estop latency (connect to the tick that sends it) p50",
+        float(np.percentile(latency, 50)), "periods")
+    row("  estop latency max", float(latency.max()), "periods")
     row("  estop round trip p50", float(np.percentile(rtt, 50)), "ms")
     row("  estop round trip max", float(rtt.max()), "ms")
-    row("  estop latency <= round trip + 1 period, p50", float(np.percentile(periods, 50)),
-        "periods")
-    row("  estop latency <= round trip + 1 period, max", float(periods.max()), "periods")
 
 
 if __name__ == "__main__":

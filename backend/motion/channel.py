@@ -176,6 +176,10 @@ class SharedBlock:
     """The tick that sent the last estop to the board."""
     ESTOP_WRITTEN_TICK = _Slot(40, "<Q")
     """The loop's tick count when the service wrote the last estop."""
+    ESTOP_TICK_AT = _Slot(48, "<d")
+    """``time.perf_counter()`` (CLOCK_MONOTONIC, the same in every process on the machine)
+    at the start of the tick that sent the last estop to the board, just before the board
+    exchange: what a client that noted the clock when it sent the estop measures against."""
 
     def __init__(self, fd: int) -> None:
         self.fd = fd

@@ -103,6 +103,10 @@ class MotionHealth:
     restarts: int
     dropped_ticks: int
     last_exit: str | None
+    last_estop: dict[str, float] | None = None
+    """The last estop the loop applied: ``written_tick`` (the loop's count when the service
+    wrote it), ``applied_tick`` (the tick that sent it to the board) and ``applied_at_s``
+    (that tick's start on CLOCK_MONOTONIC, ``time.perf_counter`` in Python)."""
 
 
 class MotionClient:
@@ -208,9 +212,14 @@ class MotionClient:
         return self._status.outside_envelope_deg if self._status else 0.0
 
     def health(self) -> MotionHealth:
+        ticks = self.estop_ticks()
+        last_estop = None
+        if ticks is not None and self._shared is not None:
+            last_estop = {"written_tick": ticks[0], "applied_tick": ticks[1],
+                          "applied_at_s": self._shared.get(SharedBlock.ESTOP_TICK_AT)}  # fmt: skip
         return MotionHealth(self._running, self.pid, self.scheduling, self.restarts,
                             self._status.dropped_ticks if self._status else 0,
-                            self.last_exit)  # fmt: skip
+                            self.last_exit, last_estop)  # fmt: skip
 
     def add_tick_listener(self, listener: TickListener) -> Callable[[], None]:
         """As :meth:`backend.control_loop.ControlLoop.add_tick_listener`, on the service's

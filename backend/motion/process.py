@@ -184,6 +184,7 @@ class MotionProcess:
             self._estop_seen = seq
             loop.estop()
             shared.put(SharedBlock.ESTOP_TICK, loop.ticks)
+            shared.put(SharedBlock.ESTOP_TICK_AT, time.perf_counter())
             shared.put(SharedBlock.ESTOP_SEEN, seq)  # last: estop_ticks() reads both after it
             log.warning("estop (shared counter %d) at tick %d", seq, loop.ticks,
                         extra=event("estop", source="shared", tick=loop.ticks))  # fmt: skip

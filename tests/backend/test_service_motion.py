@@ -209,3 +209,19 @@ def test_the_reported_pose_is_eq10_forward_kinematics_of_the_reported_sliders(co
     pitch, azimuth = forward(math.radians(state["theta1_deg"]), math.radians(state["theta2_deg"]))
     assert abs(math.degrees(pitch) - state["pitch_deg"]) < 1e-6
     assert abs(math.degrees(azimuth) - state["azimuth_deg"]) < 1e-9
+
+
+def test_health_gives_the_tick_that_sent_the_last_estop_to_the_board(console):
+    with console.client() as http:
+        assert http.get("/health").json()["motion"]["last_estop"] is None
+        http.post("/jog", json={"pitch_rate_deg_s": 2.0, "azimuth_rate_deg_s": 0.0})
+        before = time.perf_counter()
+        assert http.post("/estop").json()["mode"] == "estop"
+        last = wait_for(lambda: http.get("/health").json()["motion"]["last_estop"])
+        after = time.perf_counter()
+        # applied by the tick running when the service wrote it or one of the two after it;
+        # timed on the clock this process shares with the motion process (CLOCK_MONOTONIC)
+        assert 0 <= last["applied_tick"] - last["written_tick"] <= 2
+        assert before < last["applied_at_s"] < after
+        assert http.post("/reset").status_code == 202
+

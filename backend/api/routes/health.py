@@ -22,7 +22,9 @@ class HealthPublic(BaseModel):
     motion: dict[str, Any] = Field(
         description="the motion process: running, pid, scheduling (SCHED_FIFO or the nice "
         "level it got), restarts, dropped_ticks (tick samples the service was too slow to "
-        "read), last_exit (how the last one ended)",
+        "read), last_exit (how the last one ended), last_estop (written_tick, applied_tick: "
+        "the tick that sent it to the board, applied_at_s: that tick's start on "
+        "CLOCK_MONOTONIC), null before the first estop",
     )
     recording: dict[str, Any] | None = Field(
         None,
