@@ -4,7 +4,7 @@ Per tick (paper Fig. 6, the dual loop, with the board closing the inner speed lo
 
 1. ``board.exchange`` sends the previous tick's speed references and reads the sliders,
 2. forward kinematics (Eq. 10, ``check_limits=False`` so an overshoot is reported, not raised;
-   through the simulator's table inside the envelope, see :meth:`ControlLoop._forward`),
+   through :class:`pedestal_core.kinematics_table.KinematicsTable` inside its range),
 3. the reference moves one period (:meth:`pedestal_core.modes.ModeMachine.step`: goto/jog/stop
    ramps from :mod:`pedestal_core.setpoint`, or a trajectory's ``sample``),
 4. the outer attitude controller (none | PI | FPI, Eqs. 16-17) per axis on the error, added to
@@ -42,7 +42,8 @@ from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, Bo
 from backend.logs import event
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
-from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward
+from pedestal_core.kinematics import KinematicsError
+from pedestal_core.kinematics_table import table_for
 from pedestal_core.modes import (
     Envelope,
     MachineLimits,
@@ -51,8 +52,6 @@ from pedestal_core.modes import (
     ModeMachine,
     ReferencePath,
 )
-from pedestal_core.plant import table_lookup
-from pedestal_core.simulate import KinematicsTable
 
 log = logging.getLogger(__name__)
 
@@ -236,11 +235,7 @@ class ControlLoop:
         self._last_start = 0.0
         self._command: BoardCommand = DISABLED
         self._k = 0.5
-        self._kin = KinematicsTable.build(geometry)
-        x0, dx = self._kin.pitch_rad[0], self._kin.pitch_rad[1]
-        n = len(self._kin.pitch_rad) - 2
-        self._kin_theta_lo = x0 + dx  # strictly inside: the table's ends hold outside
-        self._kin_theta_hi = x0 + (n - 2) * dx
+        self._kin = table_for(geometry)
         self.pre_tick: Callable[[], None] | None = None
         """Called at the start of every tick, before the board exchange (the motion
         process checks the shared estop counter and the service's heartbeat there)."""
@@ -472,23 +467,10 @@ class ControlLoop:
         self._publish(t_s, period_s, fb)
 
     def _forward(self, theta1_deg: float, theta2_deg: float) -> tuple[float, float, float]:
-        """Eq. 10 and Eq. 12 at the measured sliders: (pitch_deg, azimuth_deg, dtheta/dpitch).
-
-        Inside the envelope (widened) through the simulator's table of Eqs. 10 and 12
-        (:class:`pedestal_core.simulate.KinematicsTable`, 20,001 points; pitch within 2e-7 deg,
-        dtheta/dpitch within 3e-9 of the exact solution) at a few microseconds, where the exact
-        numpy functions cost hundreds on scalars; outside it the exact ones, which refuse a
-        slider pair no pose reaches (raising :class:`KinematicsError`)."""
-        theta = math.radians(0.5 * (theta1_deg - theta2_deg))
-        azimuth_deg = 0.5 * (theta1_deg + theta2_deg)
-        if self._kin_theta_lo < theta < self._kin_theta_hi:
-            pitch = table_lookup(self._kin.pitch_rad, theta)
-            return math.degrees(pitch), azimuth_deg, table_lookup(self._kin.dtheta_dpitch, theta)
-        exact_pitch, exact_azimuth = forward(
-            math.radians(theta1_deg), math.radians(theta2_deg), self.geometry, check_limits=False
-        )
-        k = float(np.asarray(dtheta_dpitch(exact_pitch, self.geometry, check_limits=False)))
-        return math.degrees(exact_pitch), math.degrees(exact_azimuth), k
+        """(pitch_deg, azimuth_deg, dtheta/dpitch) at the sliders (Eqs. 10 and 12, see
+        :meth:`~pedestal_core.kinematics_table.KinematicsTable.forward_deg`); raises
+        :class:`KinematicsError` for a slider pair no pose reaches."""
+        return self._kin.forward_deg(theta1_deg, theta2_deg)
 
     def _update_measured(self, fb: BoardFeedback) -> None:
         try:

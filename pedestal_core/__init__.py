@@ -7,7 +7,8 @@ first use, so this package imports none of them itself):
 * Mechanism (section 3): :mod:`.geometry` (``Geometry``, ``Envelope``, ``TABLE_IV``),
   :mod:`.geometry_loader` (geometry files, checked), :mod:`.kinematics` (``inverse``,
   ``forward``, ``dtheta_dpitch``, ``jacobian``, ``check_geometry``; derivation in
-  ``docs/kinematics.md``).
+  ``docs/kinematics.md``), :mod:`.kinematics_table` (Eqs. 10 and 12 as a lookup table: the
+  simulator's and the control loop's forward kinematics).
 * Control (section 4): :mod:`.fuzzy` (the fuzzy system of Table II and its compiled kernels),
   :mod:`.control` (PI / FPI outer loop, ``DualLoopController``), :mod:`.drive` (the board's
   inner speed loops), :mod:`.plant` (the simulated drive train; constants in

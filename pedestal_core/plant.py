@@ -83,8 +83,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from pedestal_core.geometry import TABLE_IV, Geometry
-from pedestal_core.kinematics import dtheta_dpitch, theta_rad
+from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
+from pedestal_core.kinematics_table import kinematics_samples, table_lookup, uniform_table
 
 G_ACCEL = 9.80665
 """Standard gravity, m/s^2."""
@@ -340,10 +340,15 @@ def pack(
 def _load_table(params: PlantParams, geometry: Geometry, n: int = 4001) -> NDArray[np.float64]:
     """Rail torque of motor 0 against the weight, tabulated on theta (see :class:`PackedPlant`).
 
-    Built from :mod:`pedestal_core.kinematics` over the envelope's pitch range, widened by up
-    to 10 deg each side where the rods still close; outside the table the end values hold.
+    Built from :mod:`pedestal_core.kinematics` over the span of
+    :func:`pedestal_core.kinematics_table.kinematics_samples` (the envelope's pitch range,
+    widened by up to 10 deg each side where the rods still close), in the table form of
+    :mod:`pedestal_core.kinematics_table`; outside the table the end values hold.
     """
-    pitch, theta, k = kinematics_samples(geometry, n)
+    try:
+        pitch, theta, k = kinematics_samples(geometry, n)
+    except GeometryError as exc:
+        raise PlantError(str(exc)) from None
     ld = params.load
     scale = params.disturbances.load_scale
     dv = (
@@ -356,47 +361,12 @@ def _load_table(params: PlantParams, geometry: Geometry, n: int = 4001) -> NDArr
     )
     g = dv / (2.0 * k)
     grid = np.linspace(theta[0], theta[-1], n)
-    values = np.interp(grid, theta, g)
-    return np.concatenate([[grid[0], grid[1] - grid[0]], values])
-
-
-def kinematics_samples(
-    geometry: Geometry, n: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """(pitch_rad, theta_rad, dtheta_dpitch) on ``n`` pitches over the envelope, widened by the
-    largest of 10, 5, 2 or 0 deg each side on which the rods close and theta still rises."""
-    env = geometry.envelope
-    for margin in (10.0, 5.0, 2.0, 0.0):
-        pitch = np.radians(np.linspace(env.pitch_min_deg - margin, env.pitch_max_deg + margin, n))
-        try:
-            theta = np.asarray(theta_rad(pitch, geometry, check_limits=False))
-            k = np.asarray(dtheta_dpitch(pitch, geometry, check_limits=False))
-        except ValueError:
-            continue
-        if np.all(k > 1e-6) and np.all(np.diff(theta) > 0.0):
-            return pitch, theta, k
-    raise PlantError(
-        f"geometry cannot serve its pitch envelope [{env.pitch_min_deg}, {env.pitch_max_deg}] deg"
-    )
+    return uniform_table(grid, np.interp(grid, theta, g))
 
 
 # ---- compiled kernels ----------------------------------------------------------------------
 
 _SQRT_2E = math.sqrt(2.0 * math.e)
-
-
-@nb.njit(cache=True, inline="always")
-def table_lookup(table: NDArray[np.float64], x: float) -> float:
-    """Linear interpolation in ``[x0, dx, v0, v1, ...]``; the end values hold outside."""
-    n = table.shape[0] - 2
-    f = (x - table[0]) / table[1]
-    if f <= 0.0:
-        return table[2]
-    if f >= n - 1:
-        return table[n + 1]
-    j = int(f)
-    a = f - j
-    return table[2 + j] * (1.0 - a) + table[3 + j] * a
 
 
 @nb.njit(cache=True, inline="always")

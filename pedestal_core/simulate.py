@@ -9,9 +9,9 @@ rate.
 
 Everything in the loop is one numba-compiled function (:func:`_closed_loop`, compiled once and
 cached on disk), run in chunks so that a caller can show progress. The kinematics inside it
-are two tables on a uniform grid of theta (half the slider angle), filled from
-:mod:`pedestal_core.kinematics` (Eq. 10 forward and Eq. 12 dtheta/dpitch) and interpolated
-linearly (error below 1e-6 deg, see the tests).
+are the two tables of :class:`pedestal_core.kinematics_table.KinematicsTable` (Eq. 10 forward
+and Eq. 12 dtheta/dpitch on a uniform grid of theta, half the slider angle, interpolated
+linearly; pitch within 2e-7 deg).
 
 Every run is scored twice (:data:`POSES`), with the same names everywhere a run is scored
 (``pedestal simulate``, ``pedestal paper``, the tuner, recorded sessions):
@@ -62,7 +62,8 @@ from pedestal_core.drive import (
 )
 from pedestal_core.geometry import TABLE_IV, Geometry
 from pedestal_core.itae import AxisScore
-from pedestal_core.kinematics import KinematicsError, dtheta_dpitch, forward, inverse
+from pedestal_core.kinematics import KinematicsError, inverse
+from pedestal_core.kinematics_table import table_for, table_lookup
 from pedestal_core.plant import (
     DEFAULT_PLANT,
     N_STATE,
@@ -70,14 +71,11 @@ from pedestal_core.plant import (
     S_U,
     S_X,
     PlantParams,
-    kinematics_samples,
     measured_rail_rad,
     pack,
-    table_lookup,
 )
 from pedestal_core.trajectory import Trajectory, TrajectoryError, TrajectoryLimits
 
-_DEG = 180.0 / math.pi
 _PD_SIZE = 3
 
 COLUMNS: tuple[str, ...] = (
@@ -117,8 +115,6 @@ A_ITAE_P, A_ITAE_A, A_MIN_P, A_MAX_P, A_MIN_A, A_MAX_A = range(6)
 A_POSE = 6
 """Accumulator stride: ``acc[A_POSE * j + A_*]`` for pose ``POSES[j]``."""
 N_ACC = A_POSE * len(POSES)
-
-KIN_TABLE_POINTS = 20001
 
 
 class SimulationError(ValueError):
@@ -167,28 +163,6 @@ class SimConfig:
     @property
     def substeps(self) -> int:
         return round(self.plant_rate_hz / self.controller_rate_hz)
-
-
-@dataclass(frozen=True, slots=True)
-class KinematicsTable:
-    """Eq. 10 (pitch from theta) and Eq. 12 (dtheta/dpitch) on a uniform theta grid, packed as
-    ``[theta0_rad, dtheta_rad, values...]`` for :func:`pedestal_core.plant.table_lookup`."""
-
-    pitch_rad: NDArray[np.float64]
-    dtheta_dpitch: NDArray[np.float64]
-
-    @classmethod
-    def build(cls, geometry: Geometry, n: int = KIN_TABLE_POINTS) -> KinematicsTable:
-        _, theta, _ = kinematics_samples(geometry, 401)
-        grid = np.linspace(theta[0], theta[-1], n)
-        pitch, _ = forward(grid, -grid, geometry, check_limits=False)
-        k = dtheta_dpitch(pitch, geometry, check_limits=False)
-        head = [grid[0], grid[1] - grid[0]]
-        return cls(np.concatenate([head, pitch]), np.concatenate([head, k]))
-
-    def pitch_deg(self, theta1_deg: float, theta2_deg: float) -> float:
-        """Forward kinematics through the table (for tests and diagnostics)."""
-        return table_lookup(self.pitch_rad, math.radians(0.5 * (theta1_deg - theta2_deg))) * _DEG
 
 
 @dataclass(frozen=True, slots=True)
@@ -475,7 +449,7 @@ def prepare(
         raise TrajectoryError("start_pose_deg", exc.value, exc.limit, time_s=0.0) from None
     packed = pack(plant, geometry, config.seed)
     gains = pack_gains(speed_gains, packed, h)
-    kin = _kinematics_table(geometry)
+    kin = table_for(geometry)
     return PreparedRun(
         trajectory_name=trajectory.name,
         config=config,
@@ -492,15 +466,6 @@ def prepare(
         plant=plant,
         geometry=geometry,
     )
-
-
-_KIN_CACHE: dict[Geometry, KinematicsTable] = {}
-
-
-def _kinematics_table(geometry: Geometry) -> KinematicsTable:
-    if geometry not in _KIN_CACHE:
-        _KIN_CACHE[geometry] = KinematicsTable.build(geometry)
-    return _KIN_CACHE[geometry]
 
 
 def _controller_arrays(controller: OuterLoopConfig) -> tuple[Any, ...]:

@@ -188,3 +188,8 @@ def test_parameters_from_a_mapping_replace_only_what_is_given():
     p = plant_params_from_mapping({"drive_train": {"pinion_radius_mm": 10.0}})
     assert p.drive_train.pinion_radius_mm == 10.0
     assert p.motor == DEFAULT_PLANT.motor
+
+
+def test_a_geometry_that_cannot_serve_its_envelope_is_refused_as_a_plant_error():
+    with pytest.raises(PlantError, match="cannot serve its pitch envelope"):
+        pack(DEFAULT_PLANT, replace(TABLE_IV, L_mm=120.0), 0)

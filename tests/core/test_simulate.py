@@ -11,12 +11,11 @@ import pytest
 from pedestal_core.control import PRESETS, TABLE_III, TABLE_III_PI
 from pedestal_core.geometry import TABLE_IV
 from pedestal_core.itae import error_band, itae
-from pedestal_core.kinematics import dtheta_dpitch, forward, inverse
-from pedestal_core.plant import DEFAULT_PLANT, table_lookup
+from pedestal_core.kinematics_table import KinematicsTable
+from pedestal_core.plant import DEFAULT_PLANT
 from pedestal_core.simulate import (
     COLUMNS,
     POSES,
-    KinematicsTable,
     SimConfig,
     SimulationError,
     prepare,
@@ -36,24 +35,6 @@ def runs():
         name: simulate(SHORT, c)
         for name, c in (("none", NONE), ("pi", TABLE_III_PI), ("fpi", TABLE_III))
     }
-
-
-def test_kinematics_table_matches_eq_10_and_eq_12():
-    kin = KinematicsTable.build(TABLE_IV)
-    pitch = np.radians(np.linspace(0.0, 90.0, 181))
-    t1, t2 = inverse(pitch, 0.3, TABLE_IV)
-    for j in range(0, 181, 7):
-        th = 0.5 * (t1[j] - t2[j])
-        assert math.degrees(table_lookup(kin.pitch_rad, th)) == pytest.approx(
-            math.degrees(pitch[j]), abs=1e-6
-        )
-        assert table_lookup(kin.dtheta_dpitch, th) == pytest.approx(
-            dtheta_dpitch(pitch[j]), abs=1e-7
-        )
-    phi, _ = forward(t1[50], t2[50])
-    assert kin.pitch_deg(math.degrees(t1[50]), math.degrees(t2[50])) == pytest.approx(
-        math.degrees(phi), abs=1e-6
-    )
 
 
 def test_result_has_one_row_per_controller_tick_and_every_column(runs):
