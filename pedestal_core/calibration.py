@@ -228,7 +228,7 @@ def calibrate(
         raise CalibrationError(f"popsize = {popsize!r} must be an integer in [5, 200]")
     if not seeds:
         raise CalibrationError("seeds: at least one plant seed is needed")
-    from scipy.optimize import differential_evolution
+    from scipy.optimize import Bounds, differential_evolution
     from scipy.stats import qmc
 
     start = time.perf_counter()
@@ -241,7 +241,7 @@ def calibrate(
     init[:, integ] = np.round(init[:, integ])
     objective = CalibrationObjective(tuple(seeds), duration_s)
     res = differential_evolution(
-        objective, bounds, maxiter=generations, popsize=1, init=init, rng=rng, polish=False,
+        objective, Bounds(lo, hi), maxiter=generations, popsize=1, init=init, rng=rng, polish=False,
         updating="deferred", workers=workers, integrality=integ, tol=0.0, atol=0.0,
     )
     x = np.asarray(res.x, dtype=np.float64)

@@ -50,9 +50,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import InitVar, asdict, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +75,9 @@ from pedestal_core.fuzzy import (
     table_ii_system,
 )
 from pedestal_core.simulate import POSES, PreparedRun, run_scores, run_total_itae_bounded
+
+if TYPE_CHECKING:  # scipy is imported where it is used (scipy.stats costs ~1 s)
+    from scipy.optimize import OptimizeResult
 
 CODINGS: tuple[str, ...] = ("feature", "full", "pi")
 PENALTY_ITAE = 1e12
@@ -231,7 +234,8 @@ class Coding:
         tau = 0.0
         if self.ec_filter:
             tau, x = float(x[-1]), x[:-1]
-        gains = AxisGains(*(float(v) for v in x[:6]), tau_ec_s=tau)
+        kp0, ki0, k_e, k_ec, ku1, ku2 = (float(v) for v in x[:6])
+        gains = AxisGains(kp0, ki0, k_e, k_ec, ku1, ku2, tau_ec_s=tau)
         if self.name == "full":
             return gains, full_system(x[6:])
 
@@ -307,14 +311,16 @@ def check_score(score: str) -> str:
 @dataclass(frozen=True)
 class Objective:
     """Picklable objective of Eq. 24: pitch + azimuth ITAE of the decoded controller in one
-    score (``measured`` or ``true``), the mean over the runs (plant seeds)."""
+    score (``measured`` or ``true``), the mean over the runs (plant seeds). ``run``: one
+    prepared run or several, kept as the tuple :attr:`runs`."""
 
     coding: Coding
-    run: PreparedRun | tuple[PreparedRun, ...]
+    run: InitVar[PreparedRun | tuple[PreparedRun, ...]]
     score: str = "measured"
+    runs: tuple[PreparedRun, ...] = field(init=False)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "run", _as_runs(self.run))
+    def __post_init__(self, run: PreparedRun | tuple[PreparedRun, ...]) -> None:
+        object.__setattr__(self, "runs", _as_runs(run))
         check_score(self.score)
 
     def __call__(self, z: NDArray[np.float64]) -> float:
@@ -323,9 +329,9 @@ class Objective:
         except ValueError:
             return PENALTY_ITAE  # a decoded system the core refuses (cannot happen in bounds)
         total = 0.0
-        for run in self.run:
+        for run in self.runs:
             total += run_scores(run, controller).total_itae(self.score)
-        total /= len(self.run)
+        total /= len(self.runs)
         return total if math.isfinite(total) else PENALTY_ITAE
 
     def bounded(self, z: NDArray[np.float64], above: float) -> float:
@@ -336,9 +342,9 @@ class Objective:
             controller = self.coding.decode(z)
         except ValueError:
             return PENALTY_ITAE
-        n = len(self.run)
+        n = len(self.runs)
         total = 0.0
-        for run in self.run:
+        for run in self.runs:
             value, complete = run_total_itae_bounded(
                 run, controller, self.score, prev=total, runs=n, above=above
             )
@@ -393,7 +399,7 @@ class Checkpoint:
     generation: int
     population: NDArray[np.float64]
     energies: NDArray[np.float64]
-    rng_state: dict[str, Any]
+    rng_state: Mapping[str, Any]
     history: list[dict[str, float]]
     nfev: int
     start_itae: float
@@ -494,7 +500,7 @@ def tune(
     """
     if not (isinstance(generations, int) and 1 <= generations <= 100_000):
         raise TuningError(f"generations = {generations!r} must be an integer in [1, 100000]")
-    from scipy.optimize import differential_evolution  # imported here, as qmc above
+    from scipy.optimize import Bounds, differential_evolution  # imported here, as qmc above
 
     start_time = time.perf_counter()
     objective = Objective(coding, run, score)
@@ -517,13 +523,14 @@ def tune(
         init = initial_population(coding, popsize, seed)
     start_itae = resume.start_itae if resume is not None else objective(coding.start())
     remaining = generations - done
-    last: dict[str, Checkpoint] = {}
-    if resume is not None:
-        last["cp"] = resume
+    last_cp: Checkpoint | None = resume
+    new_entries: list[dict[str, float]] = []  # this call's generations
     state = {"status": "finished"}
 
-    def callback(intermediate_result: Any) -> bool:
-        gen = done + len(last.get("new", []))
+    def callback(intermediate_result: OptimizeResult) -> None:
+        """After each generation; raising StopIteration is scipy's way to halt the run."""
+        nonlocal last_cp
+        gen = done + len(new_entries)
         energies = np.asarray(intermediate_result.population_energies, dtype=np.float64)
         entry = {
             "generation": gen + 1,
@@ -533,7 +540,7 @@ def tune(
             "wall_s": time.perf_counter() - start_time,
         }
         history.append(entry)
-        last.setdefault("new", []).append(entry)
+        new_entries.append(entry)
         if mapper is not None:
             mapper.parent_scores = energies.copy()
         cp = Checkpoint(
@@ -545,11 +552,10 @@ def tune(
             nfev=nfev0 + int(intermediate_result.nfev),
             start_itae=float(start_itae),
         )
-        last["cp"] = cp
+        last_cp = cp
         if on_generation is not None and on_generation(cp):
             state["status"] = "stopped"
-            return True
-        return False
+            raise StopIteration
 
     pool = None
     mapper: _EarlyStopMapper | None = None
@@ -569,9 +575,10 @@ def tune(
         de_workers = mapper
     try:
         if remaining > 0:
+            lower, upper = np.array(coding.all_bounds()).T
             differential_evolution(
                 objective,
-                coding.all_bounds(),
+                Bounds(lower, upper),
                 maxiter=remaining,
                 popsize=1,  # ignored: init sets the population
                 init=init,
@@ -588,7 +595,7 @@ def tune(
         if pool is not None:
             pool.terminate()
             pool.join()
-    cp = last.get("cp")
+    cp = last_cp
     if cp is None:  # maxiter reached before a generation was reported (remaining == 0)
         raise TuningError(f"nothing to do: the checkpoint is already at {done} generations")
     z = cp.best

@@ -246,3 +246,19 @@ def test_ec_filter_and_compensation_extend_the_vector_and_decode_to_the_controll
 def test_default_bounds_hold_the_wide_optimum_of_ki0() -> None:
     b = Bounds()
     assert b.ki0[1] >= 2300 and b.kp0[1] >= 100  # issue 18: the optimum near 1,700-2,300
+
+
+def test_on_generation_returning_true_stops_the_run_after_that_generation(short_run) -> None:
+    seen: list[int] = []
+
+    def stop_after_two(cp: Checkpoint) -> bool:
+        seen.append(cp.generation)
+        return cp.generation >= 2
+
+    result = tune(short_run, Coding("pi"), generations=5, popsize=6, seed=5,
+                  on_generation=stop_after_two)  # fmt: skip
+    assert result.status == "stopped"
+    assert seen == [1, 2]
+    assert [h["generation"] for h in result.history] == [1, 2]
+    assert result.checkpoint.generation == 2
+    assert result.itae == float(result.checkpoint.energies.min())
