@@ -2,9 +2,9 @@
 uniform grid of theta, half the slider angle (``theta = (theta1 - theta2) / 2``).
 
 The compiled closed loop (:mod:`pedestal_core.simulate`) and the control loop's tick
-(``backend/control_loop.py``) read the forward kinematics here: a lookup costs well under a
-microsecond where the exact numpy functions of :mod:`pedestal_core.kinematics` cost hundreds
-on scalars.
+(``backend/control_loop.py``) read the forward kinematics here: a lookup called from Python
+costs under a microsecond where the exact numpy functions of :mod:`pedestal_core.kinematics`
+cost tens of microseconds on scalars.
 
 * A table is one float64 array ``[x0, dx, v0, v1, ..., v(n-1)]``, value ``v(j)`` at
   ``x0 + j dx`` (:func:`uniform_table`), read by the numba kernel :func:`table_lookup`
