@@ -24,9 +24,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
+# the numba kernels are compiled (or loaded from their cache) once, beside the type checker,
+# before the test processes that use them start: on a fresh checkout each would compile its own
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy
+	@$(PY) -m pedestal_core.warmup & warm=$$!; $(VENV)/bin/mypy; status=$$?; \
+		wait $$warm || status=1; exit $$status
 	$(PY) -m pytest
 
 bench: $(STAMP)
