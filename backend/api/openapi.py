@@ -43,6 +43,24 @@ def _narrow(schema: dict[str, Any], console: Console) -> None:
             track.setdefault("required", []).append("observer")
 
 
+def inline_refs(schema: dict[str, Any]) -> dict[str, Any]:
+    """The JSON schema with its ``$defs`` references written in place (for a schema the OpenAPI
+    document holds inline, where it has no ``$defs``; these models are not recursive)."""
+    defs = schema.get("$defs", {})
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, dict):
+            ref = node.get("$ref", "")
+            if ref.startswith("#/$defs/"):
+                return walk(defs[ref.removeprefix("#/$defs/")])
+            return {k: walk(v) for k, v in node.items() if k != "$defs"}
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    return walk(schema)
+
+
 def install_openapi(app: FastAPI, console: Console) -> None:
     """Serve the schema with this console's limits (built once, on first request)."""
     build = app.openapi

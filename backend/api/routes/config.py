@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import APIRouter
 
 from backend.api.deps import ConsoleDep, ViewerDep
-from backend.api.schemas.config import (
+from backend.api.schemas import (
     ConfigPublic,
     GeometryPublic,
     LimitsPublic,

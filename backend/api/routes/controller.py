@@ -8,14 +8,10 @@ from fastapi import APIRouter, Body
 from fastapi.exceptions import RequestValidationError
 
 from backend.api.deps import CommandsDep
+from backend.api.openapi import inline_refs
 from backend.api.responses import responses
-from backend.api.trajectory_specs import inline_refs
-from backend.services.controller import (
-    PRESETS,
-    ControllerConfig,
-    ControllerDocumentError,
-    parse_controller_document,
-)
+from backend.api.schemas import ControllerConfig
+from backend.services.controller import PRESETS, ControllerDocumentError, parse_controller_document
 
 router = APIRouter(tags=["controller"])
 

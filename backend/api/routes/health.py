@@ -3,32 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 from fastapi import APIRouter, Request
-from pydantic import BaseModel, Field
 
 from backend.api.deps import CommandsDep
+from backend.api.schemas import HealthPublic
 
 router = APIRouter(tags=["health"])
-
-
-class HealthPublic(BaseModel):
-    status: str
-    control_loop_running: bool
-    board_connected: bool
-    mode: str
-    problems: list[str]
-    motion: dict[str, Any] = Field(
-        description="the motion process: running, pid, scheduling (SCHED_FIFO or the nice "
-        "level it got), restarts, dropped_ticks (tick samples the service was too slow to "
-        "read), last_exit (how the last one ended)",
-    )
-    recording: dict[str, Any] | None = Field(
-        None,
-        description="the session recorder: ok, error (read-only or full data directory), "
-        "data_dir, active_session_id, queue_depth, dropped_samples, committed_samples",
-    )
 
 
 @router.get("/health")

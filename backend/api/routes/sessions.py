@@ -9,98 +9,22 @@ format; 503 when the data directory cannot be used (read-only, full, missing), w
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response
 from fastapi.responses import StreamingResponse
-from pydantic import BaseModel, Field
 
 from backend.api.deps import RecorderDep
 from backend.api.responses import responses
-from backend.recording.export import MEDIA_TYPES, file_name, iso_utc, iter_export
-from backend.recording.recorder import MAX_DECIMATION, MAX_NAME_LENGTH, RecordingConflict
+from backend.api.schemas import SessionCreate, SessionPage, SessionPublic
+from backend.recording.export import MEDIA_TYPES, file_name, iter_export
+from backend.recording.recorder import RecordingConflict
 from backend.recording.store import SessionRecord, SessionStore, StoreUnavailable
-from backend.services.fields import (
-    SQLITE_MAX_INT,
-    WHOLE_NUMBER,
-    StrictBody,
-    StrictInteger,
-    integer_field,
-)
+from backend.services.fields import SQLITE_MAX_INT
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
 SessionId = Annotated[int, Path(ge=1, le=SQLITE_MAX_INT, description="session id")]
-
-
-class SessionCreate(StrictBody):
-    """A hand-started recording."""
-
-    name: str = Field(
-        min_length=1,
-        max_length=MAX_NAME_LENGTH,
-        pattern=r"\S",
-        description="shown and in files; at least one character that is not a space",
-    )
-    decimation: Annotated[
-        StrictInteger,
-        integer_field( "record every Nth tick (default: settings)", ge=1, le=MAX_DECIMATION ),
-        WHOLE_NUMBER,
-    ] | None = None
-
-
-class SessionPublic(BaseModel):
-    id: int
-    name: str
-    kind: Literal["trajectory", "manual"]
-    state: Literal["recording", "completed", "interrupted"]
-    start_utc: str
-    end_utc: str | None
-    start_unix_s: float
-    end_unix_s: float | None
-    end_reason: str | None
-    decimation: int
-    loop_rate_hz: float | None
-    sample_count: int = Field(description="samples committed to disk so far")
-    dropped_samples: int
-    controller: Any
-    trajectory: Any
-    geometry: Any
-    software_version: str | None
-    summary: dict[str, Any] | None = Field(
-        description="duration_s, samples, per axis itae / error_band_deg [min, max] / "
-        "rms_error_deg, modes, faults; null while recording"
-    )
-
-    @classmethod
-    def of(cls, r: SessionRecord) -> SessionPublic:
-        return cls(
-            id=r.id,
-            name=r.name,
-            kind=r.kind,
-            state=r.state,
-            start_utc=iso_utc(r.start_unix_s),
-            end_utc=iso_utc(r.end_unix_s),
-            start_unix_s=r.start_unix_s,
-            end_unix_s=r.end_unix_s,
-            end_reason=r.end_reason,
-            decimation=r.decimation,
-            loop_rate_hz=r.loop_rate_hz,
-            sample_count=r.sample_count,
-            dropped_samples=r.dropped_samples,
-            controller=r.controller,
-            trajectory=r.trajectory,
-            geometry=r.geometry,
-            software_version=r.software_version,
-            summary=r.summary,
-        )
-
-
-class SessionPage(BaseModel):
-    total: int
-    offset: int
-    limit: int
-    items: list[SessionPublic] = Field(description="newest first")
 
 
 def _store(recorder: RecorderDep) -> SessionStore:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from backend.api.deps import CommandsDep
-from backend.services.state import StatePublic
+from backend.api.schemas import StatePublic
 
 router = APIRouter(tags=["state"])
 

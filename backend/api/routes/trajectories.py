@@ -17,10 +17,11 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 
 from backend.api.deps import CommandsDep
+from backend.api.openapi import inline_refs
 from backend.api.responses import responses
-from backend.api.trajectory_specs import SPEC_ADAPTER, inline_refs, spec_errors, validate_spec
-from backend.services.commands import CommandsAccepted, TrajectoryNotFound
-from backend.services.trajectories import TrajectoryInfo
+from backend.api.schemas import CommandsAccepted, TrajectoryInfo
+from backend.api.schemas.trajectories import SPEC_ADAPTER, spec_errors, validate_spec
+from backend.services.commands import TrajectoryNotFound
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
 

@@ -1,6 +1,7 @@
 """The JSON bodies of POST /trajectories as pydantic models: strict types and the limits of
 :mod:`pedestal_core.trajectory` in the OpenAPI schema, checked before the core builds the
-trajectory (which checks them again, for the CLI). One model per ``kind``, chosen by it."""
+trajectory (which checks them again, for the CLI). One model per ``kind``, chosen by it.
+The answer, ``TrajectoryInfo``, is the store's (:mod:`backend.services.trajectories`)."""
 
 from __future__ import annotations
 
@@ -124,24 +125,4 @@ def spec_errors(exc: ValidationError) -> list[dict[str, Any]]:
     return out
 
 
-def inline_refs(schema: dict[str, Any]) -> dict[str, Any]:
-    """The JSON schema with its ``$defs`` references written in place (the OpenAPI document
-    has no ``$defs`` at this spot; these models are not recursive)."""
-    defs = schema.get("$defs", {})
-
-    def walk(node: Any) -> Any:
-        if isinstance(node, dict):
-            ref = node.get("$ref", "")
-            if ref.startswith("#/$defs/"):
-                return walk(defs[ref.removeprefix("#/$defs/")])
-            return {k: walk(v) for k, v in node.items() if k != "$defs"}
-        if isinstance(node, list):
-            return [walk(v) for v in node]
-        return node
-
-    return walk(schema)
-
-
 KINDS = frozenset({"paper-sim", "paper-exp", "sine", "point-to-point", "waypoints", "csv"})
-
-
