@@ -99,3 +99,15 @@ def test_a_client_that_never_reads_does_not_hold_up_the_loop_or_other_clients(co
             wait_for(lambda: http.get("/health").json()["control_loop_running"])
     finally:
         stuck.close()
+
+
+def test_a_message_of_unknown_type_is_refused_naming_the_allowed_types(shared_console):
+    with connect(shared_console.ws_url) as ws:
+        ws.send(json.dumps({"type": "fly", "pitch_rate_deg_s": 1}))
+        error = _next(ws, "error")
+        ws.send(json.dumps({"pitch_rate_deg_s": 1}))
+        untyped = _next(ws, "error")
+    assert error == {"type": "error", "status": 422,
+                     "detail": "type = 'fly' must be one of jog, stop, estop, set_rate"}
+    assert untyped["status"] == 422 and 'must be an object with a "type"' in untyped["detail"]
+

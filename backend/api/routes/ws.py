@@ -3,7 +3,8 @@
 Server -> client: ``{"type": "state", ...}`` frames at ``rate_hz`` (query parameter, default
 50, at most the loop rate; ``set_rate`` changes it). Client -> server: ``jog``, ``stop``,
 ``estop``, ``set_rate``; each gets ``{"type": "ack", "command": ...}`` or
-``{"type": "error", "status": 409|422, "detail": ...}`` (docs/architecture.md).
+``{"type": "error", "status": 409|422, "detail": ...}`` (docs/architecture.md). The messages
+are the models of :mod:`backend.api.schemas.websocket`.
 
 A slow client never slows the loop: frames are paced by the loop's ticks through
 :class:`backend.services.telemetry.TelemetryHub`, each the newest snapshot (its JSON encoded
@@ -19,13 +20,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import CommandsDep
+from backend.api.schemas import WsAck, WsError, WsEstop, WsJog, WsSetRate, WsStop
+from backend.api.schemas.websocket import DEFAULT_RATE_HZ, parse_client_message
 from backend.api.security import WS_SUBPROTOCOL
 from backend.doors import WS_MESSAGES_PER_TURN, MessageRate
 from backend.services.commands import CommandInvalid, CommandRejected, CommandService
@@ -33,9 +35,6 @@ from backend.services.excerpt import excerpt
 
 router = APIRouter(tags=["websocket"])
 
-DEFAULT_RATE_HZ = 50.0
-MIN_RATE_HZ = 1.0
-"""Slower telemetry than this would look like a dead link to the dashboard's watchdog."""
 SEND_TIMEOUT_S = 2.0
 
 
@@ -52,9 +51,9 @@ class _Telemetry:
     def set_rate(self, rate_hz: float) -> None:
         self.sub.set_rate(rate_hz)
 
-    async def reply(self, message: dict[str, Any]) -> None:
+    async def reply(self, message: WsAck | WsError) -> None:
         async with self.lock, asyncio.timeout(SEND_TIMEOUT_S):
-            await self.ws.send_text(json.dumps(message))
+            await self.ws.send_text(message.model_dump_json())
 
     async def run(self) -> None:
         """Send the newest snapshot each time the hub says a frame is due."""
@@ -72,50 +71,32 @@ class _Telemetry:
             self.hub.unsubscribe(sub)
 
 
-def _check_rate(value: Any, max_hz: float) -> float:
-    """A JSON number in [MIN_RATE_HZ, the loop rate] (strings only from the query string)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CommandInvalid("rate_hz", value, "must be a number (not a string or a boolean)")
-    try:
-        rate = float(value)
-    except OverflowError:
-        rate = math.inf
-    if not math.isfinite(rate) or not MIN_RATE_HZ <= rate <= max_hz:
-        raise CommandInvalid(
-            "rate_hz", value, f"must be in [{MIN_RATE_HZ:g}, {max_hz:g}] Hz (the loop rate)"
-        )
-    return rate
-
-
 def _query_rate(text: str | None, max_hz: float) -> float:
+    """The ``rate_hz`` query parameter, checked as a ``set_rate`` message's."""
     if text is None:
         return min(DEFAULT_RATE_HZ, max_hz)
     try:
         value = float(text)
     except ValueError:
         raise CommandInvalid("rate_hz", text, "must be a number") from None
-    return _check_rate(value, max_hz)
+    message = parse_client_message({"type": "set_rate", "rate_hz": value}, loop_rate_hz=max_hz)
+    assert isinstance(message, WsSetRate)
+    return message.rate_hz
 
 
-async def _handle(message: Any, telemetry: _Telemetry) -> dict[str, Any]:
+async def _handle(message: Any, telemetry: _Telemetry) -> WsAck:
     commands = telemetry.commands
-    if not isinstance(message, dict) or not isinstance(message.get("type"), str):
-        raise CommandInvalid("type", message, 'must be an object with a "type"')
-    kind = message["type"]
-    if kind == "jog":
-        for name in ("pitch_rate_deg_s", "azimuth_rate_deg_s"):
-            if name not in message:
-                raise CommandInvalid(name, None, "is required")
-        await commands.jog(message["pitch_rate_deg_s"], message["azimuth_rate_deg_s"], source="ws")
-    elif kind == "stop":
-        await commands.stop(source="ws")
-    elif kind == "estop":
-        await commands.estop(source="ws")
-    elif kind == "set_rate":
-        telemetry.set_rate(_check_rate(message.get("rate_hz"), commands.rate_hz))
-    else:
-        raise CommandInvalid("type", kind, "must be one of jog, stop, estop, set_rate")
-    return {"type": "ack", "command": kind}
+    command = parse_client_message(message, loop_rate_hz=commands.rate_hz)
+    match command:
+        case WsJog():
+            await commands.jog(command.pitch_rate_deg_s, command.azimuth_rate_deg_s, source="ws")
+        case WsStop():
+            await commands.stop(source="ws")
+        case WsEstop():
+            await commands.estop(source="ws")
+        case WsSetRate():
+            telemetry.set_rate(command.rate_hz)
+    return WsAck(command=command.type)
 
 
 @router.websocket("/ws")
@@ -126,7 +107,7 @@ async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
     try:
         rate = _query_rate(websocket.query_params.get("rate_hz"), max_hz)
     except CommandInvalid as exc:
-        await websocket.send_text(json.dumps({"type": "error", "status": 422, "detail": exc.msg}))
+        await websocket.send_text(WsError(status=422, detail=exc.msg).model_dump_json())
         await websocket.close(code=1008)
         return
     telemetry = _Telemetry(websocket, commands, rate)
@@ -146,18 +127,16 @@ async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
             await websocket.close()
 
 
-def _over_rate(message: Any, rate: MessageRate, now_s: float) -> dict[str, Any] | None:
-    """None when ``message`` may be handled (an estop always may); else the refusal to send,
-    or ``{}`` to drop it silently (the client was told within the last second)."""
+def _within_rate(message: Any, rate: MessageRate, now_s: float) -> bool:
+    """Whether ``message`` may be handled: an estop always may, others within the rate."""
     if isinstance(message, dict) and message.get("type") == "estop":
-        return None
-    if rate.allow(now_s):
-        return None
-    if not rate.should_tell(now_s):
-        return {}
-    return {"type": "error", "status": 429, "detail":
-            f"more than {rate.rate_per_s:g} messages/s: {rate.dropped} dropped so far "
-            "(an estop is never dropped)"}  # fmt: skip
+        return True
+    return rate.allow(now_s)
+
+
+def _rate_error(rate: MessageRate) -> WsError:
+    return WsError(status=429, detail=f"more than {rate.rate_per_s:g} messages/s: "
+                   f"{rate.dropped} dropped so far (an estop is never dropped)")  # fmt: skip
 
 
 async def _receive(telemetry: _Telemetry) -> None:
@@ -174,16 +153,17 @@ async def _receive(telemetry: _Telemetry) -> None:
             if message["type"] == "websocket.disconnect":
                 return
             reply = await _answer(message, telemetry, rate, clock())
-            if reply:
+            if reply is not None:
                 await telemetry.reply(reply)
 
 
 async def _answer(
     message: Mapping[str, Any], telemetry: _Telemetry, rate: MessageRate, now_s: float
-) -> dict[str, Any]:
+) -> WsAck | WsError | None:
     """The reply to one client frame: an ack, or an error that quotes a short excerpt of the
-    frame (never the frame itself: a 4 MB frame gets a 200-byte reply); ``{}`` for a frame
-    over the client's rate that is dropped without a word."""
+    frame (never the frame itself: a 4 MB frame gets a 200-byte reply); None for a frame
+    over the client's rate that is dropped without a word (the client was told within the
+    last second)."""
     text = message.get("text")
     parsed: Any = None
     if text is not None:
@@ -191,9 +171,8 @@ async def _answer(
             parsed = json.loads(text)
         except (RecursionError, ValueError):  # answered below, once within the rate
             parsed = None
-    refusal = _over_rate(parsed, rate, now_s)
-    if refusal is not None:
-        return refusal
+    if not _within_rate(parsed, rate, now_s):
+        return _rate_error(rate) if rate.should_tell(now_s) else None
     if text is None:
         return _error(422, "frames must be JSON text, not binary")
     try:
@@ -212,5 +191,5 @@ async def _answer(
         return _error(422, f"nesting too deep: {excerpt(text)}")
 
 
-def _error(status: int, detail: str) -> dict[str, Any]:
-    return {"type": "error", "status": status, "detail": detail}
+def _error(status: Literal[409, 422], detail: str) -> WsError:
+    return WsError(status=status, detail=detail)

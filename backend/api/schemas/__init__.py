@@ -1,5 +1,5 @@
-"""Every wire model of the REST API in one place: the request bodies and the answers. Routes
-import them from here; all of them are in the OpenAPI document.
+"""Every wire model of the API in one place: the request bodies, the answers, and the messages
+of the WebSocket. Routes import them from here; the REST ones are in the OpenAPI document.
 
 Modules, one per area:
 
@@ -12,6 +12,8 @@ Modules, one per area:
   ``SyncIn``.
 * :mod:`.health`: ``HealthPublic``.
 * :mod:`.config`: ``ConfigPublic`` and its parts.
+* :mod:`.websocket`: the client's messages (``WsJog``, ``WsStop``, ``WsEstop``, ``WsSetRate``;
+  the union ``WsClientMessage``) and the server's (``WsState``, ``WsAck``, ``WsError``).
 
 Models a service builds and returns stay with it and are re-exported here: ``StatePublic``
 (:mod:`backend.services.state`), ``TrajectoryInfo`` (:mod:`backend.services.trajectories`),
@@ -39,6 +41,17 @@ from backend.api.schemas.trajectories import (
     SineSpec,
     TrajectorySpec,
     WaypointsSpec,
+)
+from backend.api.schemas.websocket import (
+    WsAck,
+    WsClientMessage,
+    WsError,
+    WsEstop,
+    WsJog,
+    WsServerMessage,
+    WsSetRate,
+    WsState,
+    WsStop,
 )
 from backend.services.controller import AxisGainsModel, BacklashModel, ControllerConfig
 from backend.services.state import (
@@ -94,5 +107,14 @@ __all__ = [
     "UnwindPublic",
     "ViserPublic",
     "WaypointsSpec",
+    "WsAck",
+    "WsClientMessage",
+    "WsError",
+    "WsEstop",
+    "WsJog",
+    "WsServerMessage",
+    "WsSetRate",
+    "WsState",
+    "WsStop",
     "ZeroRequest",
 ]
