@@ -7,6 +7,7 @@ import json
 import socket
 import time
 
+import jsonschema_rs
 from websockets.sync.client import connect
 
 from tests.backend.conftest import wait_for
@@ -111,3 +112,39 @@ def test_a_message_of_unknown_type_is_refused_naming_the_allowed_types(shared_co
                      "detail": "type = 'fly' must be one of jog, stop, estop, set_rate"}
     assert untyped["status"] == 422 and 'must be an object with a "type"' in untyped["detail"]
 
+
+def _validator(document: dict, component: str) -> jsonschema_rs.Draft202012Validator:
+    """A validator for one component of the OpenAPI document (its references resolved in it)."""
+    root = {"$ref": f"#/components/schemas/{component}", "components": document["components"]}
+    return jsonschema_rs.Draft202012Validator(root)
+
+
+def test_the_openapi_document_describes_the_messages_the_socket_takes_and_sends(shared_console):
+    with shared_console.client() as http:
+        document = http.get(shared_console.base_url + "/openapi.json").json()
+        config = http.get("/config").json()
+    schemas = document["components"]["schemas"]
+    client = schemas["WsClientMessage"]
+    assert client["discriminator"]["propertyName"] == "type"
+    assert set(client["discriminator"]["mapping"]) == {"jog", "stop", "estop", "set_rate"}
+    assert set(schemas["WsServerMessage"]["discriminator"]["mapping"]) == {"state", "ack", "error"}
+    # narrowed to this console: the jog rates' limit and the loop rate
+    limit = config["limits"]["max_rate_deg_s"]
+    rate = schemas["WsJog"]["properties"]["pitch_rate_deg_s"]
+    assert (rate["minimum"], rate["maximum"]) == (-limit, limit)
+    rate_hz = schemas["WsSetRate"]["properties"]["rate_hz"]
+    assert (rate_hz["minimum"], rate_hz["maximum"]) == (1, config["rates"]["loop_rate_hz"])
+
+    takes, sends = _validator(document, "WsClientMessage"), _validator(document, "WsServerMessage")
+    jog = {"type": "jog", "pitch_rate_deg_s": 0, "azimuth_rate_deg_s": 0}
+    assert takes.is_valid(jog) and takes.is_valid({"type": "set_rate", "rate_hz": 20})
+    assert not takes.is_valid({"type": "fly"})
+    assert not takes.is_valid({"type": "set_rate", "rate_hz": 5000})
+    with connect(shared_console.ws_url) as ws:
+        frames = [_next(ws, "state")]
+        ws.send(json.dumps({"type": "set_rate", "rate_hz": 20}))
+        frames.append(_next(ws, "ack"))
+        ws.send(json.dumps({"type": "set_rate", "rate_hz": "20"}))
+        frames.append(_next(ws, "error"))
+    for frame in frames:
+        assert sends.is_valid(frame), (frame["type"], [e.message for e in sends.iter_errors(frame)])

@@ -4,7 +4,8 @@ Server -> client: ``{"type": "state", ...}`` frames at ``rate_hz`` (query parame
 50, at most the loop rate; ``set_rate`` changes it). Client -> server: ``jog``, ``stop``,
 ``estop``, ``set_rate``; each gets ``{"type": "ack", "command": ...}`` or
 ``{"type": "error", "status": 409|422, "detail": ...}`` (docs/architecture.md). The messages
-are the models of :mod:`backend.api.schemas.websocket`.
+are the models of :mod:`backend.api.schemas.websocket`, in /openapi.json as the components
+``WsClientMessage`` and ``WsServerMessage``.
 
 A slow client never slows the loop: frames are paced by the loop's ticks through
 :class:`backend.services.telemetry.TelemetryHub`, each the newest snapshot (its JSON encoded

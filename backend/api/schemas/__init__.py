@@ -1,5 +1,7 @@
 """Every wire model of the API in one place: the request bodies, the answers, and the messages
-of the WebSocket. Routes import them from here; the REST ones are in the OpenAPI document.
+of the WebSocket. Routes import them from here; all of them are in the OpenAPI document
+(the WebSocket's as components, ``WsClientMessage`` and ``WsServerMessage``:
+:mod:`backend.api.openapi`).
 
 Modules, one per area:
 
