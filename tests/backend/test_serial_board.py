@@ -137,14 +137,17 @@ def test_estop_reaches_the_board_and_a_later_enable_clears_it(loopback) -> None:
 def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late() -> None:
     """Replies 90 ms late (18 cycles): when motion resumes, the newest feedback still predates
     the ESTOP and shows no latch; the host CLEARs anyway because it sent the ESTOP itself, so
-    the ENABLE is not refused and the motors run again."""
+    the ENABLE is not refused and the motors run again. (The link timeout is raised to 2 s:
+    the point is the CLEAR, and 90 ms of latency leaves the default 250 ms little margin
+    against the in-process emulator's thread on a loaded machine.)"""
     async def main(emu: LoopbackEmulator) -> BoardFeedback:
-        async with _loopback_board(emu) as board:
+        async with _loopback_board(emu, link_timeout_s=2.0) as board:
             await _cycles(board, DISABLED, 1)
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
             await _cycles(board, BoardCommand(False, 0.0, 0.0, estop=True), 10)
             await _cycles(board, DISABLED, 3)
-            return await _cycles(board, BoardCommand(True, 5.0, 5.0), 60)
+            return await _cycles_until(board, BoardCommand(True, 5.0, 5.0),
+                                       lambda fb: "enabled" in fb.status)  # fmt: skip
 
     with LoopbackEmulator(faults=FaultConfig(latency_s=0.09)) as emu:
         again = asyncio.run(main(emu))
