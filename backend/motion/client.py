@@ -104,6 +104,8 @@ class MotionHealth:
     dropped_ticks: int
     last_exit: str | None
     last_estop: dict[str, float] | None = None
+    commands_sent: int = 0
+    """Commands the service sent to the motion process since it started."""
     """The last estop the loop applied: ``written_tick`` (the loop's count when the service
     wrote it), ``applied_tick`` (the tick that sent it to the board) and ``applied_at_s``
     (that tick's start on CLOCK_MONOTONIC, ``time.perf_counter`` in Python)."""
@@ -132,6 +134,9 @@ class MotionClient:
         self.stats = StatsMirror()
         self.latest: TickSample | None = None
         self._trajectory_listeners: list[TrajectoryListener] = []
+        self.commands_sent = 0
+        """Commands sent to the motion process (every command but the estop's shared-memory
+        write, which is followed by one)."""
         self._status: MotionStatus | None = None
         self._listeners: list[TickListener] = []
         self._notes: list[str] = []
@@ -219,7 +224,7 @@ class MotionClient:
                           "applied_at_s": self._shared.get(SharedBlock.ESTOP_TICK_AT)}  # fmt: skip
         return MotionHealth(self._running, self.pid, self.scheduling, self.restarts,
                             self._status.dropped_ticks if self._status else 0,
-                            self.last_exit, last_estop)  # fmt: skip
+                            self.last_exit, last_estop, self.commands_sent)  # fmt: skip
 
     def add_tick_listener(self, listener: TickListener) -> Callable[[], None]:
         """As :meth:`backend.control_loop.ControlLoop.add_tick_listener`, on the service's
@@ -254,6 +259,7 @@ class MotionClient:
             raise MotionUnavailable(f"{name} refused: the motion process is not running "
                                     f"({self.last_exit or 'starting'})")  # fmt: skip
         request_id = next(self._ids)
+        self.commands_sent += 1
         future: asyncio.Future[Reply] = asyncio.get_running_loop().create_future()
         self._replies[request_id] = future
         try:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import time
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from typing import Any
@@ -131,9 +132,18 @@ def _within(field: str, value: float, low: float, high: float, unit: str) -> flo
     return value
 
 
+JOG_COALESCE_S = 0.05
+"""A jog with the rates of the jog in force, within this long of the last one forwarded, is
+answered here without a round trip to the motion process: it would only refresh a dead-man
+(0.5 s by default) that the forwarded one refreshed at most 50 ms before. A flood of identical
+jogs (five WebSocket clients at their 50 commands/s each) then costs the loop 20 commands/s,
+not 250; a jog with other rates is forwarded at once."""
+
+
 class CommandService:
     """Checks and forwards every command to the control loop (in the motion process, through
-    :class:`MotionClient`); see the module table."""
+    :class:`MotionClient`); see the module table. ``clock`` (seconds, monotonic) times the
+    jog coalescing (:data:`JOG_COALESCE_S`); tests set it."""
 
     def __init__(
         self,
@@ -143,8 +153,12 @@ class CommandService:
         goto_rate_deg_s: float,
         limits: MotionLimits,
         on_command: Callable[[str, str, dict[str, Any]], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self._loop = loop
+        self._clock = clock
+        self._jog_forwarded: tuple[float, float, float] | None = None
+        """(pitch_rate, azimuth_rate, clock time) of the last jog sent to the loop."""
         self._controller = controller
         self.snapshots = SnapshotCache(loop)
         self._snapshots = self.snapshots
@@ -288,9 +302,14 @@ class CommandService:
         pr = _within("pitch_rate_deg_s", pitch_rate_deg_s, -limit, limit, "deg/s")
         ar = _within("azimuth_rate_deg_s", azimuth_rate_deg_s, -limit, limit, "deg/s")
         self._refuse_in("jog", Mode.ESTOP, Mode.FAULT, Mode.TRAJECTORY, Mode.RECOVER)
+        now, last = self._clock(), self._jog_forwarded
+        if (self._loop.mode == Mode.JOG and last is not None and last[:2] == (pr, ar)
+                and now - last[2] < JOG_COALESCE_S):  # fmt: skip
+            return Mode.JOG
         if self._loop.mode != Mode.JOG:
             self._log("jog", source, pitch_rate_deg_s=pr, azimuth_rate_deg_s=ar)
         mode = await self._send(self._loop.jog(pr, ar))
+        self._jog_forwarded = (pr, ar, now)
         self._snapshots.invalidate()
         return mode
 

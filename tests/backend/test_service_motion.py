@@ -3,12 +3,19 @@ dead-man, stop, estop and reset, and the 409/422 answers (backend/services/comma
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import time
 
 from websockets.sync.client import connect
 
+from backend.app import build_console
+from backend.services.commands import JOG_COALESCE_S, CommandService
+from backend.services.controller import ControllerService
+from backend.services.limits import motion_limits
+from backend.settings import load_settings
+from pedestal_core.modes import Mode
 from tests.backend.conftest import RunningConsole, wait_for
 
 START_PITCH_DEG = 45.0  # settings.sim_start_pitch_deg
@@ -225,3 +232,43 @@ def test_health_gives_the_tick_that_sent_the_last_estop_to_the_board(console):
         assert before < last["applied_at_s"] < after
         assert http.post("/reset").status_code == 202
 
+
+
+def test_identical_jogs_within_the_coalescing_window_stay_in_the_service_others_go_through():
+    """In-process: the command service around a real motion process, on a clock the test sets."""
+
+    async def main() -> list[int]:
+        settings = load_settings({"rate_hz": 200}, env={})
+        console = build_console(settings)
+        loop = console.control_loop
+        now = [100.0]
+        commands = CommandService(
+            loop, controller=ControllerService(geometry=console.geometry, rate_hz=200),
+            goto_rate_deg_s=settings.goto_rate_deg_s,
+            limits=motion_limits(settings, console.geometry), clock=lambda: now[0],
+        )  # fmt: skip
+        await loop.start()
+        try:
+            sent = [loop.commands_sent]
+            assert await commands.jog(1.0, 0.0, source="rest") == Mode.JOG  # starts: sent
+            sent.append(loop.commands_sent)
+            for _ in range(20):  # refreshes 2 ms apart, inside the window: kept here
+                now[0] += 0.002
+                assert await commands.jog(1.0, 0.0, source="rest") == Mode.JOG
+            sent.append(loop.commands_sent)
+            now[0] += 0.002
+            await commands.jog(1.5, 0.0, source="rest")  # other rates: sent at once
+            sent.append(loop.commands_sent)
+            now[0] += JOG_COALESCE_S + 0.001  # past the window: the refresh is sent
+            await commands.jog(1.5, 0.0, source="rest")
+            sent.append(loop.commands_sent)
+            await commands.stop(source="rest")
+            now[0] += 0.001  # not in jog any more: a jog with the old rates starts one again
+            assert await commands.jog(1.5, 0.0, source="rest") == Mode.JOG
+            sent.append(loop.commands_sent)
+            return sent
+        finally:
+            await loop.close()
+
+    sent = asyncio.run(main())
+    assert [b - a for a, b in zip(sent, sent[1:], strict=False)] == [1, 0, 1, 1, 2]

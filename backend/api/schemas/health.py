@@ -18,7 +18,8 @@ class HealthPublic(BaseModel):
         "level it got), restarts, dropped_ticks (tick samples the service was too slow to "
         "read), last_exit (how the last one ended), last_estop (written_tick, applied_tick: "
         "the tick that sent it to the board, applied_at_s: that tick's start on "
-        "CLOCK_MONOTONIC), null before the first estop",
+        "CLOCK_MONOTONIC), null before the first estop; commands_sent (commands the service "
+        "sent it)",
     )
     recording: dict[str, Any] | None = Field(
         None,
