@@ -255,11 +255,14 @@ class ControlLoop:
     def _measured(self) -> tuple[float, float]:
         return self.machine.measured
 
-    async def start(self) -> None:
-        """Compile-warm the controller, open the board, read the pose, start the task."""
+    async def start(self, *, before_first_tick: Callable[[], None] | None = None) -> None:
+        """Compile-warm the controller, open the board, read the pose, call
+        ``before_first_tick`` (the motion process freezes its heap there), start the task."""
         warm_up(self._controller)
         await self.board.open()
         fb = await self.board.exchange(DISABLED)
+        if before_first_tick is not None:
+            before_first_tick()
         self._t0 = time.perf_counter()
         self._last_start = self._t0
         self._update_measured(fb)

@@ -293,11 +293,7 @@ class MotionProcess:
     # ---- run ---------------------------------------------------------------------------
 
     async def run(self) -> None:
-        # everything built so far lives as long as the process: out of the cyclic collector's
-        # sight, so that a collection during a tick walks only what was allocated since
-        gc.collect()
-        gc.freeze()
-        await self.loop.start()
+        await self.loop.start(before_first_tick=_freeze_heap)
         aio = asyncio.get_running_loop()
         aio.add_reader(self.channel.fileno(), self._on_readable)
         self._send_reliably(Hello(
@@ -315,6 +311,17 @@ class MotionProcess:
             await self.loop.close()
             log.info("motion process %d stopped (motors off)", os.getpid(),
                      extra=event("motion_exit", pid=os.getpid(), orphaned=self._orphaned))
+
+
+def _freeze_heap() -> None:
+    """Everything built so far (the imports, the loaded numba kernels, the board, the
+    controller) lives as long as the process: out of the cyclic collector's sight, so that a
+    full collection between ticks walks only what was allocated since. Frozen after the
+    kernels are loaded: loading them allocates many objects, and a full collection over those
+    took tens of milliseconds, a few times a minute (idle: 4-6 overruns, 25-35 ms periods in
+    10 s)."""
+    gc.collect()
+    gc.freeze()
 
 
 def _read_config(channel: Channel) -> MotionConfig:
