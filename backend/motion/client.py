@@ -271,7 +271,11 @@ class MotionClient:
                 raise MotionUnavailable(f"{name} refused: the motion process is not reading "
                                         "its commands")  # fmt: skip
             try:
-                reply = await asyncio.wait_for(asyncio.shield(future), REPLY_TIMEOUT_S)
+                # asyncio.timeout, not wait_for: on Python 3.11 wait_for returns the result
+                # and swallows a cancellation that comes as the reply arrives, so a caller
+                # that cancelled this call (rotctld's smoothing task) would run on
+                async with asyncio.timeout(REPLY_TIMEOUT_S):
+                    reply = await asyncio.shield(future)
             except TimeoutError:
                 # a starved service may wake to its timer before reading: read first
                 self._on_readable()
@@ -402,7 +406,8 @@ class MotionClient:
         self._pidfd = os.pidfd_open(proc.pid)
         aio.add_reader(self._pidfd, self._on_exit)
         try:
-            hello = await asyncio.wait_for(asyncio.shield(self._hello), START_TIMEOUT_S)
+            async with asyncio.timeout(START_TIMEOUT_S):  # see _call
+                hello = await asyncio.shield(self._hello)
         except TimeoutError:
             proc.kill()
             raise MotionUnavailable("the motion process did not start in "
@@ -548,6 +553,10 @@ class MotionClient:
                 pitch_ref_deg=nan, azimuth_ref_deg=nan, pitch_rate_ref_deg_s=nan,
                 azimuth_rate_ref_deg_s=nan, pitch_error_deg=nan, azimuth_error_deg=nan,
                 speed1_ref_deg_s=0.0, speed2_ref_deg_s=0.0, faults=(reason,),
+                # the dead process's last readings are not the board's now (until a new
+                # process reads the board, they are unknown)
+                speed1_deg_s=nan, speed2_deg_s=nan, voltage1_v=nan, voltage2_v=nan,
+                current1_a=nan, current2_a=nan,
                 trajectory_id=None, trajectory_elapsed_s=nan)  # fmt: skip
             self.latest = last
             self._notify(last)

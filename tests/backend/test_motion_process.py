@@ -102,6 +102,42 @@ def test_the_estop_beats_a_queue_of_commands_on_the_channel():
     assert 0 < estop_tick - written_at <= 2
 
 
+def test_a_command_cancelled_as_its_reply_arrives_is_cancelled():
+    """A caller that cancels a command (rotctld's smoothing task, when the next P comes) gets
+    the cancellation even when the reply lands in the same turn of the event loop. On Python
+    3.11 ``asyncio.wait_for`` swallowed it there and returned the reply: the cancelled task ran
+    on, and the P that cancelled it waited for it without end (no reply to the client)."""
+    console = build_console(load_settings({"rate_hz": 100}, env={}))
+    control = console.control_loop
+
+    async def main() -> list[str]:
+        await control.start()
+        outcomes = []
+        try:
+            for _ in range(5):
+                task = asyncio.ensure_future(control.jog(1.0, 0.0))
+                while not control._replies:  # the command is on the channel, its reply owed
+                    await asyncio.sleep(0)
+                (reply,) = control._replies.values()
+                reply.add_done_callback(lambda _reply, task=task: task.cancel())
+                try:
+                    await task
+                    outcomes.append("returned")
+                except asyncio.CancelledError:
+                    outcomes.append("cancelled")
+            await control.stop()
+        finally:
+            await control.close()
+        return outcomes
+
+    loop = new_event_loop()
+    try:
+        outcomes = loop.run_until_complete(main())
+    finally:
+        loop.close()
+    assert outcomes == ["cancelled"] * 5
+
+
 @contextmanager
 def _service(*flags: str, env: dict[str, str] | None = None) -> Iterator[tuple[
         subprocess.Popen[str], str, queue.Queue[dict[str, Any]]]]:  # fmt: skip
