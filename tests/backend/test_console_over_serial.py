@@ -267,9 +267,14 @@ def test_a_killed_motion_process_leaves_the_boards_watchdog_to_stop_the_motors(t
             health = wait_for(lambda: (h := http.get("/health").json())["motion"]["restarts"]
                               == 1 and h["control_loop_running"] and h)  # fmt: skip
             assert health["motion"]["pid"] != motion_pid
-            state = wait_for(lambda: (s := _state(http))["link"]["connected"] and s)
-            assert state["mode"] == "idle"
-            assert state["motors"]["voltage1_v"] == 0.0
+            wait_for(lambda: _state(http)["link"]["connected"])
+            # the first reads may come before the new process's first tick: the dead one's
+            # last readings are unknown then (shown 0), never its last volts
+            for _ in range(10):
+                state = _state(http)
+                assert state["mode"] == "idle"
+                assert state["motors"]["voltage1_v"] == 0.0
+                assert state["motors"]["voltage2_v"] == 0.0
     finally:
         if console.poll() is None:
             console.kill()
