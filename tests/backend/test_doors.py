@@ -37,11 +37,15 @@ from backend.doors import (
 )
 from backend.services.controller import MAX_LUT_SIZE
 from backend.timer_selector import PreciseEpollSelector
+from pedestal_core.orbits import Observer, Satellite, parse_tle
 from tests.backend.conftest import RunningConsole, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 TLE = (REPO / "tests" / "data" / "iss.tle").read_text()
 LONDON = {"latitude_deg": 51.5, "longitude_deg": -0.13, "height_m": 20.0}
+FROM_UNIX_S = Satellite(parse_tle(TLE), Observer(0.0, 0.0)).epoch_unix_s + 3600.0
+"""Predictions start an hour after the element set's epoch, whatever today's date (from the
+service's clock they would be refused once the set is past its age limit)."""
 ESTOP_WITHIN_TICKS = 2
 
 
@@ -342,11 +346,13 @@ def test_a_240_h_prediction_runs_off_the_event_loop_and_beyond_it_is_a_422(door)
     c, ticks = door
     with httpx.Client(base_url=c.api, timeout=120) as http:
         too_far = http.post("/track", json={"tle": TLE, "observer": LONDON, "hours": 241,
-                                            "start": False})  # fmt: skip
+                                            "start": False,
+                                            "from_unix_s": FROM_UNIX_S})  # fmt: skip
         assert too_far.status_code == 422 and too_far.json()["detail"][0]["loc"][-1] == "hours"
         replies: list[httpx.Response] = []
         predictor = threading.Thread(target=lambda: replies.append(http.post(
-            "/track", json={"tle": TLE, "observer": LONDON, "hours": 240, "start": False})))
+            "/track", json={"tle": TLE, "observer": LONDON, "hours": 240, "start": False,
+                            "from_unix_s": FROM_UNIX_S})))
         predictor.start()
         lag = ticks.estop_lag()
         predictor.join(120)
