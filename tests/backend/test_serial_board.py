@@ -192,7 +192,9 @@ def test_a_silent_board_is_a_lost_link_within_the_link_timeout() -> None:
             await _cycles(board, BoardCommand(True, 5.0, 5.0), 20)
             return await _until_link_error(board, BoardCommand(True, 5.0, 5.0), 400)
 
-    with LoopbackEmulator(faults=FaultConfig(silent_after_s=1.5)) as emu:
+    # the board's watchdog at 5 s, not 200 ms: it is not what this test is about, and on a
+    # loaded machine two cycles can be 200 ms apart (it tripped first in a full run at load 9)
+    with LoopbackEmulator(faults=FaultConfig(silent_after_s=1.5), watchdog_ms=5000) as emu:
         message = asyncio.run(main(emu))
         log = emu.stop()
     assert "no reply from the board for 250 ms" in message
