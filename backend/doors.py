@@ -6,7 +6,8 @@ client sends can crash the service or hold its event loop (and so the control lo
   opened last, or is refused when none is idle; a connection with no request in
   progress that sends nothing for :data:`HTTP_IDLE_TIMEOUT_S` is closed (also one that
   stalls in its headers or body); a request head larger than :data:`MAX_HEAD_BYTES` is
-  refused with 431 (:func:`bounded_http_protocol`).
+  refused with 431 (:func:`bounded_http_protocol`); a socket is read at most
+  :data:`READ_CHUNK_BYTES` at a time, so one callback parses a bounded number of frames.
 * Request bodies: :class:`BodyLimit` answers 413 naming the limit when ``Content-Length``
   says too much (before reading anything), or as soon as a streamed (chunked) body passes
   the route's limit, and closes the connection.
@@ -39,6 +40,12 @@ BODY_LIMITS: dict[str, int] = {"/api/v1/trajectories": 9 * 1024 * 1024}
 """Route prefixes with their own body limit (trajectory files: 8 MB plus the form's own)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024
 """A WebSocket message larger than this closes the connection (the commands are ~100 B)."""
+READ_CHUNK_BYTES = 16 * 1024
+"""The most an HTTP or WebSocket connection's socket is read at once (asyncio reads 256 kB).
+The WebSocket protocol parses every frame of a read in one callback: 256 kB of jog frames
+(3,700 of them) held the event loop 20-30 ms, and five flooding clients in one turn up to
+43 ms, so an estop request on another connection waited that long; 16 kB is about 230
+frames. Set on the transport (asyncio's ``max_size``, read per ``_read_ready``)."""
 MAX_ROTCTLD_CLIENTS = 16
 ROTCTLD_IDLE_TIMEOUT_S = 600.0
 """Gpredict and the SatNOGS client poll every second or so; a client silent 10 min goes."""
@@ -84,6 +91,8 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
         self._head_bytes = 0
         self._in_head = True
         full = len(self.connections) >= self.max_connections
+        if hasattr(transport, "max_size"):  # asyncio's selector socket transport
+            transport.max_size = READ_CHUNK_BYTES
         super().connection_made(transport)
         if full and not self._evict_idlest():
             self.stats.refused += 1
@@ -110,12 +119,14 @@ class _BoundedHttpProtocol(HttpToolsProtocol):
         super().data_received(data)
 
     def on_message_begin(self) -> None:
+        # not reset here: the parser begins a message inside data_received, after the chunk
+        # that begins it was counted (with reads of READ_CHUNK_BYTES a 66 kB head went through)
         self._in_head = True
-        self._head_bytes = 0
         super().on_message_begin()
 
     def on_headers_complete(self) -> None:
         self._in_head = False
+        self._head_bytes = 0
         super().on_headers_complete()
 
     def _refuse_head(self) -> None:
