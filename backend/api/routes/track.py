@@ -18,10 +18,11 @@
 from __future__ import annotations
 
 import asyncio
+import json
 from typing import Any
 
 from fastapi import APIRouter, status
-from fastapi.responses import JSONResponse
+from fastapi.responses import Response
 
 from backend.api.deps import CommandsDep, SkyDep
 from backend.api.responses import responses
@@ -64,8 +65,6 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     out: dict[str, Any] = {
         "satellite": satellite.tle.name,
         "element_set": age.public(),
-        # 240 h are ~60 passes with their paths: built in the worker thread too
-        "passes": await asyncio.to_thread(_passes_public, passes, satellite),
         "pass_index": body.pass_index,
         "now_unix_s": tracking.now_unix_s(),
         "envelope_cost": await tracking.envelope_cost(
@@ -75,15 +74,30 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
         out["job"] = job.public(tracking.now_unix_s())
-    # plain JSON (json.dumps in C) rather than FastAPI's encoder, which walks every number
-    # in Python on the event loop (~0.25 s for 240 h of passes)
-    return JSONResponse(out, status_code=status.HTTP_202_ACCEPTED)  # type: ignore[return-value]
+    # 240 h are ~60 passes with their paths (240 kB of JSON): built and encoded in a worker
+    # thread, as plain JSON rather than FastAPI's encoder (which walks every number in Python
+    # on the event loop: ~0.25 s), and one pass at a time (see _json_with_passes)
+    content = await asyncio.to_thread(_json_with_passes, out, passes, satellite)
+    return Response(content, status_code=status.HTTP_202_ACCEPTED,  # type: ignore[return-value]
+                    media_type="application/json")
 
 
-def _passes_public(passes: list[Pass], satellite: Satellite) -> list[dict[str, Any]]:
-    return [pass_public(p, satellite)
-            | {"element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0}
-            for p in passes]  # fmt: skip
+def _json_dumps(value: Any) -> str:
+    """JSON as Starlette's JSONResponse writes it (NaN refused, compact)."""
+    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+def _json_with_passes(out: dict[str, Any], passes: list[Pass], satellite: Satellite) -> bytes:
+    """``out`` (not empty) with ``passes`` as its last member, each pass public with its
+    element-set age, as UTF-8 JSON. Each pass is encoded alone: json's C encoder holds the GIL
+    for the whole of one call (10 ms for 240 h of passes at once), so the event loop's thread
+    would wait that long; between two passes it gets the GIL back within the switch
+    interval."""
+    encoded = [_json_dumps(pass_public(p, satellite) | {
+        "element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0})
+        for p in passes]  # fmt: skip
+    head = _json_dumps(out)
+    return (head[:-1] + ',"passes":[' + ",".join(encoded) + "]}").encode()
 
 
 @router.get("/track")
