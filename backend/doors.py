@@ -49,8 +49,11 @@ frames. Set on the transport (asyncio's ``max_size``, read per ``_read_ready``).
 MAX_ROTCTLD_CLIENTS = 16
 ROTCTLD_IDLE_TIMEOUT_S = 600.0
 """Gpredict and the SatNOGS client poll every second or so; a client silent 10 min goes."""
-ROTCTLD_LINES_PER_TURN = 16
-"""Pipelined rotctld lines answered before the client's task yields to the event loop."""
+ROTCTLD_LINES_PER_TURN = 4
+"""Pipelined rotctld lines answered before the client's task yields to the event loop. 16
+made an estop's REST round trip under a 200,000-line pipeline 7.4-8.2 ms at the median (1.3-1.5
+periods to the tick that applies it), 4 makes it 3.8-3.9 ms (0.9-1.0 periods; bench_doors,
+two runs of each, 2026-12-23); Gpredict and the SatNOGS client send one or two lines a poll."""
 
 
 @dataclass
