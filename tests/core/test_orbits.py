@@ -13,6 +13,7 @@ from sgp4.api import Satrec, jday
 from sgp4.propagation import gstime
 
 from pedestal_core.orbits import (
+    PROPAGATION_CHUNK,
     Observer,
     OrbitError,
     Satellite,
@@ -183,3 +184,17 @@ def test_every_pass_agrees_with_skyfield_within_0_1_s_and_0_02_deg(case) -> None
         for name in ("aos_azimuth_deg", "los_azimuth_deg"):  # on the horizon: azimuth is all
             assert abs((getattr(p, name) - ref[name] + 180.0) % 360.0 - 180.0) <= 0.02, name
     assert any(r["max_elevation_deg"] > 89.5 for c in SKYFIELD["cases"] for r in c["passes"])
+
+
+@pytest.mark.parametrize("n", [1, PROPAGATION_CHUNK - 1, PROPAGATION_CHUNK,
+                               PROPAGATION_CHUNK + 1, 3 * PROPAGATION_CHUNK + 7])
+def test_positions_propagated_in_chunks_are_sgp4s_own(iss, n):
+    """teme_km calls sgp4 PROPAGATION_CHUNK times at a time (so a prediction in a thread
+    hands the GIL back); the positions are bit for bit those of one call over all times."""
+    tle = parse_tle((DATA / "iss.tle").read_text())
+    t = iss.epoch_unix_s + 37.0 * np.arange(n)
+    days = t / 86400.0
+    jd = np.floor(days) + 2440587.5
+    err, r, _v = Satrec.twoline2rv(tle.line1, tle.line2).sgp4_array(jd, days - np.floor(days))
+    assert not err.any()
+    assert np.array_equal(iss.teme_km(t), r)
