@@ -2,13 +2,14 @@
 the same service idle in the same run (the baseline): loop period p50/p99/max and error p99,
 overruns, and the estop's latency.
 
-The service runs as its own process (``pedestal serve``, simulated board, rotctld on, no
-viser); the attacks come from this process and from attacker processes
-(tests/backend/attackers.py). Each scenario is a window of ``BENCH_DOORS_S`` seconds
-(default 10) in which the loop statistics are restarted, the attack runs, and
-``ESTOP_PROBES`` times a goto is started and then stopped by ``POST /estop`` on a fresh
-connection. The estop's latency, in control periods, runs from the moment this process asks
-for the connection to the start of the tick that sends the estop to the board (the motion
+The service runs as its own process (``pedestal serve``, simulated board, rotctld on, no viser);
+every attack that costs CPU runs in a process of its own (tests/backend/attackers.py, or a
+spawned worker, at nice 19: :data:`ATTACKER_NICE`), so that the estop probe in this process
+shares no GIL with it (this process only holds the 1,100 idle connections). Each scenario is a
+window of ``BENCH_DOORS_S`` seconds (default 10) in which the loop statistics are restarted, the
+attack runs, and ``ESTOP_PROBES`` times a goto is started and then stopped by ``POST /estop`` on
+a fresh connection. The estop's latency, in control periods, runs from the moment this process
+asks for the connection to the start of the tick that sends the estop to the board (the motion
 process notes that tick's ``time.perf_counter()``, CLOCK_MONOTONIC, which ``/health`` gives as
 ``motion.last_estop.applied_at_s``); the REST round trip is given beside it.
 ``BENCH_SERVICE_PREFIX="chrt -f 20"`` runs the service at a real-time priority, as for
@@ -20,12 +21,12 @@ into memory).
 from __future__ import annotations
 
 import asyncio
+import multiprocessing
 import os
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager, contextmanager, nullcontext
@@ -38,11 +39,15 @@ import numpy as np
 from benchmarks.bench_service import REST_RATE_HZ, WS_CLIENTS, _rest_client, _ws_client
 from benchmarks.console_process import console_process
 from benchmarks.timing import row
+from pedestal_core.orbits import Observer, Satellite, parse_tle
 
 WINDOW_S = float(os.environ.get("BENCH_DOORS_S", "10"))
 ESTOP_PROBES = 8
 REPO = Path(__file__).resolve().parents[1]
 TLE = (REPO / "tests" / "data" / "iss.tle").read_text()
+PREDICT_FROM_UNIX_S = Satellite(parse_tle(TLE), Observer(0.0, 0.0)).epoch_unix_s + 3600.0
+"""The predictions start an hour after the element set's epoch: from the service's clock they
+would be refused (422, within a millisecond) once the set is past its age limit."""
 
 
 def _host_port(api: str) -> tuple[str, int]:
@@ -82,10 +87,23 @@ def _estop_probe(api: str, http: httpx.Client, k: int) -> tuple[float, float]:
 # ---- the attacks: context managers that run while the window is measured --------------
 
 
+ATTACKER_NICE = 19
+"""The nice level of the attacking processes. A hostile client on the network spends its own
+machine's CPU; here it shares the service's two cores, and at the probe's priority it would
+also delay the probe's own connect and send (the probe would time the machine's CPU, not the
+service). The scenario "two busy processes beside it" keeps its busy processes at nice 0:
+that one measures a loaded machine."""
+
+
+def _lower_priority(pid: int) -> None:
+    os.setpriority(os.PRIO_PROCESS, pid, ATTACKER_NICE)
+
+
 @contextmanager
 def _attacker(*args: str):
     proc = subprocess.Popen([sys.executable, "-m", "tests.backend.attackers", *args], cwd=REPO,
                             stdout=subprocess.DEVNULL)  # fmt: skip
+    _lower_priority(proc.pid)
     try:
         yield
     finally:
@@ -104,25 +122,45 @@ def _idle_connections(api: str, rotctld_port: int):
             s.close()
 
 
+def _repeat_until(stop: Any, target: Callable[[str], None], api: str) -> None:
+    """The connections the attacks provoke the service to cut are expected; a refusal
+    (``raise_for_status``) is not: it ends the worker with an error."""
+    while not stop.is_set():
+        try:
+            target(api)
+        except (OSError, httpx.TransportError):
+            pass
+
+
 @contextmanager
-def _repeat(fn: Callable[[], Any]):
-    """``fn`` over and over in a thread for the whole window."""
-    stop = threading.Event()
-
-    def loop() -> None:
-        while not stop.is_set():
-            try:
-                fn()
-            except (OSError, httpx.HTTPError):
-                pass
-
-    thread = threading.Thread(target=loop, daemon=True)
-    thread.start()
+def _in_process(worker: Callable[..., None], *args: Any, settle_s: float = 0.0):
+    """``worker(stop, *args)`` for the whole window, in a process of its own (``stop``: a
+    multiprocessing Event). In a thread of this process an attack would share the estop
+    probe's GIL (5 ms switch interval) and delay the probe's connect or its send, so the
+    probe would time this process, not the service. It runs at :data:`ATTACKER_NICE`."""
+    ctx = multiprocessing.get_context("spawn")
+    stop = ctx.Event()
+    proc = ctx.Process(target=worker, args=(stop, *args), daemon=True)
+    proc.start()
+    assert proc.pid is not None
+    _lower_priority(proc.pid)
+    time.sleep(settle_s)
     try:
         yield
     finally:
         stop.set()
-        thread.join(30)
+        proc.join(30)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+        elif proc.exitcode != 0:  # the window did not measure the attack it names
+            raise RuntimeError(f"the attack's worker {worker.__name__} failed "
+                               f"(exit code {proc.exitcode}; its traceback is above)")
+
+
+def _repeat(target: Callable[[str], None], api: str) -> AbstractContextManager[None]:
+    """``target(api)`` over and over, in a process of its own, for the whole window."""
+    return _in_process(_repeat_until, target, api)
 
 
 def _post_2mb(api: str) -> None:
@@ -145,16 +183,18 @@ def _post_1gb(api: str) -> None:
             pass  # cut by the server's 413
 
 
-def _lut_build(http: httpx.Client) -> None:
-    body = {**http.get("/controller").json(), "inference": "lut", "lut_size": 601}
-    http.put("/controller", json=body, timeout=60)
-    http.put("/controller", json={"preset": "table-iii"}, timeout=60)
+def _lut_build(api: str) -> None:
+    with httpx.Client(base_url=api, timeout=60) as http:
+        body = {**http.get("/controller").json(), "inference": "lut", "lut_size": 601}
+        http.put("/controller", json=body)
+        http.put("/controller", json={"preset": "table-iii"})
 
 
-def _prediction(http: httpx.Client) -> None:
-    http.post("/track", json={"tle": TLE, "hours": 240, "start": False,
-                              "observer": {"latitude_deg": 51.5, "longitude_deg": 0.0}},
-              timeout=60)  # fmt: skip
+def _prediction(api: str) -> None:
+    reply = httpx.post(f"{api}/track", json={
+        "tle": TLE, "hours": 240, "start": False, "from_unix_s": PREDICT_FROM_UNIX_S,
+        "observer": {"latitude_deg": 51.5, "longitude_deg": 0.0}}, timeout=60)  # fmt: skip
+    reply.raise_for_status()  # a refusal would measure nothing
 
 
 @contextmanager
@@ -173,24 +213,23 @@ def _scenarios(api: str, rotctld_port: int, http: httpx.Client
     ws = api.replace("http", "ws", 1) + "/ws"
     return [
         ("idle (baseline)", nullcontext),
-        (f"{WS_CLIENTS} WS + {REST_RATE_HZ} req/s", lambda: _load(api)),
+        (f"{WS_CLIENTS} WS + {REST_RATE_HZ} req/s",
+         lambda: _in_process(_load_until, api, settle_s=2.0)),
         ("rotctld pipeline, 200,000 lines x many",
          lambda: _attacker("rotctld-pipeline", "127.0.0.1", str(rotctld_port), "2000000")),
         ("WebSocket jog flood, 5 clients", lambda: _attacker("ws-flood", ws, "5", "10000000")),
-        ("2 MB bodies, back to back", lambda: _repeat(lambda: _post_2mb(api))),
-        ("1 GB streamed bodies, back to back", lambda: _repeat(lambda: _post_1gb(api))),
-        ("lookup-table builds (601), back to back", lambda: _repeat(lambda: _lut_build(http))),
-        ("240 h predictions, back to back", lambda: _repeat(lambda: _prediction(http))),
+        ("2 MB bodies, back to back", lambda: _repeat(_post_2mb, api)),
+        ("1 GB streamed bodies, back to back", lambda: _repeat(_post_1gb, api)),
+        ("lookup-table builds (601), back to back", lambda: _repeat(_lut_build, api)),
+        ("240 h predictions, back to back", lambda: _repeat(_prediction, api)),
         ("two busy processes beside it", _busy_processes),
         # last: a service on select() died here (select()'s 1024 descriptors)
         ("1,100 idle connections per door", lambda: _idle_connections(api, rotctld_port)),
     ]
 
 
-@contextmanager
-def _load(api: str):
+def _load_until(stop_flag: Any, api: str) -> None:
     """bench_service's load: 20 WebSocket clients at 50 Hz and 100 REST requests/s."""
-    stop_flag = threading.Event()
 
     async def main() -> None:
         stop = asyncio.Event()
@@ -205,14 +244,7 @@ def _load(api: str):
             stop.set()
             await asyncio.gather(*tasks, return_exceptions=True)
 
-    thread = threading.Thread(target=lambda: asyncio.run(main()), daemon=True)
-    thread.start()
-    time.sleep(1.0)
-    try:
-        yield
-    finally:
-        stop_flag.set()
-        thread.join(30)
+    asyncio.run(main())
 
 
 def _window(api: str, http: httpx.Client, attack) -> dict[str, Any]:
@@ -269,8 +301,9 @@ def _run_service(kind: str, prefix: list[str], flags: list[str], env: dict[str, 
             httpx.Client(base_url=api, timeout=30.0) as http:  # fmt: skip
         rotctld_port = http.get("/rotctld").json()["port"]
         motion = http.get("/health").json().get("motion", {})
+        service = " ".join(prefix) or "as pedestal serve sets it (it asks for nice -10)"
         print(f"   == board {kind}: window {WINDOW_S:g} s per scenario, {ESTOP_PROBES} estops "
-              f"in each; service {' '.join(prefix) or 'at normal priority'}, motion process "
+              f"in each; service {service}, motion process "
               f"{motion.get('scheduling', 'none (in the service)')}; targets: alive, estop "
               "p99 <= 2 periods, period error p99 < 0.5 ms, no fault (a board watchdog trip "
               "is one)", flush=True)
