@@ -16,7 +16,8 @@ At the start of every tick, before the board exchange:
 - if the service's heartbeat is older than ``service_timeout_s`` (the service hangs) or the
   channel is closed (the service died, e.g. ``kill -9``), the loop stops the motion: a
   decelerating stop within the acceleration limit (at most
-  ``max_rate / accel`` seconds), then a fault that switches the motors off. An orphaned motion
+  ``max_rate / accel`` seconds), a wait of at most :data:`SETTLE_S` for the sliders' measured
+  speeds to follow, then a fault that switches the motors off. An orphaned motion
   process then closes the board (motors off) and exits. The bound from the service's last
   sign of life to motors off follows from :func:`deceleration_bound_s`.
 """
@@ -26,6 +27,7 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
+import math
 import os
 import select
 import signal
@@ -66,12 +68,24 @@ COMMAND_NAMES = frozenset({
 })  # fmt: skip
 
 
+REST_SPEED_DEG_S = 0.5
+"""A slider whose measured speed is below this counts as stopped: just above one encoder count
+per speed window of the simulated and emulated boards (0.41 deg/s), whose reading at rest
+dithers between 0 and that."""
+SETTLE_S = 0.25
+"""How long a controlled stop waits, once the reference is at rest, for the sliders' measured
+speeds to fall below :data:`REST_SPEED_DEG_S` before the motors are switched off anyway (the
+speed loop's lag; on a loaded machine a slider was still at 0.83 deg/s when the reference
+came to rest)."""
+
+
 def deceleration_bound_s(config: MotionConfig) -> float:
-    """Longest controlled stop: from the fastest attitude rate at the acceleration limit, plus
-    two periods. From the service's last sign of life to motors off it is this (service
-    gone), or ``service_timeout_s`` plus this (service silent)."""
+    """Longest controlled stop: from the fastest attitude rate at the acceleration limit, then
+    :data:`SETTLE_S` for the sliders to follow, plus two periods. From the service's last sign
+    of life to motors off it is this (service gone), or ``service_timeout_s`` plus this
+    (service silent)."""
     s = config.settings
-    return config.max_rate_deg_s / s.accel_deg_s2 + 2.0 / s.rate_hz
+    return config.max_rate_deg_s / s.accel_deg_s2 + SETTLE_S + 2.0 / s.rate_hz
 
 
 LOG_ATTRIBUTES = ("name", "levelno", "levelname", "pathname", "lineno", "funcName",
@@ -131,6 +145,8 @@ class MotionProcess:
         self._dropped = 0
         self._stopping: str | None = None
         self._stopping_since_s = 0.0
+        self._slider_speeds_deg_s = (math.nan, math.nan)
+        """The sliders' measured speeds in the newest tick sample."""
         self._orphaned = False
         self._silent = False
         self._beat = shared.get(SharedBlock.HEARTBEAT)
@@ -217,7 +233,9 @@ class MotionProcess:
             loop.stop()
         if loop.mode == Mode.HOLD:
             bound_s = deceleration_bound_s(self.config)
-            at_rest = machine.pitch.vel == 0.0 and machine.azimuth.vel == 0.0
+            # the reference at rest, and the sliders too (NaN, no feedback yet: not at rest)
+            at_rest = (machine.pitch.vel == 0.0 and machine.azimuth.vel == 0.0
+                       and all(abs(v) < REST_SPEED_DEG_S for v in self._slider_speeds_deg_s))
             if not at_rest and loop.now_s() - self._stopping_since_s < bound_s:
                 return
             loop.fault(f"{reason}: motion stopped and motors switched off")
@@ -231,6 +249,7 @@ class MotionProcess:
             self._done.set()
 
     def _on_tick(self, sample: TickSample) -> None:
+        self._slider_speeds_deg_s = (sample.speed1_deg_s, sample.speed2_deg_s)
         if self._orphaned:
             return
         if not self._flush():
