@@ -39,6 +39,23 @@ def _state(console) -> dict:
         return http.get("/state").json()
 
 
+def _still_state(console) -> dict:
+    """The state once the pose holds still (two reads 0.2 s apart within 0.002 deg): after a
+    goto the mode is hold while the speed loop still settles (on a loaded machine pitch moved
+    0.013 deg between a read and the sync that followed it)."""
+    last = [_state(console)]
+
+    def still() -> dict | None:
+        time.sleep(0.2)
+        now, before = _state(console), last[0]
+        last[0] = now
+        moved = max(abs(now["pitch_deg"] - before["pitch_deg"]),
+                    abs(now["azimuth_deg"] - before["azimuth_deg"]))
+        return now if moved < 0.002 else None
+
+    return wait_for(still)
+
+
 class RawClient:
     """A line-at-a-time TCP client like Gpredict's: one send, one recv per command."""
 
@@ -240,7 +257,7 @@ def test_sync_offset_is_applied_to_what_rotctld_reports_and_accepts(pedestal) ->
     console, port = pedestal
     client = RawClient(port)
     try:
-        here = _state(console)
+        here = _still_state(console)
         pitch, azimuth = here["pitch_deg"], here["azimuth_deg"]  # at rest (hold or idle)
         with console.client() as http:
             # the beam is really on a beacon 0.5 deg higher and 1 deg further clockwise
