@@ -51,8 +51,7 @@ def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, Fra
     page.set_default_timeout(VIEW_MS)
     page.goto(console.base_url + "/")
     expect(page.locator("#conn-text")).to_have_text("connected")
-    frame = page.locator("#view3d-frame")
-    frame.scroll_into_view_if_needed()  # chromium pauses frames that are off screen
+    look_at_view(page)
     view = page.frame_locator("#view3d-frame")
     # the viser client inside built its panel from the service's messages
     expect(view.get_by_role("button", name="ESTOP")).to_be_visible(timeout=VIEW_MS)
@@ -63,8 +62,15 @@ def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, Fra
 def look_at_view(page: Page) -> None:
     """Bring the view back on screen, as an operator who reads it would: the form's buttons
     scroll it away, and chromium throttles the rendering of a frame off screen, so on a slow
-    machine its panel can lag the dashboard by seconds."""
-    page.locator("#view3d-frame").scroll_into_view_if_needed()
+    machine its panel can lag the dashboard by seconds. By script, retried until the frame is
+    there: while the page loads, the dashboard can replace the frame element, and a locator's
+    scroll then found it detached (failed under load)."""
+    page.wait_for_function("""() => {
+        const frame = document.getElementById("view3d-frame");
+        if (!frame || !frame.isConnected) return false;
+        frame.scrollIntoView({block: "nearest"});
+        return true;
+    }""")
 
 
 def mode(console: RunningConsole) -> str:
