@@ -27,7 +27,6 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
-import math
 import os
 import select
 import signal
@@ -145,8 +144,6 @@ class MotionProcess:
         self._dropped = 0
         self._stopping: str | None = None
         self._stopping_since_s = 0.0
-        self._slider_speeds_deg_s = (math.nan, math.nan)
-        """The sliders' measured speeds in the newest tick sample."""
         self._orphaned = False
         self._silent = False
         self._beat = shared.get(SharedBlock.HEARTBEAT)
@@ -233,9 +230,12 @@ class MotionProcess:
             loop.stop()
         if loop.mode == Mode.HOLD:
             bound_s = deceleration_bound_s(self.config)
-            # the reference at rest, and the sliders too (NaN, no feedback yet: not at rest)
+            # the reference at rest, and the sliders too by the newest sample (none yet, or
+            # NaN speeds: not at rest)
+            fb = loop.latest
             at_rest = (machine.pitch.vel == 0.0 and machine.azimuth.vel == 0.0
-                       and all(abs(v) < REST_SPEED_DEG_S for v in self._slider_speeds_deg_s))
+                       and fb is not None and abs(fb.speed1_deg_s) < REST_SPEED_DEG_S
+                       and abs(fb.speed2_deg_s) < REST_SPEED_DEG_S)
             if not at_rest and loop.now_s() - self._stopping_since_s < bound_s:
                 return
             loop.fault(f"{reason}: motion stopped and motors switched off")
@@ -249,7 +249,6 @@ class MotionProcess:
             self._done.set()
 
     def _on_tick(self, sample: TickSample) -> None:
-        self._slider_speeds_deg_s = (sample.speed1_deg_s, sample.speed2_deg_s)
         if self._orphaned:
             return
         if not self._flush():
