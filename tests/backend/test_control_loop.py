@@ -49,7 +49,12 @@ def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fa
     assert calls["bad"] == 1
     ticks = [s.tick for s in samples]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
-    assert all(s.mode in ("goto", "hold") for s in samples)
+    # idle until the goto took effect (under load several ticks pass while it travels to the
+    # motion process), then only the goto and the hold it ends in
+    modes = [s.mode for s in samples]
+    first_goto = modes.index("goto")
+    assert set(modes[:first_goto]) <= {"idle"}
+    assert set(modes[first_goto:]) <= {"goto", "hold"}
     assert samples[-1].pitch_ref_deg > samples[0].pitch_ref_deg
     assert all(s.period_s > 0 for s in samples[1:])
 

@@ -14,6 +14,7 @@ import pytest
 from matplotlib import image as mpimg
 
 from tests.backend.conftest import run_console, wait_for
+from tests.frontend.conftest import look_at_view
 
 CHROMIUM = "/usr/bin/chromium"
 VIEWPORT = {"width": 1100, "height": 750}
@@ -168,8 +169,7 @@ def test_the_dashboard_embeds_the_view_from_the_configured_port(browser, console
         # viser's client served by the console (same origin: the dashboard hears its keys),
         # pointed at the viser server's own port
         assert frame.get_attribute("src") == f"/view3d/?websocket=ws://127.0.0.1:{port}&darkMode"
-        # Chromium pauses animation frames in an off-screen cross-origin frame: look at it.
-        frame.scroll_into_view_if_needed()
+        look_at_view(page)
         viser_page = page.frame_locator("#view3d iframe")
         # The viser client inside the frame built its panel from the service's messages.
         viser_page.get_by_role("button", name="Go to").wait_for(state="attached", timeout=120_000)

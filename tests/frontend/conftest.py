@@ -79,3 +79,45 @@ class ConsoleLog:
 def artifacts_dir() -> Path:
     ARTIFACTS.mkdir(exist_ok=True)
     return ARTIFACTS
+
+
+VIEW_MS = 120_000
+"""Bound for the embedded 3D view (viser's client under software WebGL) to come up, and for
+the dashboard to follow while it does: the view is served from the dashboard's own origin,
+so its rendering shares the page's main thread, and on a loaded 2-core machine swiftshader's
+first draws (shader compilation, waited for synchronously) hold that thread for seconds."""
+STEADY_FRAMES = 10
+STEADY_GAP_MS = 250
+
+
+def look_at_view(page: Page) -> None:
+    """Bring the 3D view's frame on screen, as an operator who reads it would: chromium
+    throttles the rendering of a frame off screen, so on a slow machine its panel can lag the
+    dashboard by seconds. By script, retried until the frame is there: while the page loads,
+    the dashboard can replace the frame element, and a locator's scroll then found it
+    detached or moving (failed under load, and under CI)."""
+    page.wait_for_function("""() => {
+        const frame = document.getElementById("view3d-frame");
+        if (!frame || !frame.isConnected) return false;
+        frame.scrollIntoView({block: "nearest"});
+        return true;
+    }""", timeout=VIEW_MS)
+
+
+def wait_until_steady(page: Page) -> None:
+    """Wait (at most :data:`VIEW_MS`) until the page draws :data:`STEADY_FRAMES` animation
+    frames in a row, each within :data:`STEADY_GAP_MS` of the one before: the embedded view's
+    first renders are over and the page's main thread answers again. A wait for a condition,
+    never a statement about how fast anything is: on a machine that stays this busy the
+    tests after it are given :data:`VIEW_MS` too."""
+    page.wait_for_function("""([frames, gapMs]) => new Promise((resolve) => {
+        let last = performance.now();
+        let n = 0;
+        const step = (t) => {
+            if (t - last > gapMs) return resolve(false);
+            last = t;
+            if (++n >= frames) return resolve(true);
+            requestAnimationFrame(step);
+        };
+        requestAnimationFrame(step);
+    })""", arg=[STEADY_FRAMES, STEADY_GAP_MS], timeout=VIEW_MS)

@@ -50,9 +50,6 @@ class Dashboard:
     def state(self) -> dict:
         return httpx.get(self.server.api + "/state", timeout=5).json()
 
-    def readout(self, element_id: str) -> float:
-        return float(self.page.locator(f"#{element_id}").inner_text())
-
     def wait_for_readout(self, element_id: str, value: float, tolerance: float) -> None:
         wait_for_readout(self.page, element_id, value, tolerance)
 
@@ -130,8 +127,10 @@ def test_page_loads_with_live_readouts_and_no_console_errors(
     page, log = open_dashboard(browser, server)
     dashboard = Dashboard(page, log, server)
     truth = dashboard.state()
-    assert abs(dashboard.readout("ro-pitch") - truth["pitch_deg"]) < 0.5
-    assert abs(dashboard.readout("ro-azimuth") - truth["azimuth_deg"]) < 0.5
+    # waited for, not read at once: on a loaded machine the link may be re-established (the
+    # readouts blanked meanwhile) between the page's first number and this read
+    dashboard.wait_for_readout("ro-pitch", truth["pitch_deg"], 0.5)
+    dashboard.wait_for_readout("ro-azimuth", truth["azimuth_deg"], 0.5)
     expect(page.locator("#link-text")).to_contain_text("board sim: linked")
     expect(page.locator("#mode-text")).to_have_text(truth["mode"])
     expect(page.locator("#hl-p99")).to_have_text(re.compile(r"^\d+\.\d\d ms$"))
@@ -298,12 +297,13 @@ def test_a_trajectory_is_previewed_runs_with_progress_and_can_be_stopped(
     page.click("#traj-start")
     expect(page.locator("#traj-check-result")).to_have_text("started sine")
     expect(page.locator("#mode-text")).to_have_text("trajectory")
+    # A trajectory run is recorded: its session shows while it runs (looked for first, while
+    # most of the 5 s run is still ahead) and after it ends.
+    expect(page.locator("#sessions-body tr").first).to_contain_text("recording (trajectory)")
     progress_text = re.compile(r"sine: \d+ %, 0:\d\d left")
     expect(page.locator("#traj-progress-text")).to_contain_text(progress_text)
     page.wait_for_function("document.getElementById('traj-progress').value > 0.4")
     page.screenshot(path=str(artifacts_dir / "dashboard-mid-trajectory.png"), full_page=True)
-    # A trajectory run is recorded: its session shows while it runs and after it ends.
-    expect(page.locator("#sessions-body tr").first).to_contain_text("recording (trajectory)")
     page.wait_for_function("document.getElementById('traj-progress').value >= 0.999")
     expect(page.locator("#traj-progress-text")).to_contain_text("sine: finished after 0:05")
     finished = page.locator("#sessions-body tr").first

@@ -20,12 +20,17 @@ import pytest
 from playwright.sync_api import Browser, FrameLocator, Page, expect
 
 from tests.backend.conftest import RunningConsole, run_console, wait_for
-from tests.frontend.conftest import CHROMIUM_ARGS, _chromium_or_skip
+from tests.frontend.conftest import (
+    CHROMIUM_ARGS,
+    EXPECT_TIMEOUT_MS,
+    VIEW_MS,
+    _chromium_or_skip,
+    look_at_view,
+    wait_until_steady,
+)
 from tests.frontend.test_dashboard import goto_via_form
 
 DESKTOP = {"width": 1366, "height": 768}
-VIEW_MS = 120_000
-"""Bound for the viser client to come up under software WebGL."""
 WEBGL_ARGS = [
     arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"
 ] + ["--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
@@ -38,6 +43,15 @@ def webgl_browser(browser: Browser) -> Iterator[Browser]:
     webgl = browser.browser_type.launch(executable_path=_chromium_or_skip(), args=WEBGL_ARGS)
     yield webgl
     webgl.close()
+
+
+@pytest.fixture(autouse=True)
+def _expect_for_the_view() -> Iterator[None]:
+    """Every ``expect`` here waits as long as the view may take (:data:`VIEW_MS`): the
+    dashboard's readouts share the page's main thread with the view's rendering."""
+    expect.set_options(timeout=VIEW_MS)
+    yield
+    expect.set_options(timeout=EXPECT_TIMEOUT_MS)
 
 
 def free_port() -> int:
@@ -56,21 +70,8 @@ def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, Fra
     # the viser client inside built its panel from the service's messages
     expect(view.get_by_role("button", name="ESTOP")).to_be_visible(timeout=VIEW_MS)
     expect(view.get_by_text("theta1 (D)")).to_be_visible(timeout=VIEW_MS)
+    wait_until_steady(page)
     return page, view
-
-
-def look_at_view(page: Page) -> None:
-    """Bring the view back on screen, as an operator who reads it would: the form's buttons
-    scroll it away, and chromium throttles the rendering of a frame off screen, so on a slow
-    machine its panel can lag the dashboard by seconds. By script, retried until the frame is
-    there: while the page loads, the dashboard can replace the frame element, and a locator's
-    scroll then found it detached (failed under load)."""
-    page.wait_for_function("""() => {
-        const frame = document.getElementById("view3d-frame");
-        if (!frame || !frame.isConnected) return false;
-        frame.scrollIntoView({block: "nearest"});
-        return true;
-    }""")
 
 
 def mode(console: RunningConsole) -> str:
