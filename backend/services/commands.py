@@ -158,6 +158,10 @@ class CommandService:
         self._loop = loop
         self._clock = clock
         self._jog_forwarded: tuple[float, float, float] | None = None
+        self.commands_logged = 0
+        """Commands accepted and logged since the start: every command but the refresh of a
+        jog in force (a follower such as rotctld's smoothing tells by it whether anybody else
+        acted since its own last jog)."""
         """(pitch_rate, azimuth_rate, clock time) of the last jog sent to the loop."""
         self._controller = controller
         self.snapshots = SnapshotCache(loop)
@@ -240,6 +244,7 @@ class CommandService:
                              mode=loop.mode, problems=problems, motion=loop.health())  # fmt: skip
 
     def _log(self, command: str, source: str, **values: Any) -> None:
+        self.commands_logged += 1
         log.info("%s from %s %s", command, source, values or "",
                  extra=event("command", command=command, source=source, **values))  # fmt: skip
         if self._on_command is not None:

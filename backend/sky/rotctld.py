@@ -411,13 +411,23 @@ class RotctldServer:
     async def _keep_smoothing(
         self, command: PCommand, rate: tuple[float, float], limit: float
     ) -> None:
+        commands = self._commands
         try:
+            ours = commands.commands_logged  # the jog that started this
             while True:
                 await asyncio.sleep(SMOOTH_PERIOD_S)
-                if self._commands.state().mode != Mode.JOG:
-                    return  # preempted (REST goto, estop, a limit): stop following
-                await self._commands.jog(*self._smoothing_rates(command, rate, limit),
-                                         source=SOURCE)
+                mode = commands.state().mode
+                if mode != Mode.JOG and not (
+                        mode == Mode.HOLD and commands.commands_logged == ours):
+                    return  # preempted (REST goto or stop, estop, a limit): stop following
+                if mode == Mode.HOLD:
+                    # nobody else acted: the jog's dead-man lapsed because this refresh came
+                    # late (the service's event loop was held up); the client's command is
+                    # still in force
+                    log.warning("rotctld smoothing: the jog's dead-man lapsed between two "
+                                "refreshes; smoothing goes on")
+                await commands.jog(*self._smoothing_rates(command, rate, limit), source=SOURCE)
+                ours = commands.commands_logged
         except (CommandRejected, CommandInvalid) as exc:
             log.info("rotctld smoothing ended: %s", exc)
 

@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import logging
 import socket
+import threading
 import time
 
 import pytest
@@ -106,3 +108,35 @@ def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
                 time.sleep(0.1)
             assert ask(b"S\n") == b"RPRT 0\n"
             wait_for(lambda: state()["mode"] == "hold", timeout_s=30)
+
+
+def test_smoothing_goes_on_after_its_jogs_dead_man_lapsed_while_the_service_was_held_up(
+        console_factory, caplog) -> None:
+    """The service's event loop held up for 0.8 s (longer than the 0.5 s dead-man): the motion
+    process turns the unrefreshed jog into a hold, and as nobody else commanded anything, the
+    smoothing takes up the client's command again instead of stopping short of it."""
+    console = console_factory(rotctld_smoothing=True, viser=False)
+    motion = console.app.state.console.control_loop
+    stalled = threading.Event()
+
+    def stall_once(sample) -> None:  # runs on the service's event loop
+        if not stalled.is_set():
+            stalled.set()
+            time.sleep(0.8)
+
+    with console.client() as http:
+        port = int(http.get("/rotctld").json()["port"])
+        state = lambda: http.get("/state").json()  # noqa: E731
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+            sock.sendall(b"P 20.00 30.00\n")
+            assert sock.recv(100) == b"RPRT 0\n"
+            wait_for(lambda: state()["mode"] == "jog", timeout_s=30)
+            with caplog.at_level(logging.WARNING, logger="backend.sky.rotctld"):
+                remove = motion.add_tick_listener(stall_once)
+                wait_for(stalled.is_set, timeout_s=30)
+                remove()
+                wait_for(lambda: abs(state()["azimuth_deg"] - 20.0) < 0.1, timeout_s=60)
+            assert state()["mode"] == "jog"  # still following the client's command
+            assert "dead-man lapsed" in caplog.text
+            sock.sendall(b"S\n")
+            assert sock.recv(100) == b"RPRT 0\n"
