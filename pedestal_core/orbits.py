@@ -136,6 +136,11 @@ class Satellite:
             [math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)],
         ])
 
+    def __reduce__(self) -> tuple[type[Satellite], tuple[Tle, Observer]]:
+        """Pickled as its element set and observer (SGP4's record is rebuilt from them): a
+        satellite can be sent to another process."""
+        return (Satellite, (self.tle, self.observer))
+
     @property
     def epoch_unix_s(self) -> float:
         jd = self._satrec.jdsatepoch - _UNIX_EPOCH_JD + self._satrec.jdsatepochF

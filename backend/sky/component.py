@@ -1,11 +1,13 @@
 """The sky-pointing part of the service, started by the app's lifespan as one component:
-the sync offset, the satellite tracker and the rotctld server (unless ``--no-rotctld``).
+the sync offset, the satellite tracker (with its pass predictor's process) and the rotctld
+server (unless ``--no-rotctld``).
 
 Exposed to routes as ``app.state.sky`` (:class:`Sky`; ``backend/api/deps.py``: ``SkyDep``).
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 from collections.abc import AsyncIterator
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 from backend.api.security import rotctld_allowed
 from backend.console import Console
 from backend.sky.pointing import PointingCalibration
+from backend.sky.predictor import PassPredictor
 from backend.sky.rotctld import RotctldConfig, RotctldServer
 from backend.sky.tracking import TrackingService
 from pedestal_core.element_age import ElementAgeLimits
@@ -40,11 +43,13 @@ def configured_observer(console: Console) -> Observer | None:
 async def run_sky(console: Console) -> AsyncIterator[Sky]:
     settings = console.settings
     calibration = PointingCalibration(console.geometry.envelope)
+    predictor = PassPredictor()
     tracking = TrackingService(console.commands, calibration, console.geometry,
                                observer=configured_observer(console),
                                lead_s=settings.track_lead_s, clock=console.clock,
                                age_limits=ElementAgeLimits.for_beamwidth(
-                                   settings.antenna_beamwidth_deg))
+                                   settings.antenna_beamwidth_deg),
+                               predictor=predictor)
     rotctld = None
     unregister = None
     if settings.rotctld and not rotctld_allowed(settings):
@@ -61,6 +66,7 @@ async def run_sky(console: Console) -> AsyncIterator[Sky]:
         yield Sky(calibration, tracking, rotctld)
     finally:
         await tracking.cancel()
+        await asyncio.to_thread(predictor.close)
         if unregister is not None:
             unregister()
         if rotctld is not None:

@@ -26,11 +26,12 @@ import numpy as np
 
 from backend.services.commands import CommandInvalid, CommandService
 from backend.sky.pointing import PointingCalibration
+from backend.sky.predictor import PassPredictor, Prediction, PredictionRequest
 from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.modes import Mode
-from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle, predict_passes
-from pedestal_core.trackplan import TrackLimits, TrackPlan, envelope_cost, plan_track
+from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle
+from pedestal_core.trackplan import TrackLimits, TrackPlan, plan_track
 
 log = logging.getLogger(__name__)
 
@@ -106,8 +107,10 @@ class TrackingService:
         lead_s: float,
         clock: Callable[[], float] = time.time,
         age_limits: ElementAgeLimits | None = None,
+        predictor: PassPredictor | None = None,
     ) -> None:
         self._commands = commands
+        self._predictor = predictor or PassPredictor()
         self._calibration = calibration
         self._geometry = geometry
         self.default_observer = observer
@@ -132,19 +135,26 @@ class TrackingService:
         except OrbitError as exc:
             raise orbit_invalid(exc) from exc
 
-    def passes(
+    async def predict(
         self,
         satellite: Satellite,
         *,
         hours: float,
         min_elevation_deg: float,
         from_unix_s: float | None = None,
-    ) -> list[Pass]:
-        """The passes in ``hours`` from ``from_unix_s`` (default: now)."""
+        compare_azimuth_deg: tuple[float, float] | None = None,
+    ) -> Prediction:
+        """The passes in ``hours`` from ``from_unix_s`` (default: now) and how many of them
+        need a 360 deg unwind, for how long, under the configured azimuth envelope and
+        (``compare_azimuth_deg``: min, max) under another one
+        (:func:`pedestal_core.trackplan.envelope_cost`); computed in the pass predictor's
+        own process (:mod:`backend.sky.predictor`)."""
         start = self._clock() if from_unix_s is None else from_unix_s
+        request = PredictionRequest(
+            satellite, start, hours * 3600.0, min_elevation_deg, self.limits, self._geometry,
+            compare_azimuth_deg)
         try:
-            return predict_passes(satellite, start, hours * 3600.0,
-                                  min_elevation_deg=min_elevation_deg)
+            return await self._predictor.predict(request)
         except OrbitError as exc:
             raise orbit_invalid(exc) from exc
 
@@ -160,27 +170,6 @@ class TrackingService:
         if age.status != "fresh":
             log.warning("%s: %s", satellite.tle.name, age.message())
         return age
-
-    async def envelope_cost(
-        self, satellite: Satellite, passes: list[Pass],
-        compare_azimuth_deg: tuple[float, float] | None = None,
-    ) -> dict[str, Any]:
-        """How many of ``passes`` need a 360 deg unwind, and for how long, under the configured
-        azimuth envelope and (``compare_azimuth_deg``: min, max) under another one
-        (:func:`pedestal_core.trackplan.envelope_cost`)."""
-        def both() -> dict[str, Any]:
-            out: dict[str, Any] = {"configured": envelope_cost(
-                satellite, passes, self.limits, geometry=self._geometry).summary(),
-                "compared": None}
-            if compare_azimuth_deg is not None:
-                out["compared"] = envelope_cost(
-                    satellite, passes, self.limits, geometry=self._geometry,
-                    azimuth_range_deg=compare_azimuth_deg).summary()
-            return out
-        try:
-            return await asyncio.to_thread(both)
-        except OrbitError as exc:
-            raise orbit_invalid(exc) from exc
 
     async def track(self, satellite: Satellite, pass_: Pass) -> TrackJob:
         """Plan ``pass_``, pre-position now, and follow it at its time (see module doc)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -198,3 +199,13 @@ def test_positions_propagated_in_chunks_are_sgp4s_own(iss, n):
     err, r, _v = Satrec.twoline2rv(tle.line1, tle.line2).sgp4_array(jd, days - np.floor(days))
     assert not err.any()
     assert np.array_equal(iss.teme_km(t), r)
+
+
+def test_a_pickled_satellite_is_rebuilt_with_the_same_look_angles(iss):
+    """Sent to the pass predictor's process as its element set and observer."""
+    copy = pickle.loads(pickle.dumps(iss))
+    assert copy.tle == iss.tle and copy.observer == iss.observer
+    t = iss.epoch_unix_s + np.arange(0.0, 7200.0, 60.0)
+    a, b = iss.look_angles(t), copy.look_angles(t)
+    np.testing.assert_array_equal(a.azimuth_deg, b.azimuth_deg)
+    np.testing.assert_array_equal(a.elevation_deg, b.elevation_deg)

@@ -52,10 +52,14 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     start_unix_s = tracking.now_unix_s() if body.from_unix_s is None else body.from_unix_s
     # judged before predicting: a set far past its limit predicts nothing worth listing
     tracking.element_age(satellite, start_unix_s, accept_stale=body.accept_stale)
-    # up to 240 h of prediction (~0.3 s): in a worker thread, off the event loop
-    passes = await asyncio.to_thread(
-        tracking.passes, satellite, hours=body.hours,
-        min_elevation_deg=body.min_elevation_deg, from_unix_s=start_unix_s)
+    # up to 240 h of prediction and its envelope cost (~0.4 s of CPU): in the predictor's
+    # own process, off the event loop and its GIL
+    compare = None if (c := body.compare_envelope) is None else (
+        c.azimuth_min_deg, c.azimuth_max_deg)
+    prediction = await tracking.predict(
+        satellite, hours=body.hours, min_elevation_deg=body.min_elevation_deg,
+        from_unix_s=start_unix_s, compare_azimuth_deg=compare)
+    passes = prediction.passes
     if body.pass_index >= len(passes):
         raise CommandInvalid(
             "pass_index", body.pass_index,
@@ -67,9 +71,7 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
         "element_set": age.public(),
         "pass_index": body.pass_index,
         "now_unix_s": tracking.now_unix_s(),
-        "envelope_cost": await tracking.envelope_cost(
-            satellite, passes, None if (c := body.compare_envelope) is None
-            else (c.azimuth_min_deg, c.azimuth_max_deg)),
+        "envelope_cost": prediction.envelope_cost,
     }
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
