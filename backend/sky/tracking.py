@@ -19,7 +19,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -301,18 +301,3 @@ class TrackingService:
 
     def status(self) -> dict[str, Any] | None:
         return None if self.job is None else self.job.public(self._clock())
-
-
-PATH_STEP_S = 10.0
-"""Spacing of the sky path returned with each pass (for the dashboard's polar plot)."""
-
-
-def pass_public(p: Pass, satellite: Satellite | None = None) -> dict[str, Any]:
-    """A pass as JSON; with ``satellite``, its sky path every PATH_STEP_S (compass azimuth)."""
-    out = asdict(p) | {"duration_s": p.duration_s}
-    if satellite is not None:
-        t = np.append(np.arange(p.aos_unix_s, p.los_unix_s, PATH_STEP_S), p.los_unix_s)
-        look = satellite.look_angles(t)
-        out["path"] = {"t_unix_s": t.tolist(), "azimuth_deg": look.azimuth_deg.tolist(),
-                       "elevation_deg": look.elevation_deg.tolist()}
-    return out

@@ -45,7 +45,8 @@ def test_the_worker_process_predicts_what_is_predicted_here(request_24h):
     assert pid != os.getpid()
     here = predict(request_24h)
     assert remote.passes == here.passes
-    assert len(remote.passes) >= 2
+    assert remote.passes_json == here.passes_json
+    assert len(remote.passes) >= 2 and len(remote.passes_json) == len(remote.passes)
     assert remote.envelope_cost == here.envelope_cost
     assert remote.envelope_cost["compared"] is not None
 

@@ -17,8 +17,6 @@
 
 from __future__ import annotations
 
-import asyncio
-import json
 from typing import Any
 
 from fastapi import APIRouter, status
@@ -28,8 +26,8 @@ from backend.api.deps import CommandsDep, SkyDep
 from backend.api.responses import responses
 from backend.api.schemas import OffsetIn, SyncIn, TrackRequest
 from backend.services.commands import CommandInvalid
-from backend.sky.tracking import pass_public
-from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite
+from backend.sky.predictor import compact_json
+from pedestal_core.orbits import Observer, OrbitError
 
 router = APIRouter(tags=["tracking"])
 
@@ -76,30 +74,12 @@ async def track(body: TrackRequest, sky: SkyDep) -> dict[str, Any]:
     if body.start:
         job = await tracking.track(satellite, passes[body.pass_index])
         out["job"] = job.public(tracking.now_unix_s())
-    # 240 h are ~60 passes with their paths (240 kB of JSON): built and encoded in a worker
-    # thread, as plain JSON rather than FastAPI's encoder (which walks every number in Python
-    # on the event loop: ~0.25 s), and one pass at a time (see _json_with_passes)
-    content = await asyncio.to_thread(_json_with_passes, out, passes, satellite)
-    return Response(content, status_code=status.HTTP_202_ACCEPTED,  # type: ignore[return-value]
+    # the passes come encoded from the predictor's process (~240 kB of JSON for 240 h): only
+    # joined here, not walked by FastAPI's per-number encoder (~0.25 s on the event loop)
+    head = compact_json(out)
+    content = head[:-1] + ',"passes":[' + ",".join(prediction.passes_json) + "]}"
+    return Response(content.encode(), status_code=status.HTTP_202_ACCEPTED,  # type: ignore[return-value]
                     media_type="application/json")
-
-
-def _json_dumps(value: Any) -> str:
-    """JSON as Starlette's JSONResponse writes it (NaN refused, compact)."""
-    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-
-
-def _json_with_passes(out: dict[str, Any], passes: list[Pass], satellite: Satellite) -> bytes:
-    """``out`` (not empty) with ``passes`` as its last member, each pass public with its
-    element-set age, as UTF-8 JSON. Each pass is encoded alone: json's C encoder holds the GIL
-    for the whole of one call (10 ms for 240 h of passes at once), so the event loop's thread
-    would wait that long; between two passes it gets the GIL back within the switch
-    interval."""
-    encoded = [_json_dumps(pass_public(p, satellite) | {
-        "element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0})
-        for p in passes]  # fmt: skip
-    head = _json_dumps(out)
-    return (head[:-1] + ',"passes":[' + ",".join(encoded) + "]}").encode()
 
 
 @router.get("/track")
