@@ -32,6 +32,7 @@ import asyncio
 import contextlib
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -173,6 +174,15 @@ class PeriodStats:
         self._summary = PeriodSummary(n, p50, p99, self.max_s, err)
         self._summary_at = now
         return self._summary
+
+
+def release_in_a_thread(box: list[object]) -> None:
+    """Drop what ``box`` holds (its only reference) in a short-lived thread, not in the
+    caller's: a lookup-table controller that came from the service is some 12 MB of arrays
+    mapped from the memfd it travelled in (601 x 601 tables), and unmapping them took 0.6-2 ms,
+    which made the tick after a swap late (``bench_doors`` "lookup-table builds": period
+    error p99 1.4 ms). The unmapping runs without the GIL (CPython's mmap releases it)."""
+    threading.Thread(target=box.clear, name="release", daemon=True).start()
 
 
 def warm_up(controller: DualLoopController) -> None:
@@ -402,9 +412,12 @@ class ControlLoop:
         self._settle()
 
     def set_controller(self, controller: DualLoopController) -> None:
-        """Swap the outer loop (takes effect on the next tick, integrators at zero)."""
+        """Swap the outer loop (takes effect on the next tick, integrators at zero). The old
+        one is released in a thread of its own (:func:`release_in_a_thread`)."""
         controller.reset()
+        retired: list[object] = [self._controller]
         self._controller = controller
+        release_in_a_thread(retired)
 
     def trajectory_progress(self) -> tuple[str, str, float, float] | None:
         """(id, phase, elapsed_s, duration_s) of the running trajectory, or None."""

@@ -4,11 +4,16 @@ statistics, on the real simulated board in a real motion process, without a serv
 from __future__ import annotations
 
 import asyncio
+import threading
+import weakref
 
 from backend.app import build_console
-from backend.control_loop import TickSample
+from backend.boards import make_board
+from backend.control_loop import ControlLoop, TickSample, release_in_a_thread
 from backend.server import new_event_loop
 from backend.settings import load_settings
+from pedestal_core.control import PRESETS, DualLoopController
+from pedestal_core.geometry import TABLE_IV
 
 
 def _run(coro_fn) -> object:
@@ -79,3 +84,39 @@ def test_loop_statistics_count_ticks_and_can_be_restarted():
 
     after_reset, later = _run(main)
     assert after_reset < 40 and later >= 10
+
+
+def test_a_swapped_out_controller_is_released_in_another_thread_than_the_loops():
+    """Its lookup tables' unmapping (0.6-2 ms) must not delay the next tick."""
+    settings = load_settings({}, env={})
+    first = DualLoopController(PRESETS["table-iii"])
+    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=settings.rate_hz,
+                          controller=first, accel_deg_s2=settings.accel_deg_s2,
+                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0)
+    released = threading.Event()
+    where: list[str] = []
+
+    def note() -> None:
+        where.append(threading.current_thread().name)
+        released.set()
+
+    weakref.finalize(first, note)
+    del first
+    control.set_controller(DualLoopController(PRESETS["table-iii-pi"]))
+    assert released.wait(10)
+    assert where and where[0] != threading.current_thread().name
+
+
+def test_release_in_a_thread_leaves_the_box_empty_and_drops_its_content_there():
+    class Tracked:
+        pass
+
+    thing = Tracked()
+    freed: list[str] = []
+    done = threading.Event()
+    weakref.finalize(thing, lambda: (freed.append(threading.current_thread().name), done.set()))
+    box: list[object] = [thing]
+    del thing
+    release_in_a_thread(box)
+    assert done.wait(10)
+    assert box == [] and freed == ["release"]
