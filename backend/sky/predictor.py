@@ -1,116 +1,46 @@
-"""Pass prediction, its envelope cost and its JSON in a process of their own, at a lowered
-priority.
+"""Pass prediction, its envelope cost and its JSON (:mod:`pedestal_core.pass_prediction`) in
+a process of their own, at the default priority.
 
 Up to 240 h of SGP4 propagation, pass search and per-pass planning cost some 0.3 s and
 0.7 s of CPU per request, the passes' sky paths and their JSON 30 ms more. In worker
 *threads* that CPU was the service's own: the GIL and the core were shared with the event
 loop that answers an operator's estop, which then took up to 2.6 control periods to reach
 the motion process (``benchmarks/bench_doors.py``, "240 h predictions, back to back"). Here
-it runs in one spawned worker process at nice :data:`PREDICTOR_NICE`: the event loop keeps
-its GIL, and the scheduler gives the service's threads the core first.
+it runs in one spawned worker process at nice :data:`PREDICTOR_NICE` (or the service's own
+level where that is higher): the event loop keeps its GIL, and where ``pedestal serve`` got
+its nice -10 the scheduler gives the service's threads the core first. Not lower than that:
+at nice +10 beside a busy machine's other work the worker starved (a 24 h prediction took
+over 10 s under a loaded test suite).
 
-The worker is started on the first prediction (about 1 s of imports, paid once; a console
-that never predicts never starts it) and kept. A worker that died (killed, out of memory) is
+The worker imports only ``pedestal_core`` (numpy, scipy, sgp4: about 0.8 s, plus what
+``multiprocessing`` re-imports of the parent's main script: ``pedestal serve``'s is the
+command line, about 2 s more). It is started on the first prediction (a console that never
+predicts never starts it) and kept. A worker that died (killed, out of memory) is
 replaced on the next request, which is retried once on the new one.
 """
 
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass
 from typing import Any
 
-import numpy as np
-
-from pedestal_core.geometry import Geometry
-from pedestal_core.orbits import Pass, Satellite, predict_passes
-from pedestal_core.trackplan import TrackLimits, envelope_cost
+from pedestal_core.pass_prediction import Prediction, PredictionRequest, predict
 
 log = logging.getLogger(__name__)
 
-PREDICTOR_NICE = 10
-"""Nice increment of the worker process (the service's threads stay at their own level)."""
+PREDICTOR_NICE = 0
+"""Nice level of the worker process: the default, never below the service's own level."""
 
 
-@dataclass(frozen=True)
-class PredictionRequest:
-    """What one prediction needs; picklable, sent to the worker as is."""
-
-    satellite: Satellite
-    start_unix_s: float
-    duration_s: float
-    min_elevation_deg: float
-    limits: TrackLimits
-    geometry: Geometry
-    compare_azimuth_deg: tuple[float, float] | None = None
-    """(min, max) of a second azimuth envelope to cost the passes under, or None."""
-
-
-@dataclass(frozen=True)
-class Prediction:
-    passes: list[Pass]
-    passes_json: list[str]
-    """Each pass as the API gives it (:func:`pass_public` with its sky path and the element
-    set's age at its AOS), encoded as compact JSON: in the worker too, since the paths are
-    ~240 kB of JSON for 240 h and json's C encoder holds the GIL for a whole call."""
-    envelope_cost: dict[str, Any]
-    """``configured`` and ``compared`` (None without ``compare_azimuth_deg``): the summaries
-    of :func:`pedestal_core.trackplan.envelope_cost`."""
-
-
-PATH_STEP_S = 10.0
-"""Spacing of the sky path returned with each pass (for the dashboard's polar plot)."""
-
-
-def pass_public(p: Pass, satellite: Satellite | None = None) -> dict[str, Any]:
-    """A pass as JSON; with ``satellite``, its sky path every PATH_STEP_S (compass azimuth)."""
-    out = asdict(p) | {"duration_s": p.duration_s}
-    if satellite is not None:
-        t = np.append(np.arange(p.aos_unix_s, p.los_unix_s, PATH_STEP_S), p.los_unix_s)
-        look = satellite.look_angles(t)
-        out["path"] = {"t_unix_s": t.tolist(), "azimuth_deg": look.azimuth_deg.tolist(),
-                       "elevation_deg": look.elevation_deg.tolist()}
-    return out
-
-
-def compact_json(value: Any) -> str:
-    """JSON as Starlette's JSONResponse writes it (NaN refused, compact)."""
-    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-
-
-def predict(request: PredictionRequest) -> Prediction:
-    """The passes in the request's window and what they cost under the envelope(s); runs in
-    the worker (or anywhere: a pure function of the request)."""
-    satellite = request.satellite
-    passes = predict_passes(satellite, request.start_unix_s, request.duration_s,
-                            min_elevation_deg=request.min_elevation_deg)
-    encoded = [compact_json(pass_public(p, satellite) | {
-        "element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0})
-        for p in passes]  # fmt: skip
-    cost: dict[str, Any] = {
-        "configured": envelope_cost(request.satellite, passes, request.limits,
-                                    geometry=request.geometry).summary(),
-        "compared": None,
-    }
-    if request.compare_azimuth_deg is not None:
-        cost["compared"] = envelope_cost(
-            request.satellite, passes, request.limits, geometry=request.geometry,
-            azimuth_range_deg=request.compare_azimuth_deg).summary()
-    return Prediction(passes, encoded, cost)
-
-
-def _worker_pid() -> int:
-    return os.getpid()
-
-
-def _lower_priority() -> None:
-    os.nice(PREDICTOR_NICE)
+def worker_nice() -> int:
+    """The nice level the worker is given: :data:`PREDICTOR_NICE`, or this process's own
+    level where that is higher (a worker is never given more priority than the service)."""
+    return max(PREDICTOR_NICE, os.getpriority(os.PRIO_PROCESS, 0))
 
 
 class PassPredictor:
@@ -123,7 +53,8 @@ class PassPredictor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
                 max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_lower_priority)
+                # functions of the standard library: the worker imports nothing of backend
+                initializer=os.setpriority, initargs=(os.PRIO_PROCESS, 0, worker_nice()))
         return self._pool
 
     async def _run(self, fn: Any, *args: Any) -> Any:
@@ -143,7 +74,7 @@ class PassPredictor:
 
     async def worker_pid(self) -> int:
         """The worker's process id (started if need be): for supervision and its tests."""
-        pid: int = await self._run(_worker_pid)
+        pid: int = await self._run(os.getpid)
         return pid
 
     def _discard(self, *, wait: bool = False) -> None:

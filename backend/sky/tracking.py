@@ -26,11 +26,12 @@ import numpy as np
 
 from backend.services.commands import CommandInvalid, CommandService
 from backend.sky.pointing import PointingCalibration
-from backend.sky.predictor import PassPredictor, Prediction, PredictionRequest
+from backend.sky.predictor import PassPredictor
 from pedestal_core.element_age import ElementAge, ElementAgeLimits
 from pedestal_core.geometry import Geometry
 from pedestal_core.modes import Mode
 from pedestal_core.orbits import Observer, OrbitError, Pass, Satellite, parse_tle
+from pedestal_core.pass_prediction import Prediction, PredictionRequest
 from pedestal_core.trackplan import TrackLimits, TrackPlan, plan_track
 
 log = logging.getLogger(__name__)

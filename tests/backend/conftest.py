@@ -42,6 +42,12 @@ START_TIMEOUT_S = 180.0
 """Long enough for a first start on a fresh clone, when numba compiles the kernels."""
 
 
+CLIENT_TIMEOUT_S = 60.0
+"""How long a test's request may take before it fails: the first pass prediction of a console
+starts its predictor's process (pedestal_core's imports, about 1 s of CPU), which on a loaded
+2-core machine took longer than the 10 s this was."""
+
+
 @dataclass(frozen=True)
 class RunningConsole:
     base_url: str
@@ -62,7 +68,9 @@ class RunningConsole:
         return "ws" + self.base_url.removeprefix("http") + "/api/v1/ws"
 
     def client(self, **kwargs: Any) -> httpx.Client:
-        return httpx.Client(base_url=self.api, timeout=10.0, **kwargs)
+        """An HTTP client of the API; its timeout (:data:`CLIENT_TIMEOUT_S`) is a bound against
+        hanging, not a timing requirement."""
+        return httpx.Client(base_url=self.api, timeout=CLIENT_TIMEOUT_S, **kwargs)
 
 
 @contextmanager

@@ -11,13 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from backend.sky.predictor import PREDICTOR_NICE, PassPredictor, PredictionRequest, predict
+from backend.sky.predictor import PassPredictor, worker_nice
 from pedestal_core.geometry import TABLE_IV
 from pedestal_core.orbits import Observer, OrbitError, Satellite, parse_tle
+from pedestal_core.pass_prediction import PredictionRequest, predict
 from pedestal_core.plant import slider_speed_capacity_deg_s
 from pedestal_core.trackplan import TrackLimits
 
 DATA = Path(__file__).resolve().parent.parent / "data"
+BACKEND_IMPORTED = ("any(n == 'backend' or n.startswith('backend.') "
+                    "for n in __import__('sys').modules)")
 LONDON = Observer(51.5074, -0.1278, 35.0)
 LIMITS = TrackLimits(max_slider_rate_deg_s=slider_speed_capacity_deg_s())
 
@@ -51,11 +54,22 @@ def test_the_worker_process_predicts_what_is_predicted_here(request_24h):
     assert remote.envelope_cost["compared"] is not None
 
 
-def test_the_worker_runs_at_a_lowered_priority(request_24h):
+def test_the_worker_runs_at_the_default_level_or_the_services_own_if_higher(request_24h):
     async def main(predictor: PassPredictor) -> int:
         return os.getpriority(os.PRIO_PROCESS, await predictor.worker_pid())
 
-    assert _run(main) == os.getpriority(os.PRIO_PROCESS, 0) + PREDICTOR_NICE
+    assert _run(main) == worker_nice() == max(0, os.getpriority(os.PRIO_PROCESS, 0))
+
+
+def test_the_worker_imports_nothing_of_the_backend():
+    """Its start costs pedestal_core's imports only (a worker importing backend.sky pulled
+    in the whole service: 1.7 s more)."""
+    async def main(predictor: PassPredictor) -> bool:
+        await predictor.worker_pid()
+        # a builtin with a string: running it imports nothing in the worker
+        return await predictor._run(eval, BACKEND_IMPORTED)
+
+    assert _run(main) is False
 
 
 def test_a_killed_worker_is_replaced_on_the_next_request(request_24h):

@@ -19,6 +19,9 @@ from tests.frontend.test_dashboard import SERVER_SETTINGS, open_dashboard
 
 TLE = (Path(__file__).resolve().parents[1] / "data" / "iss.tle").read_text()
 EPOCH_UNIX_S = Satellite(parse_tle(TLE), Observer(0.0, 0.0)).epoch_unix_s
+PREDICT_MS = 60_000
+"""Bound for a prediction to be listed: a console's first one starts its predictor's process
+(about 1 s of CPU, longer on a loaded machine); a bound against hanging, not a timing."""
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +52,8 @@ def test_predicted_passes_are_listed_and_the_selected_one_is_plotted(
     page.fill("#passes-lat", "51.5074")
     page.fill("#passes-lon", "-0.1278")
     page.click("#passes-predict")
-    expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)")
+    expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)",
+                                                            timeout=PREDICT_MS)
     rows = page.locator("#passes-rows tr")
     assert rows.count() >= 2
     expect(rows.nth(0)).to_have_class("selected")
@@ -95,10 +99,12 @@ def test_a_stale_element_set_is_flagged_and_one_past_its_limit_needs_consent(
                 expect(page.locator("#passes-msg")).to_have_class("msg bad")
                 page.check("#passes-accept-stale")
                 page.click("#passes-predict")
-                expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)")
+                expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)",
+                                                            timeout=PREDICT_MS)
                 expect(page.locator("#passes-epoch")).to_contain_text("too_stale")
             else:
-                expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)")
+                expect(page.locator("#passes-msg")).to_contain_text("pass(es) of ISS (ZARYA)",
+                                                            timeout=PREDICT_MS)
                 expect(page.locator("#passes-epoch")).to_contain_text("stale; warn > 2.0 d")
                 expect(page.locator("#passes-epoch")).to_have_class("msg bad")
             page.context.close()

@@ -26,8 +26,8 @@ from backend.api.deps import CommandsDep, SkyDep
 from backend.api.responses import responses
 from backend.api.schemas import OffsetIn, SyncIn, TrackRequest
 from backend.services.commands import CommandInvalid
-from backend.sky.predictor import compact_json
 from pedestal_core.orbits import Observer, OrbitError
+from pedestal_core.pass_prediction import compact_json
 
 router = APIRouter(tags=["tracking"])
 
