@@ -19,5 +19,6 @@ first use, so this package imports none of them itself):
   (Eq. 23), :mod:`.compare` (controllers over plant seeds), :mod:`.tuning` (differential
   evolution, Eq. 24), :mod:`.calibration` (the plant against the prototype's figures).
 * Satellites: :mod:`.orbits` (TLE, look angles, passes), :mod:`.element_age`,
-  :mod:`.trackplan` (a pass the sliders can follow), :mod:`.tracksim` (a pass tracked offline).
+  :mod:`.trackplan` (a pass the sliders can follow), :mod:`.tracksim` (a pass tracked offline),
+  :mod:`.pass_prediction` (the passes of a window, their envelope cost and JSON, as served).
 """

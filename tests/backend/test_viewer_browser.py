@@ -7,6 +7,7 @@ from __future__ import annotations
 import io
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,8 @@ from tests.frontend.conftest import look_at_view
 CHROMIUM = "/usr/bin/chromium"
 VIEWPORT = {"width": 1100, "height": 750}
 SCENE_WIDTH_PX = 800
+SCENE_WAIT_S = 60.0
+"""Bound for the scene to show every part in a screenshot (a bound against hanging)."""
 """Columns of the screenshot left of viser's floating control panel."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 CHROMIUM_ARGS = [
@@ -115,15 +118,21 @@ def test_panel_goto_refused_in_estop_then_moves_the_pedestal_and_the_screenshot_
         wait_for(lambda: _state(console)["azimuth_deg"] > 20.0, timeout_s=60)
         # viser's own toast about software WebGL would cover part of the picture.
         page.add_style_tag(content=".mantine-Notification-root { display: none; }")
-        page.wait_for_timeout(1500)
         ARTIFACTS.mkdir(exist_ok=True)
         shot = ARTIFACTS / "viewer.png"
-        page.screenshot(path=str(shot), timeout=120_000)
+        # Screenshots until the scene shows every part (bounded): under load the software
+        # renderer lags the pose updates, and one shot caught the boresight half drawn.
+        deadline = time.monotonic() + SCENE_WAIT_S
+        while True:
+            page.wait_for_timeout(1500)
+            page.screenshot(path=str(shot), timeout=120_000)
+            img = np.round(mpimg.imread(shot) * 255).astype(np.uint8)
+            # The scene only: viser's control panel (blue and red buttons) floats on the right.
+            counts = _colour_counts(img[:, :SCENE_WIDTH_PX])
+            if all(n > 100 for n in counts.values()) or time.monotonic() > deadline:
+                break
     finally:
         page.close()
-    img = np.round(mpimg.imread(shot) * 255).astype(np.uint8)
-    # The scene only: viser's control panel (with its blue and red buttons) floats on the right.
-    counts = _colour_counts(img[:, :SCENE_WIDTH_PX])
     assert all(n > 100 for n in counts.values()), counts
 
 
