@@ -8,9 +8,9 @@ loop that answers an operator's estop, which then took up to 2.6 control periods
 the motion process (``benchmarks/bench_doors.py``, "240 h predictions, back to back"). Here
 it runs in one spawned worker process at nice :data:`PREDICTOR_NICE` (or the service's own
 level where that is higher): the event loop keeps its GIL, and where ``pedestal serve`` got
-its nice -10 the scheduler gives the service's threads the core first. Not lower than that:
-at nice +10 beside a busy machine's other work the worker starved (a 24 h prediction took
-over 10 s under a loaded test suite).
+its nice -10 the scheduler gives the service's threads the core first. No lower a priority
+than nice 0: at nice +10 beside a busy machine's other work the worker starved (a 24 h
+prediction took over 10 s under a loaded test suite).
 
 The worker imports only ``pedestal_core`` (numpy, scipy, sgp4: about 0.8 s, plus what
 ``multiprocessing`` re-imports of the parent's main script: ``pedestal serve``'s is the
@@ -34,7 +34,8 @@ from pedestal_core.pass_prediction import Prediction, PredictionRequest, predict
 log = logging.getLogger(__name__)
 
 PREDICTOR_NICE = 0
-"""Nice level of the worker process: the default, never below the service's own level."""
+"""Nice level of the worker process: the default one (a worker is never given more priority
+than the service: :func:`worker_nice`)."""
 
 
 def worker_nice() -> int:

@@ -257,8 +257,15 @@ def test_sync_offset_is_applied_to_what_rotctld_reports_and_accepts(pedestal) ->
     console, port = pedestal
     client = RawClient(port)
     try:
+        # At rest with the motors off (estop, then the operator's reset: idle), so that the
+        # pose cannot move between the test's read and the sync's: in hold the speed loop
+        # still settled by 0.013 deg under load, even after two reads 0.2 s apart agreed.
+        with console.client() as http:
+            http.post("/estop")
+            assert http.post("/reset").status_code == 202
+        wait_for(lambda: _state(console)["mode"] == "idle")
         here = _still_state(console)
-        pitch, azimuth = here["pitch_deg"], here["azimuth_deg"]  # at rest (hold or idle)
+        pitch, azimuth = here["pitch_deg"], here["azimuth_deg"]
         with console.client() as http:
             # the beam is really on a beacon 0.5 deg higher and 1 deg further clockwise
             off = http.post("/pointing/sync",
