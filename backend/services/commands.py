@@ -158,11 +158,11 @@ class CommandService:
         self._loop = loop
         self._clock = clock
         self._jog_forwarded: tuple[float, float, float] | None = None
+        """(pitch_rate, azimuth_rate, clock time) of the last jog sent to the loop."""
         self.commands_logged = 0
         """Commands accepted and logged since the start: every command but the refresh of a
         jog in force (a follower such as rotctld's smoothing tells by it whether anybody else
         acted since its own last jog)."""
-        """(pitch_rate, azimuth_rate, clock time) of the last jog sent to the loop."""
         self._controller = controller
         self.snapshots = SnapshotCache(loop)
         self._snapshots = self.snapshots

@@ -417,15 +417,14 @@ class RotctldServer:
             while True:
                 await asyncio.sleep(SMOOTH_PERIOD_S)
                 mode = commands.state().mode
-                if mode != Mode.JOG and not (
-                        mode == Mode.HOLD and commands.commands_logged == ours):
-                    return  # preempted (REST goto or stop, estop, a limit): stop following
-                if mode == Mode.HOLD:
+                if mode == Mode.HOLD and commands.commands_logged == ours:
                     # nobody else acted: the jog's dead-man lapsed because this refresh came
                     # late (the service's event loop was held up); the client's command is
                     # still in force
                     log.warning("rotctld smoothing: the jog's dead-man lapsed between two "
                                 "refreshes; smoothing goes on")
+                elif mode != Mode.JOG:
+                    return  # preempted (REST goto or stop, estop, a fault): stop following
                 await commands.jog(*self._smoothing_rates(command, rate, limit), source=SOURCE)
                 ours = commands.commands_logged
         except (CommandRejected, CommandInvalid) as exc:
