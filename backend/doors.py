@@ -40,12 +40,15 @@ BODY_LIMITS: dict[str, int] = {"/api/v1/trajectories": 9 * 1024 * 1024}
 """Route prefixes with their own body limit (trajectory files: 8 MB plus the form's own)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024
 """A WebSocket message larger than this closes the connection (the commands are ~100 B)."""
-READ_CHUNK_BYTES = 16 * 1024
+READ_CHUNK_BYTES = 4 * 1024
 """The most an HTTP or WebSocket connection's socket is read at once (asyncio reads 256 kB).
 The WebSocket protocol parses every frame of a read in one callback: 256 kB of jog frames
 (3,700 of them) held the event loop 20-30 ms, and five flooding clients in one turn up to
-43 ms, so an estop request on another connection waited that long; 16 kB is about 230
-frames. Set on the transport (asyncio's ``max_size``, read per ``_read_ready``)."""
+43 ms, so an estop request on another connection waited that long. 4 kB is about 57 frames.
+Under the jog flood of bench_doors (sim, four runs of each, 2026-12-24) the estop's max was
+1.47-1.93 periods (mean 1.71) with 16 kB reads, 1.24-1.65 (1.44) with 4 kB and 1.25-1.43
+(1.34) with 2 kB; 4 kB keeps an 8 MB trajectory upload at about 2,000 reads. Set on the
+transport (asyncio's ``max_size``, read per ``_read_ready``)."""
 MAX_ROTCTLD_CLIENTS = 16
 ROTCTLD_IDLE_TIMEOUT_S = 600.0
 """Gpredict and the SatNOGS client poll every second or so; a client silent 10 min goes."""
