@@ -40,6 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from backend.boards.base import DISABLED, Board, BoardCommand, BoardFeedback, BoardLinkError
+from backend.compact_pickle import pickled_by_fields
 from backend.logs import event
 from pedestal_core.control import DualLoopController
 from pedestal_core.geometry import Geometry
@@ -71,6 +72,7 @@ ENVELOPE_FAULT_PREFIX = "envelope: "
 ESTOP = BoardCommand(False, 0.0, 0.0, estop=True)
 
 
+@pickled_by_fields
 @dataclass(frozen=True, slots=True)
 class TickSample:
     """One tick, as tick listeners and the state snapshot see it. NaN where there is no
@@ -109,6 +111,7 @@ class TickSample:
 TickListener = Callable[[TickSample], None]
 
 
+@pickled_by_fields
 @dataclass(frozen=True, slots=True)
 class PeriodSummary:
     ticks: int

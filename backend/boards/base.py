@@ -18,6 +18,8 @@ import time
 from dataclasses import dataclass, field
 from types import TracebackType
 
+from backend.compact_pickle import pickled_by_fields
+
 
 class BoardLinkError(RuntimeError):
     """The board cannot be reached (cable out, board reset, timeout); the loop goes to fault."""
@@ -67,6 +69,7 @@ class BoardFeedback:
     theta2_true_deg: float | None = None
 
 
+@pickled_by_fields
 @dataclass(slots=True)
 class LinkStatus:
     """Link statistics the state shows under ``link``."""

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from backend.boards.base import LinkStatus
+from backend.compact_pickle import pickled_by_fields
 from backend.control_loop import PeriodSummary, TickSample
 from backend.settings import Settings
 from pedestal_core.control import DualLoopController
@@ -48,6 +49,7 @@ class Command:
     args: tuple[Any, ...] = ()
 
 
+@pickled_by_fields
 @dataclass(frozen=True, slots=True)
 class MotionStatus:
     """What the service mirrors of the loop besides the tick sample."""
@@ -81,6 +83,7 @@ class Hello:
     status: MotionStatus
 
 
+@pickled_by_fields
 @dataclass(frozen=True, slots=True)
 class Tick:
     sample: TickSample

@@ -99,8 +99,11 @@ def test_open_reads_the_start_pose_the_emulator_rests_at(emulator: Emulator) -> 
 
 
 def test_enabled_commands_move_the_sliders_and_the_link_is_counted(loopback) -> None:
+    # no frame is lost on this line: a reply is counted lost only after 10 s, and the link
+    # after 10 s of silence, instead of 0.1 s and 0.25 s (beside two busy processes the
+    # in-process emulator answered late, and 4-13 of 102 replies were counted lost)
     async def main() -> tuple[BoardFeedback, BoardFeedback, SerialBoard]:
-        async with _loopback_board(loopback) as board:
+        async with _loopback_board(loopback, reply_timeout_s=10.0, link_timeout_s=10.0) as board:
             start = await board.exchange(DISABLED)
             fb = await _cycles(board, BoardCommand(True, 8.0, -8.0), 100)
             # the replies still in flight (many on a loaded machine) are counted at the next
@@ -155,8 +158,10 @@ def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late() 
 
 
 def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives() -> None:
+    # 3 % of frames lost never silences the line for 50 cycles; the emulator's thread starved
+    # beside busy processes does (LinkSilent after 250 ms): the link is given 10 s
     async def main(emu: LoopbackEmulator) -> tuple[BoardFeedback, SerialBoard]:
-        async with _loopback_board(emu) as board:
+        async with _loopback_board(emu, link_timeout_s=10.0) as board:
             await _cycles(board, DISABLED, 1)
             fb = await _cycles(board, BoardCommand(True, 5.0, 5.0), 300)
             return fb, board

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 from backend.boards.base import Board, BoardCommand, BoardFeedback, BoardLinkError
 from backend.boards.protocol import Feedback, HelloInfo
-from backend.boards.serial.session import LinkSession, LinkSilent
+from backend.boards.serial.session import REPLY_TIMEOUT_S, LinkSession, LinkSilent
 from backend.boards.serial.transport import PortOpener, SerialTransport, pyserial_opener
 from backend.logs import event
 
@@ -66,6 +66,7 @@ class SerialBoard(Board):
         port: str | None = None,
         baud: int | None = None,
         link_timeout_s: float = LINK_TIMEOUT_S,
+        reply_timeout_s: float = REPLY_TIMEOUT_S,
         open_timeout_s: float = 10.0,
         opener: PortOpener | None = None,
     ) -> None:
@@ -77,7 +78,7 @@ class SerialBoard(Board):
         self.baud = baud or settings.serial_baud
         self.link_timeout_s = link_timeout_s
         self.open_timeout_s = open_timeout_s
-        self.session = LinkSession()
+        self.session = LinkSession(reply_timeout_s)
         self.transport = SerialTransport(
             opener or pyserial_opener(self.port_path, self.baud), self.port_path, self
         )

@@ -52,7 +52,9 @@ class LinkSilent(BoardLinkError):
 class LinkSession:
     """One host's conversation with one board (see the module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, reply_timeout_s: float = REPLY_TIMEOUT_S) -> None:
+        self.reply_timeout_s = reply_timeout_s
+        """A request unanswered this long is counted as lost."""
         self.info: HelloInfo | None = None
         self.latest: Feedback | None = None
         self.latest_seq: int | None = None  # seq of the request ``latest`` answers
@@ -229,10 +231,10 @@ class LinkSession:
         )
 
     def expire_pending(self, now: float) -> None:
-        """Requests unanswered for REPLY_TIMEOUT_S are lost."""
+        """Requests unanswered for :attr:`reply_timeout_s` are lost."""
         while self.pending:
             seq, (sent, _) = next(iter(self.pending.items()))
-            if now - sent < REPLY_TIMEOUT_S:
+            if now - sent < self.reply_timeout_s:
                 break
             del self.pending[seq]
             self.counts["lost_replies"] += 1
