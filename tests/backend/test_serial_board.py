@@ -158,8 +158,10 @@ def test_an_enable_after_an_estop_clears_first_even_when_the_replies_run_late() 
 
 
 def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives() -> None:
-    # 3 % of frames lost never silences the line for 50 cycles; the emulator's thread starved
-    # beside busy processes does (LinkSilent after 250 ms): the link is given 10 s
+    # 3 % of frames lost never silences the line for 50 cycles, nor leaves the board 200 ms
+    # without a command; this test's loop and the emulator's thread starved beside busy
+    # processes did both (LinkSilent after 250 ms; the board's watchdog, NOT_ENABLED): the
+    # link and the board's watchdog are given 10 s
     async def main(emu: LoopbackEmulator) -> tuple[BoardFeedback, SerialBoard]:
         async with _loopback_board(emu, link_timeout_s=10.0) as board:
             await _cycles(board, DISABLED, 1)
@@ -167,7 +169,7 @@ def test_corrupted_and_dropped_frames_are_counted_and_the_link_survives() -> Non
             return fb, board
 
     faults = FaultConfig(drop=0.03, corrupt=0.03, seed=5)
-    with LoopbackEmulator(faults=faults, seed=5) as emu:
+    with LoopbackEmulator(faults=faults, seed=5, watchdog_ms=10_000) as emu:
         fb, board = asyncio.run(main(emu))
     d = board.link.details
     assert "enabled" in fb.status and fb.speed1_deg_s > 2.0
