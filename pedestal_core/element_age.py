@@ -80,6 +80,11 @@ def worst_pointing_error_deg(age_days: float) -> float:
     return math.degrees(math.atan(error_km / WORST_SLANT_RANGE_KM))
 
 
+def age_days(epoch_unix_s: float, at_unix_s: float) -> float:
+    """An element set's age in days at ``at_unix_s`` (negative: before its epoch)."""
+    return (at_unix_s - epoch_unix_s) / 86400.0
+
+
 def utc_text(unix_s: float) -> str:
     return datetime.fromtimestamp(unix_s, UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
@@ -95,7 +100,7 @@ class ElementAge:
     @property
     def age_days(self) -> float:
         """Days from the epoch to ``at_unix_s`` (negative: before the epoch)."""
-        return (self.at_unix_s - self.epoch_unix_s) / 86400.0
+        return age_days(self.epoch_unix_s, self.at_unix_s)
 
     @property
     def status(self) -> Status:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from pedestal_core.element_age import age_days
 from pedestal_core.geometry import Geometry
 from pedestal_core.orbits import Pass, Satellite, predict_passes
 from pedestal_core.trackplan import TrackLimits, envelope_cost
@@ -69,15 +70,13 @@ def predict(request: PredictionRequest) -> Prediction:
     passes = predict_passes(satellite, request.start_unix_s, request.duration_s,
                             min_elevation_deg=request.min_elevation_deg)
     encoded = [compact_json(pass_public(p, satellite) | {
-        "element_set_age_days": (p.aos_unix_s - satellite.epoch_unix_s) / 86400.0})
+        "element_set_age_days": age_days(satellite.epoch_unix_s, p.aos_unix_s)})
         for p in passes]  # fmt: skip
-    cost: dict[str, Any] = {
-        "configured": envelope_cost(request.satellite, passes, request.limits,
-                                    geometry=request.geometry).summary(),
-        "compared": None,
-    }
-    if request.compare_azimuth_deg is not None:
-        cost["compared"] = envelope_cost(
-            request.satellite, passes, request.limits, geometry=request.geometry,
-            azimuth_range_deg=request.compare_azimuth_deg).summary()
-    return Prediction(passes, encoded, cost)
+
+    def cost(azimuth_range_deg: tuple[float, float] | None) -> dict[str, Any]:
+        return envelope_cost(satellite, passes, request.limits, geometry=request.geometry,
+                             azimuth_range_deg=azimuth_range_deg).summary()  # fmt: skip
+
+    compare = request.compare_azimuth_deg
+    costs = {"configured": cost(None), "compared": None if compare is None else cost(compare)}
+    return Prediction(passes, encoded, costs)

@@ -108,10 +108,10 @@ class TrackingService:
         lead_s: float,
         clock: Callable[[], float] = time.time,
         age_limits: ElementAgeLimits | None = None,
-        predictor: PassPredictor | None = None,
+        predictor: PassPredictor,
     ) -> None:
         self._commands = commands
-        self._predictor = predictor or PassPredictor()
+        self._predictor = predictor
         self._calibration = calibration
         self._geometry = geometry
         self.default_observer = observer

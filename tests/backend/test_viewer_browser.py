@@ -20,9 +20,9 @@ from tests.frontend.conftest import look_at_view
 CHROMIUM = "/usr/bin/chromium"
 VIEWPORT = {"width": 1100, "height": 750}
 SCENE_WIDTH_PX = 800
+"""Columns of the screenshot left of viser's floating control panel."""
 SCENE_WAIT_S = 60.0
 """Bound for the scene to show every part in a screenshot (a bound against hanging)."""
-"""Columns of the screenshot left of viser's floating control panel."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 CHROMIUM_ARGS = [
     "--headless",
