@@ -12,7 +12,9 @@ tick sample out (dropped, and counted, when the service is slow to read).
 At the start of every tick, before the board exchange:
 
 - a new value of the shared estop counter is applied at once (so the board gets the estop in
-  that same tick: at most one period after the service wrote it, whatever is queued);
+  that same tick: at most one period after the service wrote it, whatever is queued), unless
+  the estop command the service sends after writing it arrived first and applied it (each
+  value is applied once: a reset right after the estop stays in force);
 - if the service's heartbeat is older than ``service_timeout_s`` (the service hangs) or the
   channel is closed (the service died, e.g. ``kill -9``), the loop stops the motion: a
   decelerating stop within the acceleration limit (at most
@@ -140,6 +142,7 @@ class MotionProcess:
         self.loop.pre_tick = self._pre_tick
         self.loop.add_tick_listener(self._on_tick)
         self._estop_seen = shared.get(SharedBlock.ESTOP_SEQ)
+        self._estop_unrecorded: int | None = None  # applied, its tick not yet written
         self._pending: deque[Any] = deque()
         self._dropped = 0
         self._stopping: str | None = None
@@ -192,15 +195,13 @@ class MotionProcess:
     def _pre_tick(self) -> None:
         loop, shared = self.loop, self.shared
         shared.put(SharedBlock.TICKS, loop.ticks)
-        seq = shared.get(SharedBlock.ESTOP_SEQ)
-        if seq != self._estop_seen:
-            self._estop_seen = seq
-            loop.estop()
+        self._take_estop()
+        if self._estop_unrecorded is not None:  # this tick's exchange is the first after it
             shared.put(SharedBlock.ESTOP_TICK, loop.ticks)
             shared.put(SharedBlock.ESTOP_TICK_AT, time.perf_counter())
-            shared.put(SharedBlock.ESTOP_SEEN, seq)  # last: estop_ticks() reads both after it
-            log.warning("estop (shared counter %d) at tick %d", seq, loop.ticks,
-                        extra=event("estop", source="shared", tick=loop.ticks))  # fmt: skip
+            # last: estop_ticks() reads both after it
+            shared.put(SharedBlock.ESTOP_SEEN, self._estop_unrecorded)
+            self._estop_unrecorded = None
         if not self._orphaned:
             beat, now = shared.get(SharedBlock.HEARTBEAT), time.monotonic()
             if beat != self._beat:
@@ -214,6 +215,20 @@ class MotionProcess:
                                  f"(limit {self.config.service_timeout_s:g} s)")  # fmt: skip
         if self._stopping is not None:
             self._continue_stop()
+
+    def _take_estop(self) -> bool:
+        """Apply a new value of the shared estop counter, once; True if there was one. Called
+        at the start of every tick and by the estop command that the service sends after
+        writing the counter: a reset that followed that command within the same period
+        (an operator's estop then reset) would otherwise be undone at the next tick."""
+        seq = self.shared.get(SharedBlock.ESTOP_SEQ)
+        if seq == self._estop_seen:
+            return False
+        self._estop_seen = self._estop_unrecorded = seq
+        self.loop.estop()
+        log.warning("estop (shared counter %d) at tick %d", seq, self.loop.ticks,
+                    extra=event("estop", source="shared", tick=self.loop.ticks))  # fmt: skip
+        return True
 
     def _begin_stop(self, reason: str) -> None:
         self._stopping = reason
@@ -299,7 +314,8 @@ class MotionProcess:
             error = f"refused: {self._stopping}; the motion is being stopped"
         else:
             try:
-                getattr(self.loop, command.name)(*command.args)
+                if not (command.name == "estop" and self._take_estop()):
+                    getattr(self.loop, command.name)(*command.args)
             except Exception as exc:  # report it; the loop goes on
                 log.exception("command %s failed", command.name)
                 error = f"{command.name} failed in the motion process: {exc}"

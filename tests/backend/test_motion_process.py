@@ -102,6 +102,34 @@ def test_the_estop_beats_a_queue_of_commands_on_the_channel():
     assert 0 < estop_tick - written_at <= 2
 
 
+def test_a_reset_right_after_an_estop_stays_in_force():
+    """The estop command, its reply and the operator's reset within one period: the shared
+    counter the estop wrote is not applied again at the next tick (which undid the reset:
+    idle -> estop)."""
+    console = build_console(load_settings({"rate_hz": 100}, env={}))
+    control = console.control_loop
+
+    async def main() -> list[str]:
+        await control.start()
+        modes = []
+        try:
+            for _ in range(5):
+                await control.estop()
+                await control.reset()
+                await asyncio.sleep(0.1)  # ten ticks
+                modes.append(control.mode.value)
+        finally:
+            await control.close()
+        return modes
+
+    loop = new_event_loop()
+    try:
+        modes = loop.run_until_complete(main())
+    finally:
+        loop.close()
+    assert modes == ["idle"] * 5
+
+
 def test_a_command_cancelled_as_its_reply_arrives_is_cancelled():
     """A caller that cancels a command (rotctld's smoothing task, when the next P comes) gets
     the cancellation even when the reply lands in the same turn of the event loop. On Python
