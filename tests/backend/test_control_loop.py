@@ -60,7 +60,7 @@ def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fa
     first_goto = modes.index("goto")
     assert set(modes[:first_goto]) <= {"idle"}
     assert set(modes[first_goto:]) <= {"goto", "hold"}
-    assert samples[-1].pitch_ref_deg > samples[0].pitch_ref_deg
+    assert samples[-1].pitch_ref_deg > samples[first_goto].pitch_ref_deg  # idle: NaN
     assert all(s.period_s > 0 for s in samples[1:])
 
 
