@@ -4,7 +4,9 @@
 // It reconnects by itself after a drop or a server restart (backoff 0.25 s doubling to 2 s)
 // and, once connected again, fetches GET /api/v1/state so the page shows the true state at
 // once rather than the last frame seen before the drop. A socket that stays open but brings no
-// frame for WATCHDOG_MS is treated as lost. Listeners:
+// frame for WATCHDOG_MS is treated as lost; time the page itself did not run (its main thread
+// held, e.g. by software WebGL's first draws) does not count: the frames that came meanwhile
+// are still queued, and closing the socket then would end an operator's hold. Listeners:
 //   on("state", snapshot)       every state frame (and the fresh GET /state after a reconnect)
 //   on("link", {connected, attempt, reason})   connection changes
 //   on("connected")             after every (re)connection: reload config, controller, ...
@@ -13,6 +15,7 @@
 import { api, wsProtocols, wsUrl } from "./api.js";
 
 const WATCHDOG_MS = 2000;
+const WATCHDOG_CHECK_MS = 500;
 const BACKOFF_MIN_MS = 250;
 const BACKOFF_MAX_MS = 2000;
 
@@ -26,7 +29,8 @@ export class Telemetry {
     this.lastT = -Infinity;
     this.listeners = new Map();
     this.retryTimer = null;
-    this.watchdog = setInterval(() => this.checkWatchdog(), 500);
+    this.lastCheckAt = performance.now();
+    this.watchdog = setInterval(() => this.checkWatchdog(), WATCHDOG_CHECK_MS);
   }
 
   on(event, fn) {
@@ -134,8 +138,16 @@ export class Telemetry {
   }
 
   checkWatchdog() {
+    const now = performance.now();
+    const pageStalled = now - this.lastCheckAt > 2 * WATCHDOG_CHECK_MS;
+    this.lastCheckAt = now;
     if (!this.connected || !this.socket) return;
-    if (performance.now() - this.lastFrameAt > WATCHDOG_MS) {
+    if (pageStalled) {
+      // Judge the link on time the page ran: the frames queued behind this check come first.
+      this.lastFrameAt = Math.max(this.lastFrameAt, now - WATCHDOG_CHECK_MS);
+      return;
+    }
+    if (now - this.lastFrameAt > WATCHDOG_MS) {
       console.warn(`telemetry: no state frame for ${WATCHDOG_MS} ms, reconnecting`);
       this.socket.close();
     }

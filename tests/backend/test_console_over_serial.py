@@ -32,6 +32,7 @@ import pytest
 from websockets.sync.client import connect
 
 from backend.boards.protocol import Feedback, Query, StatusBit
+from backend.motion.process import REST_SPEED_DEG_S
 from tests.backend.conftest import RunningConsole, process_alive, run_console, wait_for
 from tests.backend.serial_fixtures import REPO, Client, Emulator
 
@@ -212,6 +213,10 @@ def _serve_over_serial(tmp_path: Path, link: Path) -> tuple[subprocess.Popen[str
     return console, line.split("pedestal console on ", 1)[1].split()[0] + "/api/v1"
 
 
+def _at_rest(fb: Feedback) -> bool:
+    return abs(fb.speed1_deg_s) < REST_SPEED_DEG_S and abs(fb.speed2_deg_s) < REST_SPEED_DEG_S
+
+
 def _board_now(link: Path) -> Feedback:
     client = Client(str(link))
     try:
@@ -240,7 +245,9 @@ def test_a_killed_service_leaves_the_motion_process_to_stop_and_switch_off_the_m
         fb = _board_now(link)
         assert not fb.status & StatusBit.ENABLED
         assert fb.voltage1_v == 0.0 and fb.voltage2_v == 0.0
-        assert abs(fb.speed1_deg_s) < 0.5 and abs(fb.speed2_deg_s) < 0.5
+        # at rest soon after: the stop waits a bounded time for the sliders (SETTLE_S), so on
+        # a loaded machine they may still coast a count or two per speed window at motors off
+        wait_for(lambda: _at_rest(_board_now(link)))
     finally:
         if console.poll() is None:
             console.kill()

@@ -215,6 +215,32 @@ def test_an_arrow_key_jogs_azimuth_and_losing_focus_stops_it(dashboard: Dashboar
     assert dashboard.console_log.errors == []
 
 
+def test_a_page_that_stalls_itself_keeps_its_link_and_the_held_key(dashboard: Dashboard) -> None:
+    """The page's own main thread blocked for 6 s (as software WebGL's first draws do on a
+    slow machine) is not a lost link: the frames that came meanwhile are still queued, so the
+    link's watchdog must not reconnect, which would end the operator's hold."""
+    page = dashboard.page
+    page.fill("#jog-rate", "2")
+    page.locator("body").click(position={"x": 5, "y": 600})
+    page.evaluate("""() => {
+        const text = document.getElementById("conn-text");
+        window.linkTexts = [];
+        new MutationObserver(() => window.linkTexts.push(text.textContent))
+            .observe(text, {childList: true, characterData: true, subtree: true});
+    }""")
+    page.keyboard.down("ArrowRight")
+    expect(page.locator("#mode-text")).to_have_text("jog")
+    page.evaluate("ms => { const end = performance.now() + ms; while (performance.now() < end); }",
+                  6000)  # fmt: skip
+    page.wait_for_timeout(1500)  # three more of the watchdog's checks
+    expect(page.locator("#jog-az-cw")).to_have_class(re.compile(r"\bheld\b"))
+    expect(page.locator("#mode-text")).to_have_text("jog")
+    assert page.evaluate("window.linkTexts") == []
+    page.keyboard.up("ArrowRight")
+    expect(page.locator("#mode-text")).to_have_text("hold")
+    assert dashboard.console_log.errors == []
+
+
 def test_estop_latches_refuses_motion_and_reset_clears_it(dashboard: Dashboard) -> None:
     page = dashboard.page
     page.click("#estop-btn")
