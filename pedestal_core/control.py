@@ -200,7 +200,9 @@ def dual_loop_step(
 
 
 # --------------------------------------------------------------------------------------------
-# Python-level wrappers (the live control loop); each calls the kernel above.
+# Python-level wrappers (the live control loop); each calls the kernel above with float
+# scalars, whatever numbers it was given: an int would make numba compile another copy of the
+# kernel (seconds, inside a control tick).
 
 
 @dataclass
@@ -215,7 +217,8 @@ class PDSpeedController:
 
     def step(self, error: float, dt_s: float) -> float:
         return pd_speed_step(
-            self.state, error, self.kp, self.kd, self.tau_d_s, dt_s, self.u_limit
+            self.state, float(error), float(self.kp), float(self.kd), float(self.tau_d_s),
+            float(dt_s), float(self.u_limit),
         )
 
     def reset(self) -> None:
@@ -232,7 +235,8 @@ class PIController:
     state: np.ndarray = field(default_factory=lambda: np.zeros(PI_STATE_SIZE))
 
     def step(self, error: float, dt_s: float) -> float:
-        return pi_step(self.state, error, self.kp, self.ki, dt_s, self.u_limit)
+        return pi_step(self.state, float(error), float(self.kp), float(self.ki), float(dt_s),
+                       float(self.u_limit))  # fmt: skip
 
     def reset(self) -> None:
         self.state[:] = 0.0
@@ -255,8 +259,9 @@ class FPIController:
 
     def step(self, error: float, dt_s: float) -> float:
         return fpi_step(
-            self.state, error, self.fis, self.kp0, self.ki0, self.k_e, self.k_ec, self.ku1,
-            self.ku2, dt_s, self.u_limit, self.tau_ec_s,
+            self.state, float(error), self.fis, float(self.kp0), float(self.ki0),
+            float(self.k_e), float(self.k_ec), float(self.ku1), float(self.ku2), float(dt_s),
+            float(self.u_limit), float(self.tau_ec_s),
         )
 
     def reset(self) -> None:
@@ -487,12 +492,12 @@ class DualLoopController:
             self._params_azimuth,
             self._comp,
             self.state_comp,
-            pitch_ref_deg,
-            azimuth_ref_deg,
-            pitch_rate_ref_deg_s,
-            azimuth_rate_ref_deg_s,
-            pitch_deg,
-            azimuth_deg,
-            dtheta_dpitch,
-            dt_s,
+            float(pitch_ref_deg),
+            float(azimuth_ref_deg),
+            float(pitch_rate_ref_deg_s),
+            float(azimuth_rate_ref_deg_s),
+            float(pitch_deg),
+            float(azimuth_deg),
+            float(dtheta_dpitch),
+            float(dt_s),
         )

@@ -587,9 +587,15 @@ def _lut_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     return r0, r1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
-    """(dKp, dKi) for quantised inputs (x_e, x_ec), by the method stored in the packed array."""
+    """(dKp, dKi) for quantised inputs (x_e, x_ec), by the method stored in the packed array.
+
+    A call, not inlined into its callers: inlined, the inference was compiled again inside
+    each axis of every kernel that runs the outer loop (a fresh checkout's kernels took 96-121
+    s of CPU to compile, 36-38 s as a call), and the call costs nothing measurable here (0.49
+    us per evaluation inside a compiled loop either way; 60 s of Eq. 25 simulated in 34-36
+    ms either way)."""
     method = int(fis[3])
     if method == METHOD_LUT:
         return _lut_eval(fis, x_e, x_ec)

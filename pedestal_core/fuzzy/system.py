@@ -98,6 +98,13 @@ class FuzzySystem:
         default_factory=dict, repr=False, compare=False
     )
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled (a worker process, the motion process): the arrays stay read-only, as
+        :meth:`__post_init__` and :meth:`pack` leave them."""
+        self.__dict__.update(state)
+        for arr in (self.input_sets, self.output_sets, self.rules, *self._packed.values()):
+            arr.setflags(write=False)
+
     def __post_init__(self) -> None:
         lo, hi = (float(u) for u in self.universe)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -178,6 +185,10 @@ class FuzzySystem:
                 ]
             )
             fk.fill_intervals(body, body[len(body) - 2 * fk.interval_size(k) :])
+            # read-only before the table is filled from it: the kernels then see one kind of
+            # array wherever they run (each kind is compiled apart, tens of seconds on a fresh
+            # checkout)
+            body.setflags(write=False)
             if m == fk.METHOD_LUT:
                 table = np.empty((2, n, n))
                 fk.fill_lut(body, n, table)

@@ -30,6 +30,7 @@ from pedestal_core.control import (
     dual_loop_step,
     fpi_step,
     outer_step,
+    pd_speed_step,
     pi_step,
 )
 from pedestal_core.fuzzy import FuzzySystem, table_ii_system
@@ -143,7 +144,7 @@ def test_dual_loop_maps_rates_through_eq_14() -> None:
     p = TABLE_III.pitch.params()
     s1, s2 = dual_loop_step(
         OUTER_NONE, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis, p, p, NO_COMP,
-        np.zeros(COMP_STATE_SIZE), 10, 20, 2.0, 3.0, 10, 20, 0.5, DT,
+        np.zeros(COMP_STATE_SIZE), 10.0, 20.0, 2.0, 3.0, 10.0, 20.0, 0.5, DT,
     )
     assert (s1, s2) == (0.5 * 2 + 3, -0.5 * 2 + 3)
 
@@ -154,7 +155,8 @@ def test_dual_loop_adds_the_outer_correction_to_the_trajectory_rate() -> None:
     for mode in (OUTER_PI, OUTER_FPI):
         sp, sa = np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE)
         s1, s2 = dual_loop_step(mode, sp, sa, fis, fis, pp, pa, NO_COMP,
-                                np.zeros(COMP_STATE_SIZE), 10.2, 20, 0, 0, 10, 20, 0.6, DT)
+                                np.zeros(COMP_STATE_SIZE), 10.2, 20.0, 0.0, 0.0, 10.0, 20.0,
+                                0.6, DT)  # fmt: skip
         corr = outer_step(mode, np.zeros(PI_STATE_SIZE), 0.2, fis, pp, DT)
         assert corr > 0  # pitch below target -> positive pitch-rate correction
         assert (s1, s2) == pytest.approx((0.6 * corr, -0.6 * corr), rel=1e-12)
@@ -223,9 +225,10 @@ def test_backlash_compensation_closes_the_loop_on_the_slider_estimate() -> None:
     assert (sc[0], sc[1]) == (s1, s2)  # remembered for the next tick's side
     # zero gaps: bit-identical to no compensation
     a = dual_loop_step(OUTER_PI, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis,
-                       pp, pa, NO_COMP, np.array([30.0, -30.0]), 10.1, 20, 0, 0, 10, 20, k, DT)
+                       pp, pa, NO_COMP, np.array([30.0, -30.0]), 10.1, 20.0, 0.0, 0.0, 10.0,
+                       20.0, k, DT)  # fmt: skip
     b = dual_loop_step(OUTER_PI, np.zeros(PI_STATE_SIZE), np.zeros(PI_STATE_SIZE), fis, fis,
-                       pp, pa, NO_COMP, np.zeros(2), 10.1, 20, 0, 0, 10, 20, k, DT)
+                       pp, pa, NO_COMP, np.zeros(2), 10.1, 20.0, 0.0, 0.0, 10.0, 20.0, k, DT)
     assert a == b
     with pytest.raises(ValueError, match="speed_scale_deg_s = 0.0 must be > 0"):
         BacklashCompensation(0.2, 0.2, 0.0)
@@ -264,3 +267,21 @@ def test_lut_inference_config_tracks_exact_closely() -> None:
                     azimuth_rate_ref_deg_s=0.0, pitch_deg=10.0, azimuth_deg=0.05,
                     dtheta_dpitch=0.5, dt_s=DT)
         assert lut.step(**args) == pytest.approx(exact.step(**args), abs=0.05)
+
+
+def test_the_wrappers_take_ints_without_compiling_another_kernel() -> None:
+    """An int where a float is meant gives the float's result and no new compiled copy of
+    the kernel (a copy takes seconds to compile, inside a control tick)."""
+    ctrl_f, ctrl_i = DualLoopController(TABLE_III), DualLoopController(TABLE_III)
+    floats = dict(pitch_ref_deg=10.0, azimuth_ref_deg=20.0, pitch_rate_ref_deg_s=0.0,
+                  azimuth_rate_ref_deg_s=0.0, pitch_deg=9.0, azimuth_deg=20.0,
+                  dtheta_dpitch=0.5, dt_s=DT)  # fmt: skip
+    want = ctrl_f.step(**floats)
+    compiled = len(dual_loop_step.signatures)
+    ints = {k: int(v) if k != "dt_s" else v for k, v in floats.items() if k != "dtheta_dpitch"}
+    assert ctrl_i.step(**ints, dtheta_dpitch=0.5) == want
+    assert len(dual_loop_step.signatures) == compiled
+    assert PDSpeedController(kp=2.0, kd=0.0).step(1.0, DT) == 2.0
+    compiled = len(pd_speed_step.signatures)
+    assert PDSpeedController(kp=2, kd=0).step(1, DT) == 2.0
+    assert len(pd_speed_step.signatures) == compiled

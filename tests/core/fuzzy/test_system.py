@@ -256,3 +256,18 @@ def test_fis_with_another_defuzzifier_is_refused() -> None:
 def test_fis_rule_lines_are_matlab_one_based_e_then_ec() -> None:
     # e = NB (1), ec = NM (2) -> dKp = PB (7), dKi = NB (1): the paper's example rule
     assert "1 2, 7 1 (1) : 1" in system_to_fis(SYSTEM).splitlines()
+
+
+def test_a_system_sent_to_another_process_keeps_its_arrays_read_only() -> None:
+    """Pickled to a worker (the tuner's, the motion process), the arrays stay read-only, as
+    the kernels get them in the process that built them (a writable copy would be a second
+    compiled variant of every kernel, and mutable)."""
+    import pickle
+
+    fs = table_ii_system()
+    fs.pack()
+    fs.pack("lut", 11)
+    copy = pickle.loads(pickle.dumps(fs))
+    for arr in (copy.input_sets, copy.output_sets, copy.rules, copy.pack(), copy.pack("lut", 11)):
+        assert not arr.flags.writeable
+    assert copy.evaluate(0.3, -0.2) == fs.evaluate(0.3, -0.2)
