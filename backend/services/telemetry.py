@@ -15,10 +15,13 @@ the control loop never waits for a client.
 from __future__ import annotations
 
 import asyncio
+import logging
 from dataclasses import dataclass, field
 
 from backend.control_loop import TickSample
 from backend.motion import MotionClient
+
+log = logging.getLogger(__name__)
 
 STALL_LIMIT_S = 2.0
 
@@ -74,4 +77,8 @@ class TelemetryHub:
                 continue
             sub.skipped += 1
             if t - sub.busy_since_s > STALL_LIMIT_S and sub.writer is not None:
+                log.warning("telemetry: a WebSocket client stuck %.1f s in one frame's send "
+                            "is dropped (%d frames skipped)", t - sub.busy_since_s,
+                            sub.skipped)  # fmt: skip
                 sub.writer.cancel()  # a client stuck this long is dropped
+                sub.writer = None

@@ -2,7 +2,9 @@
 // both tracking errors, fed by every state frame of the WebSocket (50 Hz).
 //
 // Frames go into column buffers holding the longest window the operator can pick; the charts
-// redraw at most once per animation frame and only when new data came in. Pause freezes the
+// redraw at most every CHART_FRAME_MS (20 a second; at the frame rate, the three charts and
+// the readouts kept three quarters of a browser core busy on an idle page) and only when new
+// data came in. Pause freezes the
 // picture while the buffers keep filling, so resuming shows the present. A server restart
 // (its clock t_s going backwards) clears the buffers.
 //
@@ -16,6 +18,7 @@ import { $ } from "./dom.js";
 
 const MAX_WINDOW_S = 120;
 const CHART_HEIGHT_PX = 170;
+const CHART_FRAME_MS = 50;
 
 const ANGLE_MIN_SPAN_DEG = 1;
 const ERROR_MIN_SPAN_DEG = 0.1;
@@ -167,10 +170,12 @@ export function initCharts(telemetry) {
     dirty = true;
   });
 
-  function draw() {
+  let drawnAt = -Infinity;
+  function draw(now) {
     requestAnimationFrame(draw);
-    if (!dirty || paused || columns.t.length === 0) return;
+    if (!dirty || paused || columns.t.length === 0 || now - drawnAt < CHART_FRAME_MS) return;
     dirty = false;
+    drawnAt = now;
     const tEnd = columns.t[columns.t.length - 1];
     const [t, pd, p, ad, a, pe, ae] = columns.since(tEnd - windowRef.seconds);
     pitchChart.setData([t, p, pd]);

@@ -192,7 +192,8 @@ export function initSessions(telemetry) {
     const id = s.recording?.session_id ?? null;
     if (recordingId !== undefined && id !== recordingId) load();
     recordingId = id;
-    recordButton.textContent = id ? `Stop recording #${id}` : "Record";
+    const label = id ? `Stop recording #${id}` : "Record";
+    if (recordButton.textContent !== label) recordButton.textContent = label;
     recordButton.setAttribute("aria-pressed", String(Boolean(id)));
   });
 }

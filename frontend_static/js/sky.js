@@ -49,8 +49,12 @@ export function initSky(telemetry) {
     latest = s;
     trail.push([s.azimuth_deg, s.pitch_deg, s.t_s]);
     while (trail.length && (trail[0][2] < s.t_s - TRAIL_S || trail[0][2] > s.t_s)) trail.shift();
-    canvas.dataset.azimuthDeg = String(s.azimuth_deg);
-    canvas.dataset.pitchDeg = String(s.pitch_deg);
+  });
+  // drawn at the readouts' pace (telemetry.js VIEW_MS), from the newest frame
+  telemetry.on("view", (s) => {
+    if (latest === null) return;
+    canvas.dataset.azimuthDeg = String(latest.azimuth_deg);
+    canvas.dataset.pitchDeg = String(latest.pitch_deg);
     dirty = true;
   });
   telemetry.on("link", ({ connected }) => {

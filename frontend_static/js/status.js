@@ -41,8 +41,8 @@ export function initStatus(telemetry) {
   }, { capture: true });
 
   let lastMode = null;
+  telemetry.on("view", renderState);
   telemetry.on("state", (s) => {
-    renderState(s);
     renderLatch(lastMode, s.mode);
     lastMode = s.mode;
   });
@@ -81,9 +81,11 @@ function renderLatch(before, mode) {
   const latched = mode === "estop" || mode === "fault";
   const banner = $("estop-banner");
   banner.hidden = !latched;
-  banner.querySelector("b").textContent = mode === "fault"
+  const words = mode === "fault"
     ? "FAULT latched: both motors are off."
     : "ESTOP latched: both motors are off.";
+  const bold = banner.querySelector("b");
+  if (bold.textContent !== words) bold.textContent = words;
   if ((before === "estop" || before === "fault") && !latched) {
     clearStaleRefusals((text) => /estop is latched|in fault/.test(text));
     showNotice(`${before} cleared: mode ${mode}${mode === "idle" ? ", motors off" : ""}. `

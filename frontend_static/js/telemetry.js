@@ -8,6 +8,9 @@
 // held, e.g. by software WebGL's first draws) does not count: the frames that came meanwhile
 // are still queued, and closing the socket then would end an operator's hold. Listeners:
 //   on("state", snapshot)       every state frame (and the fresh GET /state after a reconnect)
+//   on("view", snapshot)        the newest of them at most every VIEW_MS, for the readouts:
+//                               nobody reads digits that change 50 times a second, and
+//                               redrawing them each frame kept a core of the browser busy
 //   on("link", {connected, attempt, reason})   connection changes
 //   on("connected")             after every (re)connection: reload config, controller, ...
 //   on("reply", message)        ack / error replies to commands sent over the socket
@@ -16,6 +19,7 @@ import { api, wsProtocols, wsUrl } from "./api.js";
 
 const WATCHDOG_MS = 2000;
 const WATCHDOG_CHECK_MS = 500;
+export const VIEW_MS = 100;
 const BACKOFF_MIN_MS = 250;
 const BACKOFF_MAX_MS = 2000;
 
@@ -29,6 +33,9 @@ export class Telemetry {
     this.lastT = -Infinity;
     this.listeners = new Map();
     this.retryTimer = null;
+    this.pendingView = null;
+    this.viewTimer = null;
+    this.viewAt = -Infinity;
     this.lastCheckAt = performance.now();
     this.watchdog = setInterval(() => this.checkWatchdog(), WATCHDOG_CHECK_MS);
   }
@@ -83,7 +90,7 @@ export class Telemetry {
       // A frame that came over the socket meanwhile is newer; keep it.
       if (socket === this.socket && this.connected && !(snapshot.t_s < this.lastT)) {
         this.lastT = snapshot.t_s;
-        this.emit("state", snapshot);
+        this.emitState(snapshot);
       }
     } catch (err) {
       console.warn("GET /state after connecting failed:", err.message);
@@ -102,16 +109,39 @@ export class Telemetry {
     if (message.type === "state") {
       this.lastFrameAt = performance.now();
       this.lastT = message.t_s;
-      this.emit("state", message);
+      this.emitState(message);
     } else {
       this.emit("reply", message);
     }
+  }
+
+  /** "state" now, "view" now or at the end of the current VIEW_MS (the newest by then). */
+  emitState(snapshot) {
+    this.emit("state", snapshot);
+    this.pendingView = snapshot;
+    const wait = this.viewAt + VIEW_MS - performance.now();
+    if (wait <= 0) this.flushView();
+    else if (this.viewTimer === null) this.viewTimer = setTimeout(() => this.flushView(), wait);
+  }
+
+  flushView() {
+    clearTimeout(this.viewTimer);
+    this.viewTimer = null;
+    const snapshot = this.pendingView;
+    if (snapshot === null) return;
+    this.pendingView = null;
+    this.viewAt = performance.now();
+    this.emit("view", snapshot);
   }
 
   onClose(socket, event) {
     if (socket !== this.socket) return;
     const wasConnected = this.connected;
     this.connected = false;
+    // a frame from before the drop must not refill the readouts the link's loss blanks
+    clearTimeout(this.viewTimer);
+    this.viewTimer = null;
+    this.pendingView = null;
     this.socket = null;
     if (wasConnected) console.warn(`telemetry: connection closed (code ${event.code}); reconnecting`);
     this.explainClose(event.code).then((reason) => this.scheduleRetry(reason));

@@ -81,7 +81,10 @@ def test_a_trajectory_run_is_recorded_and_its_csv_matches_the_websocket_telemetr
     early = {f["t_s"] for f in frames if f["mode"] == "trajectory" and f["t_s"] < first_t}
     assert len(early) <= 1
     shown = [f for f in frames if f["mode"] == "trajectory" and f["t_s"] >= first_t]
-    assert len(shown) > 100
+    # a 2 s run at 200 Hz; the hub drops frames for a reader that falls behind (this thread,
+    # on a loaded machine: 61 of about 400 once), so how many arrive is not the point, only
+    # that each one that did is in the file
+    assert shown
     for frame in shown:
         r = by_t[frame["t_s"]]  # every tick the WebSocket showed is in the file
         assert float(r["pitch_deg"]) == frame["pitch_deg"]

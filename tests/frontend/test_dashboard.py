@@ -215,6 +215,33 @@ def test_an_arrow_key_jogs_azimuth_and_losing_focus_stops_it(dashboard: Dashboar
     assert dashboard.console_log.errors == []
 
 
+def test_the_readouts_follow_a_jog_at_most_ten_times_a_second(dashboard: Dashboard) -> None:
+    """State frames come 50 a second; the digits are redrawn from the newest at most every
+    100 ms (frontend_static/js/telemetry.js VIEW_MS). An upper bound only: a slow machine
+    draws fewer."""
+    page = dashboard.page
+    page.fill("#jog-rate", "5")
+    page.evaluate("""() => {
+        window.azimuthDraws = 0;
+        new MutationObserver(() => { window.azimuthDraws += 1; }).observe(
+            document.getElementById("ro-azimuth"),
+            {childList: true, characterData: true, subtree: true});
+    }""")
+    page.locator("body").click(position={"x": 5, "y": 600})
+    page.keyboard.down("ArrowLeft")
+    expect(page.locator("#mode-text")).to_have_text("jog")
+    start = page.evaluate("[window.azimuthDraws, performance.now()]")
+    page.wait_for_timeout(2000)
+    end = page.evaluate("[window.azimuthDraws, performance.now()]")
+    page.keyboard.up("ArrowLeft")
+    expect(page.locator("#mode-text")).to_have_text("hold")
+    draws, elapsed_ms = end[0] - start[0], end[1] - start[1]
+    assert 0 < draws <= elapsed_ms / 100 + 1
+    wait_for(lambda: abs(dashboard.state()["motors"]["speed1_deg_s"]) < 0.5)
+    state = dashboard.state()
+    dashboard.wait_for_readout("ro-azimuth", state["azimuth_deg"], 0.011)  # the newest, at rest
+
+
 def test_a_page_that_stalls_itself_keeps_its_link_and_the_held_key(dashboard: Dashboard) -> None:
     """The page's own main thread blocked for 6 s (as software WebGL's first draws do on a
     slow machine) is not a lost link: the frames that came meanwhile are still queued, so the
