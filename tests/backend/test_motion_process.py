@@ -21,10 +21,10 @@ import subprocess
 import sys
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import httpx
 import pytest
@@ -36,6 +36,8 @@ from backend.services.limits import motion_limits
 from backend.settings import load_settings
 from pedestal_core.geometry import TABLE_IV
 from tests.backend.conftest import RunningConsole, process_alive, wait_for
+
+T = TypeVar("T")
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -73,31 +75,39 @@ def test_kill_9_of_the_motion_process_is_a_fault_at_once_then_a_restart_in_idle(
         assert http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0}).status_code == 202
 
 
-def test_the_estop_beats_a_queue_of_commands_on_the_channel():
-    """2,000 jogs sent into the channel without waiting, then the estop: the tick that sends
-    the estop to the board is at most 2 after the one running when it was written."""
-    console = build_console(load_settings({"rate_hz": 100}, env={}))
-    control = console.control_loop
+def _with_control_loop(body: Callable[[Any], Awaitable[T]]) -> T:
+    """Run ``body(control_loop)`` on a started 100 Hz console's motion client, closed after."""
+    control = build_console(load_settings({"rate_hz": 100}, env={})).control_loop
 
-    async def main() -> tuple[int, int, str]:
+    async def main() -> T:
         await control.start()
         try:
-            await control.jog(1.0, 0.0)
-            jogs = [asyncio.ensure_future(control.jog(1.0, 0.5)) for _ in range(2000)]
-            await asyncio.sleep(0)  # the jogs are written to the channel
-            written_at = control.ticks
-            await control.estop()
-            estop_tick = control._shared.get(SharedBlock.ESTOP_TICK)
-            await asyncio.gather(*jogs, return_exceptions=True)
-            return written_at, estop_tick, control.mode.value
+            return await body(control)
         finally:
             await control.close()
 
     loop = new_event_loop()
     try:
-        written_at, estop_tick, mode = loop.run_until_complete(main())
+        return loop.run_until_complete(main())
     finally:
         loop.close()
+
+
+def test_the_estop_beats_a_queue_of_commands_on_the_channel():
+    """2,000 jogs sent into the channel without waiting, then the estop: the tick that sends
+    the estop to the board is at most 2 after the one running when it was written."""
+
+    async def body(control: Any) -> tuple[int, int, str]:
+        await control.jog(1.0, 0.0)
+        jogs = [asyncio.ensure_future(control.jog(1.0, 0.5)) for _ in range(2000)]
+        await asyncio.sleep(0)  # the jogs are written to the channel
+        written_at = control.ticks
+        await control.estop()
+        estop_tick = control._shared.get(SharedBlock.ESTOP_TICK)
+        await asyncio.gather(*jogs, return_exceptions=True)
+        return written_at, estop_tick, control.mode.value
+
+    written_at, estop_tick, mode = _with_control_loop(body)
     assert mode == "estop"
     assert 0 < estop_tick - written_at <= 2
 
@@ -106,28 +116,17 @@ def test_a_reset_right_after_an_estop_stays_in_force():
     """The estop command, its reply and the operator's reset within one period: the shared
     counter the estop wrote is not applied again at the next tick (which undid the reset:
     idle -> estop)."""
-    console = build_console(load_settings({"rate_hz": 100}, env={}))
-    control = console.control_loop
 
-    async def main() -> list[str]:
-        await control.start()
+    async def body(control: Any) -> list[str]:
         modes = []
-        try:
-            for _ in range(5):
-                await control.estop()
-                await control.reset()
-                await asyncio.sleep(0.1)  # ten ticks
-                modes.append(control.mode.value)
-        finally:
-            await control.close()
+        for _ in range(5):
+            await control.estop()
+            await control.reset()
+            await asyncio.sleep(0.1)  # ten ticks
+            modes.append(control.mode.value)
         return modes
 
-    loop = new_event_loop()
-    try:
-        modes = loop.run_until_complete(main())
-    finally:
-        loop.close()
-    assert modes == ["idle"] * 5
+    assert _with_control_loop(body) == ["idle"] * 5
 
 
 def test_a_command_cancelled_as_its_reply_arrives_is_cancelled():
@@ -135,35 +134,24 @@ def test_a_command_cancelled_as_its_reply_arrives_is_cancelled():
     the cancellation even when the reply lands in the same turn of the event loop. On Python
     3.11 ``asyncio.wait_for`` swallowed it there and returned the reply: the cancelled task ran
     on, and the P that cancelled it waited for it without end (no reply to the client)."""
-    console = build_console(load_settings({"rate_hz": 100}, env={}))
-    control = console.control_loop
 
-    async def main() -> list[str]:
-        await control.start()
+    async def body(control: Any) -> list[str]:
         outcomes = []
-        try:
-            for _ in range(5):
-                task = asyncio.ensure_future(control.jog(1.0, 0.0))
-                while not control._replies:  # the command is on the channel, its reply owed
-                    await asyncio.sleep(0)
-                (reply,) = control._replies.values()
-                reply.add_done_callback(lambda _reply, task=task: task.cancel())
-                try:
-                    await task
-                    outcomes.append("returned")
-                except asyncio.CancelledError:
-                    outcomes.append("cancelled")
-            await control.stop()
-        finally:
-            await control.close()
+        for _ in range(5):
+            task = asyncio.ensure_future(control.jog(1.0, 0.0))
+            while not control._replies:  # the command is on the channel, its reply owed
+                await asyncio.sleep(0)
+            (reply,) = control._replies.values()
+            reply.add_done_callback(lambda _reply, task=task: task.cancel())
+            try:
+                await task
+                outcomes.append("returned")
+            except asyncio.CancelledError:
+                outcomes.append("cancelled")
+        await control.stop()
         return outcomes
 
-    loop = new_event_loop()
-    try:
-        outcomes = loop.run_until_complete(main())
-    finally:
-        loop.close()
-    assert outcomes == ["cancelled"] * 5
+    assert _with_control_loop(body) == ["cancelled"] * 5
 
 
 @contextmanager
