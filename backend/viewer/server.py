@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import secrets
 import threading
 import time
 from collections.abc import AsyncIterator
@@ -84,6 +85,9 @@ class Viewer:
             guard_viser(self.server, policy, self.page_origins)
         self.host = host
         self.port = self.server.get_port()
+        self.instance = secrets.token_hex(8)
+        """Names this viser server among all that ran on :attr:`port`: a page that saw another
+        one must load the view again (a restarted service), one that sees the same need not."""
         if port and self.port != port:
             log.warning("viser port %d is taken; the 3D view is on port %d", port, self.port)
         # Dark, as the console around it: a white view stood out of the dashboard.

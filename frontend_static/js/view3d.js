@@ -6,8 +6,11 @@
 // and the arrow keys are passed on to this page's own handlers, and the frame losing the focus
 // ends a held jog as the page losing it does.
 //
-// Like every readout, the view is marked stale while the console's link is down, and it is
-// reloaded once the link is back, so it never shows a pose from before a server restart.
+// Like every readout, the view is marked stale while the console's link is down. Once the link
+// is back the view is loaded again if its server is another one (GET /config's viser.instance
+// changed: the service restarted), so it never shows a pose from before a restart; after a
+// mere drop of this page's link the same viser server is still there, its client kept its own
+// connection, and the view stays as it is (reloading it took the focus and ended a held jog).
 
 import { $ } from "./dom.js";
 
@@ -49,6 +52,7 @@ export function initView3d(config, telemetry) {
   const body = $("view3d-body");
   const card = $("view3d");
   let shown; // undefined until the first config: null (off) must still be drawn
+  let shownInstance = null; // the viser server run the frame shows (GET /config viser.instance)
   let stale = false;
   let loads = 0; // pages loaded into the view since this page opened (a reload counts)
 
@@ -95,9 +99,14 @@ export function initView3d(config, telemetry) {
 
   config.onChange((cfg) => {
     const url = viewerUrl(cfg.raw);
-    // After a drop the page is reloaded even at the same address: a restarted service is a
-    // new viser server, and nothing from the old one may stay on show.
-    if (url === shown && !stale) return;
+    const instance = cfg.raw?.viser?.instance ?? null;
+    // A restarted service is a new viser server, even at the same address: nothing from the
+    // old one may stay on show. The same server after a drop of this page's link: keep it.
+    if (url === shown && instance === shownInstance) {
+      if (stale && telemetry.connected) markStale(false);
+      return;
+    }
+    shownInstance = instance;
     mount(url);
   });
   telemetry.on("link", ({ connected }) => {

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import re
 import socket
 
 import httpx
@@ -60,6 +61,8 @@ def test_config_reports_the_viser_port_actually_bound_and_the_page_is_served(con
     assert viser_config["enabled"] is True
     port = viser_config["port"]
     assert isinstance(port, int) and port > 0
+    # names this run of the viser server: a page that showed another one reloads the view
+    assert re.fullmatch(r"[0-9a-f]{16}", viser_config["instance"])
     page = httpx.get(f"http://127.0.0.1:{port}/", timeout=10.0)
     assert page.status_code == 200
     assert "text/html" in page.headers["content-type"]
@@ -102,7 +105,8 @@ def test_the_panel_numbers_show_the_state(console):
 def test_with_no_viser_config_says_the_view_is_off(tmp_path):
     with run_console(tmp_path / "data", viser=False) as console:
         with console.client() as http:
-            assert http.get("/config").json()["viser"] == {"enabled": False, "port": None}
+            viser_config = http.get("/config").json()["viser"]
+        assert viser_config == {"enabled": False, "port": None, "instance": None}
         assert console.app.state.viewer is None
 
 

@@ -1,7 +1,8 @@
 """The dashboard with its embedded 3D view, in Debian's chromium
 with software WebGL against a real console with its viser server: Esc and the arrow keys act
 while the focus is inside the view; the view is marked stale while the console is away and
-reloads itself once it is back; the rest of the page (charts, Go, Start, old errors) follows
+reloads itself once it is back as another server (a restart), not after a drop of the page's
+link alone; the rest of the page (charts, Go, Start, old errors) follows
 the link the same way.
 
 Waits are for conditions on the page with generous bounds against hanging (software WebGL on a
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from playwright.sync_api import Browser, FrameLocator, Page, expect
+from playwright.sync_api import Browser, FrameLocator, Page, WebSocketRoute, expect
 
 from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.frontend.conftest import (
@@ -60,9 +61,20 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def open_with_view(browser: Browser, console: RunningConsole) -> tuple[Page, FrameLocator]:
+def open_with_view(
+    browser: Browser, console: RunningConsole, links: list[WebSocketRoute] | None = None
+) -> tuple[Page, FrameLocator]:
+    """The dashboard with its view up; ``links`` collects the page's telemetry sockets, passed
+    through to the console, for a test that drops one."""
     page = browser.new_page(viewport=DESKTOP)
     page.set_default_timeout(VIEW_MS)
+    if links is not None:
+
+        def through(route: WebSocketRoute) -> None:
+            route.connect_to_server()
+            links.append(route)
+
+        page.route_web_socket(re.compile(r"/api/v1/ws"), through)
     page.goto(console.base_url + "/")
     expect(page.locator("#conn-text")).to_have_text("connected")
     look_at_view(page)
@@ -110,8 +122,9 @@ def test_esc_and_the_arrow_keys_act_while_the_focus_is_inside_the_3d_view(
 def test_the_view_panels_estop_button_stops_through_the_command_service(
     webgl_browser: Browser, tmp_path: Path
 ) -> None:
+    links: list[WebSocketRoute] = []
     with run_console(tmp_path / "data", viser=True, viser_port=0, **SETTINGS) as console:
-        page, view = open_with_view(webgl_browser, console)
+        page, view = open_with_view(webgl_browser, console, links)
         try:
             goto_via_form(page, 80, 90, 2)
             expect(page.locator("#mode-text")).to_have_text("goto")
@@ -122,6 +135,26 @@ def test_the_view_panels_estop_button_stops_through_the_command_service(
                 timeout=VIEW_MS
             )
             expect(page.locator("#estop-banner")).to_be_visible()
+            # The page's own link drops, the service and its viser server stay: the view is
+            # stale while the link is down, then the same frame again, not loaded anew (a
+            # reload took the focus from the frame and ended a held jog).
+            frame = page.locator("#view3d-frame").element_handle()
+            loads = page.locator("#view3d-frame").get_attribute("data-loads")
+            page.evaluate("""() => {
+                const card = document.getElementById("view3d");
+                window.sawStale = false;
+                new MutationObserver(() => {
+                    if (card.dataset.stale === "true") window.sawStale = true;
+                }).observe(card, {attributes: true});
+            }""")
+            links[-1].close()
+            page.wait_for_function("() => window.sawStale")
+            expect(page.locator("#conn-text")).to_have_text("connected")
+            expect(page.locator("#view3d")).to_have_attribute("data-stale", "false")
+            assert len(links) >= 2  # it did reconnect
+            assert frame.evaluate("el => el.isConnected")
+            assert page.locator("#view3d-frame").get_attribute("data-loads") == loads
+            expect(view.get_by_text("ESTOP accepted: motors off, latched")).to_be_visible()
         finally:
             page.close()
 

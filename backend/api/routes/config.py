@@ -51,5 +51,9 @@ async def read_config(console: ConsoleDep, viewer: ViewerDep) -> ConfigPublic:
             name: _version(name)
             for name in ("pedestal", "fastapi", "numba", "numpy", "uvicorn", "viser")
         },
-        viser=ViserPublic(enabled=viewer is not None, port=None if viewer is None else viewer.port),
+        viser=ViserPublic(
+            enabled=viewer is not None,
+            port=None if viewer is None else viewer.port,
+            instance=None if viewer is None else viewer.instance,
+        ),
     )

@@ -42,6 +42,11 @@ class RatesPublic(BaseModel):
 class ViserPublic(BaseModel):
     enabled: bool = Field(description="false when the service runs with --no-viser")
     port: int | None = Field(description="the port the 3D view is bound to (null when off)")
+    instance: str | None = Field(
+        default=None,
+        description="names this run of the 3D view's server (null when off): a page that "
+        "showed another one loads the view again",
+    )
 
 
 class ConfigPublic(BaseModel):
