@@ -5,8 +5,6 @@ real service through CommandService, and a screenshot of the moving scene is sav
 from __future__ import annotations
 
 import io
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -15,39 +13,25 @@ import pytest
 from matplotlib import image as mpimg
 
 from tests.backend.conftest import run_console, wait_for
-from tests.frontend.conftest import look_at_view
+from tests.frontend.conftest import WEBGL_ARGS, _chromium_or_skip, look_at_view
 
-CHROMIUM = "/usr/bin/chromium"
 VIEWPORT = {"width": 1100, "height": 750}
 SCENE_WIDTH_PX = 800
 """Columns of the screenshot left of viser's floating control panel."""
 SCENE_WAIT_S = 60.0
 """Bound for the scene to show every part in a screenshot (a bound against hanging)."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--use-gl=angle",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-
-pytestmark = pytest.mark.skipif(
-    shutil.which(CHROMIUM) is None and not os.environ.get("CI"),
-    reason="Debian chromium is not installed (CI installs it and then never skips)",
-)
 
 
 @pytest.fixture(scope="module")
 def browser():
+    """Debian's chromium as the dashboard's tests start it (skipped without it, failing
+    under CI), with software WebGL for viser."""
     from playwright.sync_api import sync_playwright
 
+    executable = _chromium_or_skip()
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=executable, args=WEBGL_ARGS)
         try:
             yield b
         finally:

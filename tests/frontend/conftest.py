@@ -7,8 +7,12 @@ and fail under CI (``CI=true``), where ``.ci/run`` installs ``chromium``.
 
 from __future__ import annotations
 
+import atexit
+import functools
 import os
+import shlex
 import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,6 +29,12 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+WEBGL_ARGS = [arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"] + [
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+"""For the pages that show the 3D view: software WebGL (SwiftShader), there is no GPU."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 EXPECT_TIMEOUT_MS = 15_000
 """How long an ``expect`` waits for the page before failing: a bound against hanging on a
@@ -40,10 +50,33 @@ def _patient_expect() -> Iterator[None]:
     expect.set_options(timeout=PLAYWRIGHT_EXPECT_DEFAULT_MS)
 
 
+@functools.cache
+def _without_priority(executable: str) -> str:
+    """``executable`` started without the capability to raise its own priority. As root,
+    chromium puts its browser and GPU processes at nice -8 (about six times the CPU share of a
+    nice-0 process), and its software WebGL there kept the tests and the command-line
+    subprocesses beside it waiting (a 9 s ``pedestal paper`` took 168 s in a suite run). An
+    operator's browser runs as a user without that capability; so does this one.
+    ``setpriv`` is util-linux's (Essential in Debian). Unchanged when not root."""
+    setpriv = shutil.which("setpriv")
+    if os.geteuid() != 0 or setpriv is None:
+        return executable
+    folder = Path(tempfile.mkdtemp(prefix="pedestal-chromium-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    launcher = folder / "chromium"
+    launcher.write_text(
+        "#!/bin/sh\n"
+        f"exec {shlex.quote(setpriv)} --inh-caps=-sys_nice --bounding-set=-sys_nice "
+        f'{shlex.quote(executable)} "$@"\n'
+    )
+    launcher.chmod(0o755)
+    return str(launcher)
+
+
 def _chromium_or_skip() -> str:
     path = shutil.which(CHROMIUM) or (CHROMIUM if os.access(CHROMIUM, os.X_OK) else None)
     if path:
-        return path
+        return _without_priority(path)
     message = f"chromium not found at {CHROMIUM} (apt-get install chromium)"
     if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
         pytest.fail(f"{message}; under CI the browser tests must run", pytrace=False)

@@ -22,9 +22,9 @@ from playwright.sync_api import Browser, FrameLocator, Page, WebSocketRoute, exp
 
 from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.frontend.conftest import (
-    CHROMIUM_ARGS,
     EXPECT_TIMEOUT_MS,
     VIEW_MS,
+    WEBGL_ARGS,
     _chromium_or_skip,
     look_at_view,
     wait_until_steady,
@@ -32,9 +32,6 @@ from tests.frontend.conftest import (
 from tests.frontend.test_dashboard import goto_via_form
 
 DESKTOP = {"width": 1366, "height": 768}
-WEBGL_ARGS = [
-    arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"
-] + ["--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 SETTINGS = {"rotctld": False}
 
 
