@@ -31,6 +31,8 @@ from tests.frontend.test_dashboard import (
 )
 
 DESKTOP = {"width": 1366, "height": 768}
+CONFIRM_MS = 6000
+"""How long a row asks "Confirm delete" (frontend_static/js/sessions.js)."""
 GRID_RGB = np.array([0x2C, 0x35, 0x42])
 """The charts' grid and tick colour (charts.js, AXIS)."""
 
@@ -328,8 +330,16 @@ def test_an_estopped_run_is_listed_as_estopped_and_its_csv_holds_the_stop(
 
 
 def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
-    page: Page, server: RunningConsole
+    browser: Browser, server: RunningConsole
 ) -> None:
+    """On its own page, whose clock the test holds still while the row asks: the question
+    lapses after a few seconds of the page's time, and the steps between the two presses
+    took longer than that on a loaded machine (under CI). Held, it lapses only when the test
+    lets the page's time run."""
+    context = browser.new_context(viewport=DESKTOP)
+    page = context.new_page()
+    page.set_default_timeout(WAIT_MS)
+    page.clock.install()
     dialogs: list[str] = []
 
     def on_dialog(dialog) -> None:  # a modal would block the page: note it, then dismiss
@@ -338,6 +348,8 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
 
     page.on("dialog", on_dialog)
     try:
+        page.goto(server.base_url + "/")
+        expect(page.locator("#conn-text")).to_have_text("connected")
         page.fill("#record-name", "to be deleted")
         page.click("#record-btn")
         expect(page.locator("#record-btn")).to_have_text(re.compile(r"Stop recording #\d+"))
@@ -345,20 +357,26 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
         row = page.locator("#sessions-body tr", has_text="to be deleted")
         expect(row).to_contain_text("completed (manual)")
         session_id = row.get_attribute("data-session-id")
+        page.clock.pause_at(page.evaluate("Date.now()") + 1000)  # the page's time stands
         row.get_by_role("button", name="Delete").click()
         expect(row.get_by_role("button", name="Confirm delete")).to_be_visible()
         page.click("#estop-btn")  # the page is not blocked: the estop acts at once
-        expect(page.locator("#mode-text")).to_have_text("estop")
+        assert wait_for(lambda: state(server)["mode"] == "estop")
         # the list re-rendered meanwhile (a reload, as a recording's end or a reconnection
         # does) still asks in the row
         before = row.element_handle()
         page.click("#sessions-refresh")
         page.wait_for_function("el => !el.isConnected", arg=before)
+        expect(row.get_by_role("button", name="Confirm delete")).to_be_visible()
+        # the question lapses with the page's time, in the row drawn since
+        page.clock.run_for(CONFIRM_MS + 500)
+        expect(row.get_by_role("button", name="Delete")).to_be_visible()
+        row.get_by_role("button", name="Delete").click()
         row.get_by_role("button", name="Confirm delete").click()
         expect(page.locator("#sessions-msg")).to_have_text(f"deleted session {session_id}")
         assert dialogs == []
     finally:
-        page.remove_listener("dialog", on_dialog)
+        context.close()
 
 
 # -- 12: "1e" is not a number, not a missing value -------------------------------------------
