@@ -11,8 +11,8 @@ client sends can crash the service or hold its event loop (and so the control lo
 * Request bodies: :class:`BodyLimit` answers 413 naming the limit when ``Content-Length``
   says too much (before reading anything), or as soon as a streamed (chunked) body passes
   the route's limit, and closes the connection.
-* rotctld (:mod:`backend.sky.rotctld`) and the WebSocket (:class:`MessageRate`) use the
-  constants here for their own clients.
+* rotctld (:mod:`backend.sky.rotctld`) and the WebSocket (:class:`MessageRate`, at the
+  setting ``ws_messages_per_s``) use the constants here for their own clients.
 """
 
 from __future__ import annotations
@@ -275,9 +275,6 @@ class BodyLimit:
             pass
 
 
-WS_MESSAGES_PER_S = 50.0
-"""Commands a WebSocket client may send per second, sustained (the dashboard's jog sends 10)."""
-WS_MESSAGE_BURST = 50
 WS_MESSAGES_PER_TURN = 4
 """Messages a WebSocket client's task handles before it yields to the event loop (queued
 messages are taken without waiting, so a flood would otherwise run on)."""
@@ -290,9 +287,7 @@ class MessageRate:
     handled now; :attr:`dropped` counts those that were not. An estop is never refused
     (the caller handles it whatever :meth:`allow` says)."""
 
-    def __init__(
-        self, rate_per_s: float = WS_MESSAGES_PER_S, burst: int = WS_MESSAGE_BURST
-    ) -> None:
+    def __init__(self, rate_per_s: float, burst: int) -> None:
         self.rate_per_s = rate_per_s
         self.burst = float(burst)
         self._tokens = float(burst)

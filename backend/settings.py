@@ -134,6 +134,12 @@ class Settings(BaseModel):
     jog_deadman_s: float = Field(
         0.5, gt=0, le=5, description="a jog stops unless refreshed within this time"
     )
+    ws_messages_per_s: float = Field(
+        50.0, gt=0, le=1000,
+        description="commands a WebSocket client may send per second, sustained, with a burst "
+        "of as many (the dashboard's jog sends 10); beyond it they are dropped with a 429 "
+        "error; an estop never is",
+    )  # fmt: skip
     motion_service_timeout_s: float = Field(
         2.0, gt=0, le=30,
         description="the motion process stops the motion (then motors off) when the service "

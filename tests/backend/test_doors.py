@@ -19,6 +19,7 @@ import socket
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -286,8 +287,23 @@ def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(d
     _alive_and_latched(c, ticks)
 
 
-def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(door):
-    c, ticks = door
+FLOOD_RATE_PER_S = 5.0
+"""The flood test's ``ws_messages_per_s``: the limit is on the messages the server reads a
+second, and a loaded machine's server read fewer than the default 50 of each client's (none
+was refused). Each client sends 1500 as fast as it can, far beyond this."""
+
+
+@pytest.fixture
+def flood_door(console_factory) -> Iterator[tuple[RunningConsole, Ticks]]:
+    c = console_factory(ws_messages_per_s=FLOOD_RATE_PER_S)
+    ticks = Ticks(c)
+    _moving(c)
+    yield c, ticks
+    ticks.close()
+
+
+def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(flood_door):
+    c, ticks = flood_door
     proc = subprocess.Popen(
         [sys.executable, "-m", "tests.backend.attackers", "ws-flood", c.ws_url, "5", "1500"],
         cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip

@@ -10,8 +10,9 @@ are the models of :mod:`backend.api.schemas.websocket`, in /openapi.json as the 
 A slow client never slows the loop: frames are paced by the loop's ticks through
 :class:`backend.services.telemetry.TelemetryHub`, each the newest snapshot (its JSON encoded
 once per tick for all clients); a client that cannot keep up skips frames, one stuck for
-``STALL_LIMIT_S`` is dropped. A client may send :data:`backend.doors.WS_MESSAGES_PER_S`
-commands a second (an estop is always handled); beyond it they are dropped with a 429 error
+``STALL_LIMIT_S`` is dropped. A client may send the setting ``ws_messages_per_s`` of
+commands a second, with a burst of as many (an estop is always handled); beyond it they are
+dropped with a 429 error
 at most once a second. A client that closes changes nothing in the motion (a jog it
 started still stops by its dead-man).
 """
@@ -26,7 +27,7 @@ from typing import Any, Literal
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import CommandsDep
+from backend.api.deps import CommandsDep, SettingsDep
 from backend.api.schemas import WsAck, WsError, WsEstop, WsJog, WsSetRate, WsStop
 from backend.api.schemas.websocket import DEFAULT_RATE_HZ, parse_client_message
 from backend.api.security import WS_SUBPROTOCOL
@@ -101,7 +102,9 @@ async def _handle(message: Any, telemetry: _Telemetry) -> WsAck:
 
 
 @router.websocket("/ws")
-async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
+async def telemetry_socket(
+    websocket: WebSocket, commands: CommandsDep, settings: SettingsDep
+) -> None:
     max_hz = commands.rate_hz
     offered = websocket.scope.get("subprotocols", ())
     await websocket.accept(subprotocol=WS_SUBPROTOCOL if WS_SUBPROTOCOL in offered else None)
@@ -114,7 +117,7 @@ async def telemetry_socket(websocket: WebSocket, commands: CommandsDep) -> None:
     telemetry = _Telemetry(websocket, commands, rate)
     tasks = {
         asyncio.create_task(telemetry.run(), name="ws-telemetry"),
-        asyncio.create_task(_receive(telemetry), name="ws-commands"),
+        asyncio.create_task(_receive(telemetry, settings.ws_messages_per_s), name="ws-commands"),
     }
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -140,9 +143,10 @@ def _rate_error(rate: MessageRate) -> WsError:
                    f"{rate.dropped} dropped so far (an estop is never dropped)")  # fmt: skip
 
 
-async def _receive(telemetry: _Telemetry) -> None:
-    """Answer the client's commands until it disconnects (at most :class:`MessageRate`'s)."""
-    rate = MessageRate()
+async def _receive(telemetry: _Telemetry, rate_per_s: float) -> None:
+    """Answer the client's commands until it disconnects (at most ``rate_per_s``, see
+    :class:`MessageRate`)."""
+    rate = MessageRate(rate_per_s, burst=max(1, round(rate_per_s)))
     clock = asyncio.get_running_loop().time
     taken = 0
     with contextlib.suppress(WebSocketDisconnect):
