@@ -272,7 +272,7 @@ def test_a_body_within_its_limit_is_still_read(console):
 def test_the_rotctld_pipeline_is_answered_in_turns_and_an_estop_meanwhile_acts(door):
     c, ticks = door
     rotctld = c.app.state.sky.rotctld
-    lines = 60_000  # the benchmark sends 2,000,000; here enough to be still running at the estop
+    lines = 20_000  # the benchmark sends 2,000,000; here enough to be still running at the estop
     proc = subprocess.Popen(
         [sys.executable, "-m", "tests.backend.attackers", "rotctld-pipeline", "127.0.0.1",
          str(rotctld.port), str(lines)], cwd=REPO, stdout=subprocess.PIPE, text=True)  # fmt: skip

@@ -31,23 +31,29 @@ inputs = st.floats(-3.0, 3.0, allow_nan=False)
 
 
 def dense_centroid(fs: FuzzySystem, e: float, ec: float, out: int, n: int = 120_001) -> float:
-    """The Mamdani centroid by brute force: the aggregated output on a dense grid, trapezoids."""
+    """The Mamdani centroid by brute force: the aggregated output on a dense grid, trapezoids.
+
+    Rules that conclude the same output set are taken together, at the strongest one's
+    firing strength: max over rules of min(w, tri) is min(max w, tri) for one triangle, so
+    the grid is the same, with one pass over it per output set instead of per rule."""
     e, ec = np.clip([e, ec], *fs.universe)
     y = np.linspace(*fs.universe, n)
     mu = np.zeros_like(y)
     ins = fs.input_sets
+    m_e = [float(np.exp(-0.5 * ((e - ins[0, i, 0]) / ins[0, i, 1]) ** 2)) for i in range(fs.k)]
+    strength: dict[int, float] = {}
     for i_ec in range(fs.k):
-        m_ec = np.exp(-0.5 * ((ec - ins[1, i_ec, 0]) / ins[1, i_ec, 1]) ** 2)
+        m_ec = float(np.exp(-0.5 * ((ec - ins[1, i_ec, 0]) / ins[1, i_ec, 1]) ** 2))
         for i_e in range(fs.k):
-            s = fs.rules[out, i_ec, i_e]
-            if s < 0:
-                continue
-            m_e = np.exp(-0.5 * ((e - ins[0, i_e, 0]) / ins[0, i_e, 1]) ** 2)
-            a, b, c = fs.output_sets[out, s]
-            rise = (y - a) / (b - a) if b > a else np.where(y >= a, 1.0, 0.0)
-            fall = (c - y) / (c - b) if c > b else np.where(y <= c, 1.0, 0.0)
-            tri = np.clip(np.minimum(rise, fall), 0.0, 1.0)
-            mu = np.maximum(mu, np.minimum(min(m_e, m_ec), tri))
+            s = int(fs.rules[out, i_ec, i_e])
+            if s >= 0:
+                strength[s] = max(strength.get(s, 0.0), min(m_e[i_e], m_ec))
+    for s, w in strength.items():
+        a, b, c = fs.output_sets[out, s]
+        rise = (y - a) / (b - a) if b > a else np.where(y >= a, 1.0, 0.0)
+        fall = (c - y) / (c - b) if c > b else np.where(y <= c, 1.0, 0.0)
+        tri = np.clip(np.minimum(rise, fall), 0.0, 1.0)
+        mu = np.maximum(mu, np.minimum(w, tri))
     return float(np.trapezoid(mu * y, y) / np.trapezoid(mu, y))
 
 
