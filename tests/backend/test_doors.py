@@ -27,6 +27,7 @@ import httpx
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from websockets.sync.client import connect
 
 from backend.doors import (
     MAX_BODY_BYTES,
@@ -39,6 +40,7 @@ from backend.doors import (
 from backend.services.controller import MAX_LUT_SIZE
 from backend.timer_selector import PreciseEpollSelector
 from pedestal_core.orbits import Observer, Satellite, parse_tle
+from tests.backend.attackers import JOG
 from tests.backend.conftest import RunningConsole, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
@@ -320,6 +322,18 @@ def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(flood
     assert counts["refused_429"] >= 1  # told it is over its rate
     assert counts["acks"] + counts["errors"] < counts["sent"]  # the excess was dropped
     _alive_and_latched(c, ticks)
+    # the refusal names the configured rate
+    with connect(c.ws_url, open_timeout=30) as ws:
+        for _ in range(int(FLOOD_RATE_PER_S) * 4):
+            ws.send(JOG)
+        refusal = wait_for(lambda: _refusal(ws), 30)
+    assert f"more than {FLOOD_RATE_PER_S:g} messages/s" in refusal["detail"]
+
+
+def _refusal(ws: Any) -> dict[str, Any] | None:
+    """The next 429 the socket reads, None for any other message."""
+    reply = json.loads(ws.recv(timeout=30))
+    return reply if reply.get("type") == "error" and reply.get("status") == 429 else None
 
 
 def _controller_body(http: httpx.Client, lut_size: int) -> dict[str, Any]:
