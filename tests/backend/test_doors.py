@@ -20,6 +20,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -159,12 +160,21 @@ def _alive_and_latched(c: RunningConsole, ticks: Ticks) -> None:
     assert state["faults"] == [] and not ticks.faults()
 
 
+@contextmanager
+def _watched_while_moving(c: RunningConsole) -> Iterator[tuple[RunningConsole, Ticks]]:
+    """``c`` in a goto, its ticks watched (for the estop's lag) until the block ends."""
+    ticks = Ticks(c)
+    _moving(c)
+    try:
+        yield c, ticks
+    finally:
+        ticks.close()
+
+
 @pytest.fixture
-def door(console: RunningConsole) -> tuple[RunningConsole, Ticks]:
-    ticks = Ticks(console)
-    _moving(console)
-    yield console, ticks
-    ticks.close()
+def door(console: RunningConsole) -> Iterator[tuple[RunningConsole, Ticks]]:
+    with _watched_while_moving(console) as watched:
+        yield watched
 
 
 def test_1100_idle_connections_per_door_crash_nothing_and_an_estop_gets_through(door):
@@ -297,11 +307,8 @@ was refused). Each client sends 1500 as fast as it can, far beyond this."""
 
 @pytest.fixture
 def flood_door(console_factory) -> Iterator[tuple[RunningConsole, Ticks]]:
-    c = console_factory(ws_messages_per_s=FLOOD_RATE_PER_S)
-    ticks = Ticks(c)
-    _moving(c)
-    yield c, ticks
-    ticks.close()
+    with _watched_while_moving(console_factory(ws_messages_per_s=FLOOD_RATE_PER_S)) as watched:
+        yield watched
 
 
 def test_a_websocket_jog_flood_is_rate_limited_and_an_estop_meanwhile_acts(flood_door):
