@@ -12,6 +12,7 @@ import functools
 import os
 import shlex
 import shutil
+import subprocess
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -61,13 +62,14 @@ def _without_priority(executable: str) -> str:
     setpriv = shutil.which("setpriv")
     if os.geteuid() != 0 or setpriv is None:
         return executable
+    drop = [setpriv, "--inh-caps=-sys_nice", "--bounding-set=-sys_nice"]
+    if subprocess.run([*drop, "true"], capture_output=True).returncode != 0:
+        return executable  # a container without CAP_SETPCAP: the browser as it comes
     folder = Path(tempfile.mkdtemp(prefix="pedestal-chromium-"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     launcher = folder / "chromium"
     launcher.write_text(
-        "#!/bin/sh\n"
-        f"exec {shlex.quote(setpriv)} --inh-caps=-sys_nice --bounding-set=-sys_nice "
-        f'{shlex.quote(executable)} "$@"\n'
+        f'#!/bin/sh\nexec {shlex.join(drop)} {shlex.quote(executable)} "$@"\n'
     )
     launcher.chmod(0o755)
     return str(launcher)
