@@ -43,15 +43,24 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningConsole]
         yield running
 
 
-@pytest.fixture(scope="module")
-def module_page(browser: Browser, server: RunningConsole) -> Iterator[Page]:
+def _open(browser: Browser, server: RunningConsole, *, held_clock: bool = False) -> Page:
+    """The dashboard in a context of its own, connected; ``held_clock`` installs Playwright's
+    clock first, for a test that holds the page's time."""
     context = browser.new_context(viewport=DESKTOP, accept_downloads=True)
     page = context.new_page()
     page.set_default_timeout(WAIT_MS)
+    if held_clock:
+        page.clock.install()
     page.goto(server.base_url + "/")
     expect(page.locator("#conn-text")).to_have_text("connected")
+    return page
+
+
+@pytest.fixture(scope="module")
+def module_page(browser: Browser, server: RunningConsole) -> Iterator[Page]:
+    page = _open(browser, server)
     yield page
-    context.close()
+    page.context.close()
 
 
 @pytest.fixture
@@ -336,10 +345,7 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
     lapses after a few seconds of the page's time, and the steps between the two presses
     took longer than that on a loaded machine (under CI). Held, it lapses only when the test
     lets the page's time run."""
-    context = browser.new_context(viewport=DESKTOP)
-    page = context.new_page()
-    page.set_default_timeout(WAIT_MS)
-    page.clock.install()
+    page = _open(browser, server, held_clock=True)
     dialogs: list[str] = []
 
     def on_dialog(dialog) -> None:  # a modal would block the page: note it, then dismiss
@@ -348,8 +354,6 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
 
     page.on("dialog", on_dialog)
     try:
-        page.goto(server.base_url + "/")
-        expect(page.locator("#conn-text")).to_have_text("connected")
         page.fill("#record-name", "to be deleted")
         page.click("#record-btn")
         expect(page.locator("#record-btn")).to_have_text(re.compile(r"Stop recording #\d+"))
@@ -376,7 +380,7 @@ def test_delete_asks_in_the_row_and_the_estop_still_works_meanwhile(
         expect(page.locator("#sessions-msg")).to_have_text(f"deleted session {session_id}")
         assert dialogs == []
     finally:
-        context.close()
+        page.context.close()
 
 
 # -- 12: "1e" is not a number, not a missing value -------------------------------------------

@@ -12,9 +12,8 @@ A slow client never slows the loop: frames are paced by the loop's ticks through
 once per tick for all clients); a client that cannot keep up skips frames, one stuck for
 ``STALL_LIMIT_S`` is dropped. A client may send the setting ``ws_messages_per_s`` of
 commands a second, with a burst of as many (an estop is always handled); beyond it they are
-dropped with a 429 error
-at most once a second. A client that closes changes nothing in the motion (a jog it
-started still stops by its dead-man).
+dropped with a 429 error at most once a second. A client that closes changes nothing in the
+motion (a jog it started still stops by its dead-man).
 """
 
 from __future__ import annotations
