@@ -34,8 +34,12 @@ WEBGL_ARGS = [arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"] + [
     "--use-gl=angle",
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
+    "--disable-gpu-compositing",
 ]
-"""For the pages that show the 3D view: software WebGL (SwiftShader), there is no GPU."""
+"""For the pages that show the 3D view: software WebGL (SwiftShader), there is no GPU. The
+page itself is composited in software, as with ``--disable-gpu``: composited through
+SwiftShader, the dashboard alone (its 3D view off screen, not drawing) kept the GPU process
+at 1.4 cores; in software 8 % (its renderer 28 % either way)."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 EXPECT_TIMEOUT_MS = 15_000
 """How long an ``expect`` waits for the page before failing: a bound against hanging on a
