@@ -206,6 +206,15 @@ class Settings(BaseModel):
         description="port of the 3D view (viser's default 8080; 0: any free port; if taken, "
         "viser takes the next free one; GET /api/v1/config reports the port bound)",
     )
+    viser_pixel_ratio: float | None = Field(
+        None,
+        gt=0,
+        le=4,
+        description="pixels the 3D view draws per CSS pixel (viser's fixedDpr; unset: the "
+        "screen's own, which viser lowers to three quarters while it renders slowly). Below 1 "
+        "for a console PC without a GPU: under software WebGL the view took 1.5 cores at the "
+        "screen's ratio, 0.55 at 0.5",
+    )
 
     _sources: dict[str, Source] = PrivateAttr(default_factory=dict)
 

@@ -1,6 +1,6 @@
 // The 3D view panel: embeds the service's viser view (a live model of the mechanism) in an
 // iframe. The viser server runs on its own port (GET /api/v1/config: "viser": {"enabled",
-// "port"}); its browser client is served by the console at /view3d/ (the same origin as this
+// "port", "pixel_ratio"}); its browser client is served by the console at /view3d/ (the same origin as this
 // page) and pointed at that port with viser's ?websocket= parameter. Being same-origin is what
 // lets the dashboard hear the keys pressed while the view has the focus: Escape (the estop)
 // and the arrow keys are passed on to this page's own handlers, and the frame losing the focus
@@ -24,7 +24,9 @@ export function viewerUrl(raw, loc = window.location) {
   if (!viser?.enabled || typeof viser.port !== "number") return null;
   const host = loc.hostname.includes(":") ? `[${loc.hostname}]` : loc.hostname;
   const scheme = loc.protocol === "https:" ? "wss:" : "ws:";
-  return `${CLIENT_PATH}?websocket=${scheme}//${host}:${viser.port}&darkMode`;
+  // viser's fixedDpr: the setting viser_pixel_ratio, for a console PC without a GPU
+  const ratio = typeof viser.pixel_ratio === "number" ? `&fixedDpr=${viser.pixel_ratio}` : "";
+  return `${CLIENT_PATH}?websocket=${scheme}//${host}:${viser.port}&darkMode${ratio}`;
 }
 
 /** Re-dispatch the frame's key events on this window; the frame's own default (viser's

@@ -17,7 +17,7 @@ from viser.transforms import SO3
 from backend.app import build_console
 from backend.cli import build_parser
 from backend.cli.serve_cmd import flag_values
-from backend.settings import load_settings
+from backend.settings import SettingsError, load_settings
 from backend.viewer.panel import ViewerPanel
 from backend.viewer.poses import MM_PER_UNIT
 from pedestal_core.geometry import TABLE_IV
@@ -63,6 +63,7 @@ def test_config_reports_the_viser_port_actually_bound_and_the_page_is_served(con
     assert isinstance(port, int) and port > 0
     # names this run of the viser server: a page that showed another one reloads the view
     assert re.fullmatch(r"[0-9a-f]{16}", viser_config["instance"])
+    assert viser_config["pixel_ratio"] is None  # unset: the screen's own
     page = httpx.get(f"http://127.0.0.1:{port}/", timeout=10.0)
     assert page.status_code == 200
     assert "text/html" in page.headers["content-type"]
@@ -102,11 +103,22 @@ def test_the_panel_numbers_show_the_state(console):
     assert "theta1 (D)" in viewer.panel.numbers.content
 
 
+def test_the_configured_pixel_ratio_is_in_the_config_and_out_of_range_is_refused(tmp_path):
+    with run_console(tmp_path / "data", viser_pixel_ratio=0.5, **VIEW_ON) as console:
+        with console.client() as http:
+            assert http.get("/config").json()["viser"]["pixel_ratio"] == 0.5
+    for bad, limit in (("0", "greater than 0"), ("4.5", "less than or equal to 4")):
+        with pytest.raises(SettingsError, match=rf"viser_pixel_ratio = '{bad}' .*{limit}"):
+            load_settings(env={"PEDESTAL_VISER_PIXEL_RATIO": bad})
+
+
 def test_with_no_viser_config_says_the_view_is_off(tmp_path):
     with run_console(tmp_path / "data", viser=False) as console:
         with console.client() as http:
             viser_config = http.get("/config").json()["viser"]
-        assert viser_config == {"enabled": False, "port": None, "instance": None}
+        assert viser_config == {
+            "enabled": False, "port": None, "instance": None, "pixel_ratio": None
+        }
         assert console.app.state.viewer is None
 
 

@@ -32,7 +32,10 @@ from tests.frontend.conftest import (
 from tests.frontend.test_dashboard import goto_via_form
 
 DESKTOP = {"width": 1366, "height": 768}
-SETTINGS = {"rotctld": False}
+PIXEL_RATIO = 0.5
+SETTINGS = {"rotctld": False, "viser_pixel_ratio": PIXEL_RATIO}
+"""At half the pixels a side, as the setting offers a console PC without a GPU: software
+WebGL at the screen's own ratio kept 1.5 cores busy beside the other tests."""
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +83,11 @@ def open_with_view(
     expect(view.get_by_role("button", name="ESTOP")).to_be_visible(timeout=VIEW_MS)
     expect(view.get_by_text("theta1 (D)")).to_be_visible(timeout=VIEW_MS)
     wait_until_steady(page)
+    # the setting reached viser: its canvas draws PIXEL_RATIO device pixels per CSS pixel
+    assert f"fixedDpr={PIXEL_RATIO}" in page.locator("#view3d-frame").get_attribute("src")
+    canvas = view.locator("canvas[data-engine]")
+    drawn, shown = canvas.evaluate("el => [el.width, el.getBoundingClientRect().width]")
+    assert drawn == pytest.approx(shown * PIXEL_RATIO, abs=1)
     return page, view
 
 
@@ -111,7 +119,7 @@ def test_esc_and_the_arrow_keys_act_while_the_focus_is_inside_the_3d_view(
             # It works because the console serves the view (same origin), pointed at viser.
             src = page.locator("#view3d-frame").get_attribute("src") or ""
             port = httpx.get(console.api + "/config", timeout=5).json()["viser"]["port"]
-            assert src == f"/view3d/?websocket=ws://127.0.0.1:{port}&darkMode"
+            assert src == f"/view3d/?websocket=ws://127.0.0.1:{port}&darkMode&fixedDpr={PIXEL_RATIO}"
         finally:
             page.close()
 

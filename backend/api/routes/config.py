@@ -55,5 +55,6 @@ async def read_config(console: ConsoleDep, viewer: ViewerDep) -> ConfigPublic:
             enabled=viewer is not None,
             port=None if viewer is None else viewer.port,
             instance=None if viewer is None else viewer.instance,
+            pixel_ratio=None if viewer is None else s.viser_pixel_ratio,
         ),
     )

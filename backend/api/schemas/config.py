@@ -47,6 +47,11 @@ class ViserPublic(BaseModel):
         description="names this run of the 3D view's server (null when off): a page that "
         "showed another one loads the view again",
     )
+    pixel_ratio: float | None = Field(
+        default=None,
+        description="pixels the view draws per CSS pixel (setting viser_pixel_ratio; null: "
+        "the screen's own)",
+    )
 
 
 class ConfigPublic(BaseModel):
