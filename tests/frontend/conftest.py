@@ -34,12 +34,15 @@ WEBGL_ARGS = [arg for arg in CHROMIUM_ARGS if arg != "--disable-gpu"] + [
     "--use-gl=angle",
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
-    "--disable-gpu-compositing",
 ]
-"""For the pages that show the 3D view: software WebGL (SwiftShader), there is no GPU. The
-page itself is composited in software, as with ``--disable-gpu``: composited through
-SwiftShader, the dashboard alone (its 3D view off screen, not drawing) kept the GPU process
-at 1.4 cores; in software 8 % (its renderer 28 % either way)."""
+"""For viser's own page: software WebGL (SwiftShader), there is no GPU."""
+WEBGL_DASHBOARD_ARGS = [*WEBGL_ARGS, "--disable-gpu-compositing"]
+"""For the dashboard with its 3D view: the page composited in software, as with
+``--disable-gpu``, its view still drawn by SwiftShader. Composited through SwiftShader, the
+dashboard alone (its view off screen, drawing nothing) kept the GPU process at 1.4 cores, in
+software at 8 % (its renderer at 28 % either way). Not for viser's page alone, which is all
+canvas: there the software compositor's read-back of each frame cost more (test_view3d.py and
+test_viewer_browser.py side by side: 359 s of CPU against 301 s)."""
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 EXPECT_TIMEOUT_MS = 15_000
 """How long an ``expect`` waits for the page before failing: a bound against hanging on a

@@ -24,7 +24,7 @@ from tests.backend.conftest import RunningConsole, run_console, wait_for
 from tests.frontend.conftest import (
     EXPECT_TIMEOUT_MS,
     VIEW_MS,
-    WEBGL_ARGS,
+    WEBGL_DASHBOARD_ARGS,
     _chromium_or_skip,
     look_at_view,
     wait_until_steady,
@@ -40,8 +40,11 @@ WebGL at the screen's own ratio kept 1.5 cores busy beside the other tests."""
 
 @pytest.fixture(scope="module")
 def webgl_browser(browser: Browser) -> Iterator[Browser]:
-    """A second chromium from the session's Playwright, with software WebGL for viser."""
-    webgl = browser.browser_type.launch(executable_path=_chromium_or_skip(), args=WEBGL_ARGS)
+    """A second chromium from the session's Playwright, with software WebGL for viser and the
+    page composited in software."""
+    webgl = browser.browser_type.launch(
+        executable_path=_chromium_or_skip(), args=WEBGL_DASHBOARD_ARGS
+    )
     yield webgl
     webgl.close()
 
