@@ -25,12 +25,16 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 # the numba kernels are compiled (or loaded from their cache) once, beside the type checker,
-# before the test processes that use them start: on a fresh checkout each would compile its own
+# before the test processes that use them start: on a fresh checkout each would compile its own.
+# The browser tests (marked in tests/conftest.py) run after the rest, two at a time: beside
+# the CPU-bound command-line tests a starved page answered a click after 20 s or let its
+# jog's dead-man lapse (CI). Both runs always run; the target fails if either does.
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	@$(PY) -m pedestal_core.warmup & warm=$$!; $(VENV)/bin/mypy; status=$$?; \
 		wait $$warm || status=1; exit $$status
-	$(PY) -m pytest
+	@status=0; $(PY) -m pytest -m "not browser" || status=1; \
+		$(PY) -m pytest -m browser -n 2 || status=1; exit $$status
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'

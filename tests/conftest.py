@@ -19,10 +19,10 @@ import pytest
 
 LONGEST_FIRST: tuple[str, ...] = (
     # real-time waits (browsers, replays against the 200 Hz loop) and CPU-bound subprocesses,
-    # longest first as measured on the 2-core machine
+    # longest first as measured on the 2-core machine (``make test`` runs the browser files
+    # on their own, after the rest: they keep this order among themselves)
     "tests/frontend/test_view3d.py",
     "tests/cli/test_tune_cli.py",
-    "tests/backend/test_viewer_browser.py",
     "tests/cli/test_paper_cli.py",
     "tests/cli/test_track_cli.py",
     "tests/frontend/test_operator_session.py",
@@ -52,7 +52,22 @@ LONGEST_FIRST: tuple[str, ...] = (
     "tests/backend/test_track_api.py",
     "tests/backend/test_api_schemathesis.py",
     "tests/cli/test_sessions_cli.py",
+    "tests/frontend/test_phone.py",
+    # last of the browser files, so that the two with software WebGL (1-1.5 cores each at
+    # rest) do not run together: at three browser files at a time, this one's fields did not
+    # answer a fill within 30 s beside test_view3d.py
+    "tests/backend/test_viewer_browser.py",
 )
+
+
+@pytest.hookimpl(tryfirst=True, specname="pytest_collection_modifyitems")
+def pytest_collection_modifyitems_mark_browser(items: list[pytest.Item]) -> None:
+    """Every test that drives a real chromium (the ``browser`` fixtures) is marked
+    ``browser``, before ``-m`` deselects by mark: ``make test`` runs them after the rest, two
+    at a time (see the Makefile)."""
+    for item in items:
+        if "browser" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.browser)
 
 
 @pytest.hookimpl(trylast=True)  # after pytest has grouped the items by their fixtures
