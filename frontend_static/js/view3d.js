@@ -1,10 +1,10 @@
 // The 3D view panel: embeds the service's viser view (a live model of the mechanism) in an
 // iframe. The viser server runs on its own port (GET /api/v1/config: "viser": {"enabled",
-// "port", "pixel_ratio"}); its browser client is served by the console at /view3d/ (the same origin as this
-// page) and pointed at that port with viser's ?websocket= parameter. Being same-origin is what
-// lets the dashboard hear the keys pressed while the view has the focus: Escape (the estop)
-// and the arrow keys are passed on to this page's own handlers, and the frame losing the focus
-// ends a held jog as the page losing it does.
+// "port", "pixel_ratio"}); its browser client is served by the console at /view3d/ (the same
+// origin as this page) and pointed at that port with viser's ?websocket= parameter. Being
+// same-origin is what lets the dashboard hear the keys pressed while the view has the focus:
+// Escape (the estop) and the arrow keys are passed on to this page's own handlers, and the
+// frame losing the focus ends a held jog as the page losing it does.
 //
 // Like every readout, the view is marked stale while the console's link is down. Once the link
 // is back the view is loaded again if its server is another one (GET /config's viser.instance
