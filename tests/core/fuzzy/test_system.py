@@ -134,11 +134,15 @@ def test_exact_centroid_holds_for_feature_coded_systems(
 ) -> None:
     fs = feature_system(((m_in, l_in), (m_in, l_in)), (m_out, l_out), ((theta, 1), (theta, -1)))
     dkp, dki = fs.evaluate(e, ec)
-    # Narrow output sets (m_out near 0.1) need a finer reference grid than the paper's: at
-    # 120,001 points the trapezoids miss the exact centroid by up to 7e-6, at 600,001 by 3e-7
-    # (m_in 0.5, m_out 0.1016, l_out -1, e 1, ec -3; it converges as h^2).
-    assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-6)
-    assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-6)
+    # Narrow output sets (m_out near 0.1) need a finer reference grid than the paper's, and
+    # where it misses, a finer one still: in the worst case found (m_in 0.5, l_in 1, m_out
+    # 0.1016, l_out -1, theta 2, e 0, ec 0.5) the trapezoids miss the exact centroid by
+    # 7.0e-6 at 120,001 points, 1.9e-6 at 600,001 and 2.0e-9 at 12,000,001.
+    for out, exact in enumerate((dkp, dki)):
+        reference = dense_centroid(fs, e, ec, out, 600_001)
+        if abs(exact - reference) > 1e-6:
+            reference = dense_centroid(fs, e, ec, out, 12_000_001)
+        assert exact == pytest.approx(reference, abs=1e-6)
 
 
 def test_sampled_centroid_with_101_points_differs_from_exact_by_less_than_4e_2() -> None:
