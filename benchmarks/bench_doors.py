@@ -1,6 +1,8 @@
 """The control loop and the estop under each attack on the doors (backend/doors.py), against
 the same service idle in the same run (the baseline): loop period p50/p99/max and error p99,
-overruns, and the estop's latency.
+overruns, and the estop's latency; beside them the CPU time the hypervisor took from the virtual
+machine during the window (:func:`benchmarks.timing.steal_s`), which no priority inside it can
+prevent.
 
 The service runs as its own process (``pedestal serve``, simulated board, rotctld on, no viser);
 every attack that costs CPU runs in a process of its own (tests/backend/attackers.py, or a
@@ -38,7 +40,7 @@ import numpy as np
 
 from benchmarks.bench_service import REST_RATE_HZ, WS_CLIENTS, _rest_client, _ws_client
 from benchmarks.console_process import console_process
-from benchmarks.timing import row
+from benchmarks.timing import row, steal_s
 from pedestal_core.orbits import Observer, Satellite, parse_tle
 
 WINDOW_S = float(os.environ.get("BENCH_DOORS_S", "10"))
@@ -251,14 +253,16 @@ def _window(api: str, http: httpx.Client, attack) -> dict[str, Any]:
     with attack():
         time.sleep(0.5)
         http.post("/loop/stats/reset")
+        steal0 = steal_s()
         probes = []
         t_end = time.monotonic() + WINDOW_S
         for k in range(ESTOP_PROBES):
             probes.append(_estop_probe(api, http, k))
             time.sleep(max(0.0, (t_end - time.monotonic()) / (ESTOP_PROBES - k) - 0.3))
         state = http.get("/state").json()
+        steal = steal_s() - steal0
         http.post("/reset")
-    return {"loop": state["loop"], "faults": state["faults"], "probes": probes}
+    return {"loop": state["loop"], "faults": state["faults"], "probes": probes, "steal_s": steal}
 
 
 BOARDS = [b for b in os.environ.get("BENCH_DOORS_BOARDS",
@@ -342,6 +346,7 @@ def _report(name: str, result: dict[str, Any], base: dict[str, Any] | None, aliv
     row("  estop latency max", float(latency.max()), "periods")
     row("  estop round trip p50", float(np.percentile(rtt, 50)), "ms")
     row("  estop round trip max", float(rtt.max()), "ms")
+    row("  hypervisor steal in the window (both processors)", result["steal_s"] * 1e3, "ms")
 
 
 if __name__ == "__main__":
