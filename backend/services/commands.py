@@ -38,6 +38,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from backend.background import BACKGROUND
 from backend.logs import event
 from backend.motion import MotionClient, MotionHealth, MotionRefused, MotionUnavailable
 from backend.services.controller import ControllerConfig, ControllerService
@@ -421,9 +422,9 @@ class CommandService:
         self._refuse_in("set_controller", *MOVING)
         async with self._controller_lock:
             try:
-                # a lookup table takes up to ~1 s to build: in a worker thread (the kernel
-                # releases the GIL), never on the event loop the control loop runs on
-                controller = await asyncio.to_thread(self._controller.prepare, config)
+                # a lookup table takes up to ~1 s to build: in a low-priority worker thread
+                # (the kernel releases the GIL), never on the event loop an estop needs
+                controller = await BACKGROUND.run(self._controller.prepare, config)
             except ValueError as exc:
                 raise CommandInvalid("controller", config.mode, f"is refused: {exc}") from exc
             # moved meanwhile?

@@ -4,13 +4,13 @@ Specs are those of :func:`pedestal_core.trajectory.trajectory_from_spec` (paper-
 sine, point-to-point, waypoints, csv). Each is checked against the envelope and the slider
 speed limit (Eq. 14) with :data:`SPEED_MARGIN` of the motor's rated speed, so that the
 feedback loops keep some headroom; a refusal names the time, axis, value and limit. Building
-and checking (up to 200,001 samples) run in a worker thread, never on the control loop's
-thread. The store keeps the newest :data:`MAX_STORED` trajectories.
+and checking (up to 200,001 samples) run in a low-priority worker thread
+(:mod:`backend.background`), never on the service's event loop. The store keeps the newest
+:data:`MAX_STORED` trajectories.
 """
 
 from __future__ import annotations
 
-import asyncio
 import secrets
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from backend.background import BACKGROUND
 from pedestal_core.geometry import Geometry
 from pedestal_core.trajectory import (
     Trajectory,
@@ -118,9 +119,7 @@ class TrajectoryStore:
         self._items: OrderedDict[str, _Stored] = OrderedDict()
 
     async def create(self, spec: dict[str, Any]) -> TrajectoryInfo:
-        trajectory, preview = await asyncio.to_thread(
-            _build, spec, self._geometry, self._speed_max
-        )
+        trajectory, preview = await BACKGROUND.run(_build, spec, self._geometry, self._speed_max)
         tid = f"t-{secrets.token_hex(8)}"
         p0, a0 = trajectory.start_pose_deg()
         info = TrajectoryInfo(

@@ -6,11 +6,9 @@ Up to 240 h of SGP4 propagation, pass search and per-pass planning cost some 0.3
 *threads* that CPU was the service's own: the GIL and the core were shared with the event
 loop that answers an operator's estop, which then took up to 2.6 control periods to reach
 the motion process (``benchmarks/bench_doors.py``, "240 h predictions, back to back"). Here
-it runs in one spawned worker process at nice :data:`PREDICTOR_NICE` (or the service's own
-level where that is higher): the event loop keeps its GIL, and where ``pedestal serve`` got
-its nice -10 the scheduler gives the service's threads the core first. No lower a priority
-than nice 0: at nice +10 beside a busy machine's other work the worker starved (a 24 h
-prediction took over 10 s under a loaded test suite).
+it runs in one spawned worker process at nice :data:`backend.background.WORKER_NICE` (or the
+service's own level where that is higher): the event loop keeps its GIL, and where
+``pedestal serve`` got its nice -10 the scheduler gives the service's threads the core first.
 
 The worker imports only ``pedestal_core`` (numpy, scipy, sgp4: about 0.8 s, plus what
 ``multiprocessing`` re-imports of the parent's main script: ``pedestal serve``'s is the
@@ -29,19 +27,16 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from backend import background
 from pedestal_core.pass_prediction import Prediction, PredictionRequest, predict
 
 log = logging.getLogger(__name__)
 
-PREDICTOR_NICE = 0
-"""Nice level of the worker process: the default one (a worker is never given more priority
-than the service: :func:`worker_nice`)."""
-
-
 def worker_nice() -> int:
-    """The nice level the worker is given: :data:`PREDICTOR_NICE`, or this process's own
-    level where that is higher (a worker is never given more priority than the service)."""
-    return max(PREDICTOR_NICE, os.getpriority(os.PRIO_PROCESS, 0))
+    """The nice level the worker is given: :data:`backend.background.WORKER_NICE`, or this
+    process's own level where that is higher (a worker never gets more priority than the
+    service)."""
+    return background.worker_nice(os.getpriority(os.PRIO_PROCESS, 0))
 
 
 class PassPredictor:

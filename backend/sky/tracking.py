@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from backend.background import BACKGROUND
 from backend.services.commands import CommandInvalid, CommandService
 from backend.sky.pointing import PointingCalibration
 from backend.sky.predictor import PassPredictor
@@ -177,7 +178,7 @@ class TrackingService:
         state = self._commands.state()
         here_sky = self._calibration.to_sky(state.pitch_deg, state.azimuth_deg)
         try:
-            plan = await asyncio.to_thread(
+            plan = await BACKGROUND.run(
                 plan_track, satellite, pass_, self.limits, geometry=self._geometry,
                 lead_s=self.lead_s, start_pose_deg=here_sky)
         except OrbitError as exc:
