@@ -15,6 +15,7 @@ from backend.api.schemas import (
     RatesPublic,
     ViserPublic,
 )
+from backend.api.schemas.websocket import DEFAULT_RATE_HZ
 
 router = APIRouter(tags=["config"])
 
@@ -44,7 +45,7 @@ async def read_config(console: ConsoleDep, viewer: ViewerDep) -> ConfigPublic:
             loop_rate_hz=s.rate_hz,
             goto_rate_deg_s=s.goto_rate_deg_s,
             jog_deadman_s=s.jog_deadman_s,
-            ws_default_rate_hz=min(50.0, s.rate_hz),
+            ws_default_rate_hz=min(DEFAULT_RATE_HZ, s.rate_hz),
         ),
         board=s.board,
         versions={
