@@ -375,9 +375,25 @@ class ControlLoop:
         self._settle()
 
     def estop(self) -> None:
+        """Latch the estop: the board gets it with the next exchange (:meth:`send_estop`
+        makes that one now)."""
         self.machine.estop(self.now_s())
         self._command = ESTOP
         self._settle()
+
+    async def send_estop(self) -> None:
+        """One board exchange with the latched estop now, between ticks, rather than at the
+        next tick: up to one period sooner at the motors. Not a tick (no sample, no period,
+        the tick count unchanged); its feedback is left to the next tick. A simulated board
+        advances its plant to now under the previous command first, as at a tick; a serial
+        board sends its ESTOP frame at once. A lost link faults here as in a tick."""
+        if self.mode != Mode.ESTOP:
+            return
+        try:
+            await self.board.exchange(ESTOP)
+        except BoardLinkError as exc:
+            self._fault(f"board link lost: {exc}")
+            self._command = DISABLED
 
     def zero_encoders(self, theta1_deg: float, theta2_deg: float) -> None:
         """Have the board's encoder counters read these rail angles from the next tick on

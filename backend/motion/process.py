@@ -14,7 +14,9 @@ At the start of every tick, before the board exchange:
 - a new value of the shared estop counter is applied at once (so the board gets the estop in
   that same tick: at most one period after the service wrote it, whatever is queued), unless
   the estop command the service sends after writing it arrived first and applied it (each
-  value is applied once: a reset right after the estop stays in force);
+  value is applied once: a reset right after the estop stays in force). That command, arriving
+  between ticks, takes the estop to the board at once in an exchange of its own
+  (:meth:`ControlLoop.send_estop`), up to a period before the next tick would;
 - if the service's heartbeat is older than ``service_timeout_s`` (the service hangs) or the
   channel is closed (the service died, e.g. ``kill -9``), the loop stops the motion: a
   decelerating stop within the acceleration limit (at most
@@ -142,7 +144,8 @@ class MotionProcess:
         self.loop.pre_tick = self._pre_tick
         self.loop.add_tick_listener(self._on_tick)
         self._estop_seen = shared.get(SharedBlock.ESTOP_SEQ)
-        self._estop_unrecorded: int | None = None  # applied, its tick not yet written
+        self._estop_unrecorded: int | None = None  # applied, not yet sent to the board
+        self._estop_sends: set[asyncio.Task[None]] = set()
         self._pending: deque[Any] = deque()
         self._dropped = 0
         self._stopping: str | None = None
@@ -197,11 +200,7 @@ class MotionProcess:
         shared.put(SharedBlock.TICKS, loop.ticks)
         self._take_estop()
         if self._estop_unrecorded is not None:  # this tick's exchange is the first after it
-            shared.put(SharedBlock.ESTOP_TICK, loop.ticks)
-            shared.put(SharedBlock.ESTOP_TICK_AT, time.perf_counter())
-            # last: estop_ticks() reads both after it
-            shared.put(SharedBlock.ESTOP_SEEN, self._estop_unrecorded)
-            self._estop_unrecorded = None
+            self._record_estop_sent()
         if not self._orphaned:
             beat, now = shared.get(SharedBlock.HEARTBEAT), time.monotonic()
             if beat != self._beat:
@@ -215,6 +214,23 @@ class MotionProcess:
                                  f"(limit {self.config.service_timeout_s:g} s)")  # fmt: skip
         if self._stopping is not None:
             self._continue_stop()
+
+    def _record_estop_sent(self) -> None:
+        """Note, just before the board exchange that sends the estop taken last, the tick
+        count (the last tick begun) and the clock, for ``/health``'s ``last_estop``."""
+        shared = self.shared
+        shared.put(SharedBlock.ESTOP_TICK, self.loop.ticks)
+        shared.put(SharedBlock.ESTOP_TICK_AT, time.perf_counter())
+        shared.put(SharedBlock.ESTOP_SEEN, self._estop_unrecorded)  # last: read after both
+        self._estop_unrecorded = None
+
+    async def _send_estop_now(self) -> None:
+        """The estop the service's command brought, to the board in an exchange of its own
+        (:meth:`ControlLoop.send_estop`), unless a tick that began meanwhile sent it."""
+        if self._estop_unrecorded is None:
+            return
+        self._record_estop_sent()
+        await self.loop.send_estop()
 
     def _take_estop(self) -> bool:
         """Apply a new value of the shared estop counter, once; True if there was one. Called
@@ -314,7 +330,13 @@ class MotionProcess:
             error = f"refused: {self._stopping}; the motion is being stopped"
         else:
             try:
-                if not (command.name == "estop" and self._take_estop()):
+                if command.name == "estop" and self._take_estop():
+                    # to the board now, not at the next tick (the task runs before any
+                    # timer of this turn of the event loop: a tick due now comes after it)
+                    task = asyncio.get_running_loop().create_task(self._send_estop_now())
+                    self._estop_sends.add(task)
+                    task.add_done_callback(self._estop_sends.discard)
+                else:
                     getattr(self.loop, command.name)(*command.args)
             except Exception as exc:  # report it; the loop goes on
                 log.exception("command %s failed", command.name)

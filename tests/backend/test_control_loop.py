@@ -120,3 +120,34 @@ def test_release_in_a_thread_leaves_the_box_empty_and_drops_its_content_there():
     release_in_a_thread(box)
     assert done.wait(10)
     assert box == [] and freed == ["release"]
+
+
+def test_send_estop_is_one_board_exchange_between_ticks_and_nothing_without_an_estop():
+    """ControlLoop.send_estop: the latched estop to the board at once (one frame), without a
+    tick (no sample, the tick count unchanged); with no estop latched it sends nothing."""
+    settings = load_settings({}, env={})
+    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=settings.rate_hz,
+                          controller=DualLoopController(PRESETS["table-iii"]),
+                          accel_deg_s2=settings.accel_deg_s2,
+                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0)
+    samples: list[TickSample] = []
+    control.add_tick_listener(samples.append)
+
+    async def main() -> list[tuple[int, int, int]]:
+        counts = []
+        await control.start()
+        try:
+            while control.ticks < 3:
+                await asyncio.sleep(0.01)
+            for latch in (False, True):
+                if latch:
+                    control.estop()
+                before = (control.ticks, control.board.link.frames, len(samples))
+                await control.send_estop()  # no await inside can let a tick run
+                after = (control.ticks, control.board.link.frames, len(samples))
+                counts.append(tuple(b - a for a, b in zip(before, after, strict=True)))
+        finally:
+            await control.close()
+        return counts
+
+    assert _run(main) == [(0, 0, 0), (0, 1, 0)]

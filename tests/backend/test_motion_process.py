@@ -95,7 +95,8 @@ def _with_control_loop(body: Callable[[Any], Awaitable[T]]) -> T:
 
 def test_the_estop_beats_a_queue_of_commands_on_the_channel():
     """2,000 jogs sent into the channel without waiting, then the estop: the tick that sends
-    the estop to the board is at most 2 after the one running when it was written."""
+    the estop to the board is at most 2 after the one running when it was written (the same
+    one when the estop command, behind the jogs, still arrived before the next tick)."""
 
     async def body(control: Any) -> tuple[int, int, str]:
         await control.jog(1.0, 0.0)
@@ -109,7 +110,7 @@ def test_the_estop_beats_a_queue_of_commands_on_the_channel():
 
     written_at, estop_tick, mode = _with_control_loop(body)
     assert mode == "estop"
-    assert 0 < estop_tick - written_at <= 2
+    assert 0 <= estop_tick - written_at <= 2  # 0: the estop command came before the next tick
 
 
 def test_a_reset_right_after_an_estop_stays_in_force():

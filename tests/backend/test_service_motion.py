@@ -233,6 +233,31 @@ def test_health_gives_the_tick_that_sent_the_last_estop_to_the_board(console):
         assert http.post("/reset").status_code == 202
 
 
+def test_an_estop_reaches_the_board_before_the_next_tick(console_factory):
+    """At 20 Hz (50 ms between ticks) the estop command takes the estop to the board in an
+    exchange of its own, in the tick interval the service wrote it in (``applied_tick ==
+    written_tick``), not at the next tick (``+ 1``, how it went before). A tick that begins
+    while the command travels sends it itself (lag 1): of three estops at least two go
+    between ticks (the travel takes well under a millisecond of the 50)."""
+    c = console_factory(rate_hz=20.0)
+    lags: list[int] = []
+    previous = None
+    with c.client() as http:
+        for k in range(3):
+            http.post("/jog", json={"pitch_rate_deg_s": 2.0 if k % 2 else -2.0,
+                                    "azimuth_rate_deg_s": 0.0})  # fmt: skip
+            assert http.post("/estop").json()["mode"] == "estop"
+            last = wait_for(lambda before=previous: (
+                e := http.get("/health").json()["motion"]["last_estop"]) and e != before and e)
+            previous = last
+            lags.append(last["applied_tick"] - last["written_tick"])
+            state = wait_for(lambda: (s := http.get("/state").json())["mode"] == "estop" and s)
+            assert state["mode"] == "estop"
+            assert http.post("/reset").status_code == 202
+    assert all(lag in (0, 1) for lag in lags), lags
+    assert lags.count(0) >= 2, lags
+
+
 
 def test_identical_jogs_within_the_coalescing_window_stay_in_the_service_others_go_through():
     """In-process: the command service around a real motion process, on a clock the test sets."""
