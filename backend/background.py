@@ -46,9 +46,8 @@ def thread_nice() -> int:
 def _lower_own_priority() -> None:
     """Executor initializer: this worker thread to :func:`worker_nice` of the level it
     inherited (raising a thread's nice level needs no privilege)."""
-    own = threading.get_native_id()
     try:
-        os.setpriority(os.PRIO_PROCESS, own, worker_nice(os.getpriority(os.PRIO_PROCESS, own)))
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), worker_nice(thread_nice()))
     except OSError:
         pass  # not Linux, or not allowed: the thread keeps the service's level
 
