@@ -12,12 +12,18 @@ Per tick (paper Fig. 6, the dual loop, with the board closing the inner speed lo
 5. the inverse Jacobian (Eq. 14) maps the attitude rates to slider speed references.
 
 Deadlines are ``t0 + k * period`` (no drift); a tick that ends after the next deadline counts
-as an overrun and the missed deadlines are skipped. Nothing slow happens inside a tick: no
+as an overrun and the missed deadlines are skipped. The loop sleeps until ``wake_lead_s``
+before each deadline and waits out the rest on the CPU: on this 2-core VM a wake-up from the
+event loop's timer came 0.4 ms or more late on 2-10 % of the ticks (40-211 of 2,000 in 10 s
+windows; the kernel's wake-up and asyncio's dispatch about half each, measured in the motion
+process), which alone put the period error p99 at 0.4-0.8 ms. A tick never starts before its
+deadline. Nothing slow happens inside a tick: no
 disk, no JSON, no network; tick listeners (:meth:`ControlLoop.add_tick_listener`) must only
 hand the sample on (e.g. ``queue.put_nowait``).
 
-Everything here runs on the service's event loop thread; commands arrive through
-:class:`backend.services.commands.CommandService` only, between ticks, so no locks are needed.
+Everything here runs on the motion process's event loop thread (backend/motion/); commands
+arrive from :class:`backend.services.commands.CommandService` only, between ticks, so no
+locks are needed.
 
 The modes (idle, jog, goto, trajectory, hold, estop, fault) and the reference generation
 are the pure, clock-free :class:`pedestal_core.modes.ModeMachine` (its docstring has the
@@ -220,6 +226,7 @@ class ControlLoop:
         jog_deadman_s: float,
         max_slider_speed_deg_s: float,
         approach_rate_deg_s: float = 10.0,
+        wake_lead_s: float = 0.0,
     ) -> None:
         self.board = board
         self.geometry = geometry
@@ -230,6 +237,10 @@ class ControlLoop:
         self.max_slider_speed_deg_s = max_slider_speed_deg_s
         self.approach_rate_deg_s = approach_rate_deg_s
         """Attitude rate of a trajectory's approach to its first pose (the goto rate)."""
+        self.wake_lead_s = min(wake_lead_s, self.period_s / 4)
+        """How long before each deadline the loop wakes to wait out the rest on the CPU (see
+        the module docstring); at most a quarter of the period."""
+        self._deadline = math.inf
         env = geometry.envelope
         self.machine = ModeMachine(MachineLimits(
             Envelope(env.pitch_min_deg, env.pitch_max_deg, env.azimuth_min_deg,
@@ -448,6 +459,12 @@ class ControlLoop:
         e = self.machine.ended
         return None if e is None else (e.trajectory_id, e.how, e.elapsed_s)
 
+    def time_to_next_tick_s(self) -> float:
+        """Seconds until the next tick is due (on the event loop's clock), negative when it
+        is late; during a tick (its listeners), until the deadline of that tick: not
+        positive. Infinite before the loop has started."""
+        return self._deadline - asyncio.get_running_loop().time()
+
     def reset_stats(self) -> None:
         """Restart the period statistics and the overrun count."""
         self.stats.reset()
@@ -463,9 +480,12 @@ class ControlLoop:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.period_s
         while True:
-            delay = deadline - loop.time()
+            self._deadline = deadline
+            delay = deadline - loop.time() - self.wake_lead_s
             if delay > 0:
                 await asyncio.sleep(delay)
+            while loop.time() < deadline:  # the lead: the rest on the CPU
+                pass
             start = time.perf_counter()
             period = start - self._last_start
             self._last_start = start

@@ -150,6 +150,21 @@ class Settings(BaseModel):
         description="SCHED_FIFO priority the motion process asks for (0: none; where refused "
         "it takes nice -10 and says so in the log and /health)",
     )
+    motion_wake_lead_ms: float = Field(
+        0.5, ge=0, le=2,
+        description="the motion loop wakes this long before each tick is due and waits out the "
+        "rest on the CPU, so that a wake-up late by up to this much does not make the tick "
+        "late; costs this share of a core per period (0.5 of 5 ms: 10 %); at most a quarter "
+        "of the period is used (0: sleep to the deadline). 0.5 ms: above the wake-up p99 of a "
+        "plain real-time sleeper on the 2-core VM of 2026-12-24 (0.14-0.46 ms)",
+    )
+    motion_command_guard_ms: float = Field(
+        1.5, ge=0, le=10,
+        description="the motion process reads no command in this last stretch before a tick "
+        "(a lookup-table controller takes about 1 ms to receive and swap in): what arrives "
+        "then waits until that tick has run; at most half the period is used; an estop never "
+        "waits for it (the tick reads the estop counter itself)",
+    )
     service_realtime_priority: int = Field(
         0, ge=0, le=98,
         description="SCHED_FIFO priority of the service's event loop thread once it runs (0: "

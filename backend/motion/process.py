@@ -6,8 +6,11 @@ Started by the service (:class:`backend.motion.client.MotionClient`) as
 scheduling (:func:`backend.motion.scheduling.request_realtime`), builds the board and the
 :class:`~backend.control_loop.ControlLoop`, and runs it on absolute deadlines on an event
 loop that holds nothing else: no HTTP, no JSON, no viser, no disk writes (logs go to stderr
-through a queue). Between ticks it applies the service's commands; every tick it sends the
-tick sample out (dropped, and counted, when the service is slow to read).
+through a queue). Between ticks it applies the service's commands, one at a time and none in
+the last ``motion_command_guard_ms`` before a tick (what arrives then is read once that tick
+has run: receiving and swapping in a lookup-table controller takes about 1 ms, and one that
+arrived just before a deadline made that tick 0.6-1.3 ms late); every tick it sends the tick
+sample out (dropped, and counted, when the service is slow to read).
 
 At the start of every tick, before the board exchange:
 
@@ -140,7 +143,12 @@ class MotionProcess:
             jog_deadman_s=settings.jog_deadman_s,
             max_slider_speed_deg_s=config.max_slider_speed_deg_s,
             approach_rate_deg_s=settings.goto_rate_deg_s,
+            wake_lead_s=settings.motion_wake_lead_ms / 1000.0,
         )
+        self.command_guard_s = min(settings.motion_command_guard_ms / 1000.0,
+                                   self.loop.period_s / 2)
+        """No command is read when the next tick is due sooner than this (module docstring)."""
+        self._reading_held = False
         self.loop.pre_tick = self._pre_tick
         self.loop.add_tick_listener(self._on_tick)
         self._estop_seen = shared.get(SharedBlock.ESTOP_SEQ)
@@ -282,6 +290,9 @@ class MotionProcess:
     def _on_tick(self, sample: TickSample) -> None:
         if self._orphaned:
             return
+        if self._reading_held:  # commands held back for this tick: read them now
+            self._reading_held = False
+            asyncio.get_running_loop().add_reader(self.channel.fileno(), self._on_readable)
         if not self._flush():
             self._dropped += 1
             return
@@ -311,14 +322,23 @@ class MotionProcess:
     # ---- commands ----------------------------------------------------------------------
 
     def _on_readable(self) -> None:
-        try:
-            messages = self.channel.receive(COMMANDS_PER_WAKEUP)
-        except ChannelClosed:
-            self._service_lost()
-            return
-        for message in messages:
-            if isinstance(message, Command):
-                self._apply(message)
+        """Up to :data:`COMMANDS_PER_WAKEUP` commands, one at a time, while the next tick is
+        at least ``command_guard_s`` away; closer to it, stop watching the channel until
+        that tick has run (:meth:`_on_tick` watches it again)."""
+        for _ in range(COMMANDS_PER_WAKEUP):
+            if self.loop.time_to_next_tick_s() < self.command_guard_s:
+                asyncio.get_running_loop().remove_reader(self.channel.fileno())
+                self._reading_held = True
+                return
+            try:
+                messages = self.channel.receive(1)
+            except ChannelClosed:
+                self._service_lost()
+                return
+            if not messages:
+                return
+            if isinstance(messages[0], Command):
+                self._apply(messages[0])
 
     def _apply(self, command: Command) -> None:
         error = None

@@ -151,3 +151,39 @@ def test_send_estop_is_one_board_exchange_between_ticks_and_nothing_without_an_e
         return counts
 
     assert _run(main) == [(0, 0, 0), (0, 1, 0)]
+
+
+def test_with_a_wake_lead_no_tick_starts_before_its_deadline():
+    """The loop wakes ``wake_lead_s`` early and waits out the rest: at the end of every tick
+    (its listeners), the time to the deadline it ran for is not positive. Sleeping to the
+    early wake-up without the wait would start every tick about 2 ms early at this lead."""
+    settings = load_settings({}, env={})
+    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=100.0,
+                          controller=DualLoopController(PRESETS["table-iii"]),
+                          accel_deg_s2=settings.accel_deg_s2,
+                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0,
+                          wake_lead_s=0.002)  # fmt: skip
+    to_deadline_s: list[float] = []
+    control.add_tick_listener(lambda sample: to_deadline_s.append(control.time_to_next_tick_s()))
+
+    async def main() -> None:
+        await control.start()
+        try:
+            while len(to_deadline_s) < 30:
+                await asyncio.sleep(0.02)
+        finally:
+            await control.close()
+
+    _run(main)
+    assert control.wake_lead_s == 0.002
+    assert [t for t in to_deadline_s if t > 0] == []
+
+
+def test_the_wake_lead_is_at_most_a_quarter_of_the_period():
+    settings = load_settings({}, env={})
+    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=1000.0,
+                          controller=DualLoopController(PRESETS["table-iii"]),
+                          accel_deg_s2=settings.accel_deg_s2,
+                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0,
+                          wake_lead_s=0.002)  # fmt: skip
+    assert control.wake_lead_s == 0.00025

@@ -30,10 +30,13 @@ import httpx
 import pytest
 
 from backend.app import build_console
-from backend.motion.channel import SharedBlock
+from backend.motion.channel import Channel, SharedBlock, socket_pair
+from backend.motion.messages import Command, Hello, MotionConfig, Reply, Tick
+from backend.motion.process import MotionProcess
 from backend.server import new_event_loop
 from backend.services.limits import motion_limits
 from backend.settings import load_settings
+from pedestal_core.control import PRESETS, DualLoopController
 from pedestal_core.geometry import TABLE_IV
 from tests.backend.conftest import RunningConsole, process_alive, wait_for
 
@@ -250,3 +253,64 @@ def test_a_service_that_stops_answering_gets_its_motion_stopped_and_a_fault_repo
             assert http.get("/health").json()["control_loop_running"] is True
             assert http.post("/reset").status_code == 202
             assert http.get("/state").json()["mode"] == "idle"
+
+
+def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
+    """A motion process in this process on a real channel, with the time to the next tick
+    set by the test: while a tick is always due within the guard, three commands sent stay
+    unread for ten ticks; then, with room for one command after each tick, they are applied
+    in three different ticks, in order."""
+    settings = load_settings({"rate_hz": 100, "motion_service_timeout_s": 30}, env={})
+    limits = motion_limits(settings, TABLE_IV)
+    config = MotionConfig(settings=settings, geometry=TABLE_IV,
+                          controller=DualLoopController(PRESETS["table-iii"]),
+                          max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
+                          max_rate_deg_s=limits.max_rate_deg_s, service_timeout_s=30.0)
+    service_end, motion_end = socket_pair()
+    service = Channel(service_end)
+    process = MotionProcess(config, Channel(motion_end), SharedBlock.create())
+    room = {"held": True, "after_tick": 0}
+
+    def time_to_next_tick_s() -> float:  # the clock the test sets
+        if room["held"] or room["after_tick"] == 0:
+            return 0.0  # within any guard
+        room["after_tick"] -= 1
+        return 1.0
+
+    process.loop.time_to_next_tick_s = time_to_next_tick_s
+    process.loop.add_tick_listener(lambda sample: room.__setitem__("after_tick", 1))
+
+    async def read_until(done: Callable[[list[Any]], bool]) -> list[Any]:
+        seen: list[Any] = []
+        while not done(seen):
+            seen += service.receive(64)
+            await asyncio.sleep(0.005)
+        return seen
+
+    async def main() -> tuple[list[Any], list[Any]]:
+        task = asyncio.create_task(process.run())
+        try:
+            await asyncio.wait_for(read_until(lambda m: any(isinstance(x, Hello) for x in m)),
+                                   30)  # fmt: skip
+            for request_id in (1, 2, 3):
+                assert service.send(Command(request_id, "reset_stats"))
+            held = await read_until(lambda m: sum(isinstance(x, Tick) for x in m) >= 10)
+            room["held"] = False
+            later = await asyncio.wait_for(
+                read_until(lambda m: sum(isinstance(x, Reply) for x in held + m) >= 3), 30)
+            return held, later
+        finally:
+            process.request_exit()
+            await asyncio.wait_for(task, 30)
+
+    loop = new_event_loop()
+    try:
+        held, later = loop.run_until_complete(main())
+    finally:
+        loop.close()
+    assert not [m for m in held if isinstance(m, Reply)]
+    replies = [m for m in later if isinstance(m, Reply)]
+    assert [r.request_id for r in replies] == [1, 2, 3]
+    assert all(r.error is None for r in replies)
+    ticks = [r.status.ticks for r in replies]
+    assert ticks[0] < ticks[1] < ticks[2]
