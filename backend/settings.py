@@ -162,8 +162,8 @@ class Settings(BaseModel):
         1.5, ge=0, le=10,
         description="the motion process reads no command in this last stretch before a tick "
         "(a lookup-table controller takes about 1 ms to receive and swap in): what arrives "
-        "then waits until that tick has run; at most half the period is used; an estop never "
-        "waits for it (the tick reads the estop counter itself)",
+        "then waits until that tick has run; at most half the period is used; an estop that "
+        "arrives then still goes to the board at once (the shared counter is checked)",
     )
     service_realtime_priority: int = Field(
         0, ge=0, le=98,

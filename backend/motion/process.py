@@ -9,8 +9,9 @@ loop that holds nothing else: no HTTP, no JSON, no viser, no disk writes (logs g
 through a queue). Between ticks it applies the service's commands, one at a time and none in
 the last ``motion_command_guard_ms`` before a tick (what arrives then is read once that tick
 has run: receiving and swapping in a lookup-table controller takes about 1 ms, and one that
-arrived just before a deadline made that tick 0.6-1.3 ms late); every tick it sends the tick
-sample out (dropped, and counted, when the service is slow to read).
+arrived just before a deadline made that tick 0.6-1.3 ms late; an estop written to the shared
+counter still goes to the board at once when it wakes the reader then); every tick it sends
+the tick sample out (dropped, and counted, when the service is slow to read).
 
 At the start of every tick, before the board exchange:
 
@@ -232,6 +233,17 @@ class MotionProcess:
         shared.put(SharedBlock.ESTOP_SEEN, self._estop_unrecorded)  # last: read after both
         self._estop_unrecorded = None
 
+    def _estop_now(self) -> bool:
+        """Apply a new value of the shared estop counter and send it to the board now, not
+        at the next tick (the task runs before any timer of this turn of the event loop: a
+        tick due now comes after it); True if there was one."""
+        if not self._take_estop():
+            return False
+        task = asyncio.get_running_loop().create_task(self._send_estop_now())
+        self._estop_sends.add(task)
+        task.add_done_callback(self._estop_sends.discard)
+        return True
+
     async def _send_estop_now(self) -> None:
         """The estop the service's command brought, to the board in an exchange of its own
         (:meth:`ControlLoop.send_estop`), unless a tick that began meanwhile sent it."""
@@ -324,11 +336,13 @@ class MotionProcess:
     def _on_readable(self) -> None:
         """Up to :data:`COMMANDS_PER_WAKEUP` commands, one at a time, while the next tick is
         at least ``command_guard_s`` away; closer to it, stop watching the channel until
-        that tick has run (:meth:`_on_tick` watches it again)."""
+        that tick has run (:meth:`_on_tick` watches it again). An estop the service wrote to
+        the shared counter goes to the board at once all the same."""
         for _ in range(COMMANDS_PER_WAKEUP):
             if self.loop.time_to_next_tick_s() < self.command_guard_s:
                 asyncio.get_running_loop().remove_reader(self.channel.fileno())
                 self._reading_held = True
+                self._estop_now()
                 return
             try:
                 messages = self.channel.receive(1)
@@ -350,13 +364,7 @@ class MotionProcess:
             error = f"refused: {self._stopping}; the motion is being stopped"
         else:
             try:
-                if command.name == "estop" and self._take_estop():
-                    # to the board now, not at the next tick (the task runs before any
-                    # timer of this turn of the event loop: a tick due now comes after it)
-                    task = asyncio.get_running_loop().create_task(self._send_estop_now())
-                    self._estop_sends.add(task)
-                    task.add_done_callback(self._estop_sends.discard)
-                else:
+                if not (command.name == "estop" and self._estop_now()):
                     getattr(self.loop, command.name)(*command.args)
             except Exception as exc:  # report it; the loop goes on
                 log.exception("command %s failed", command.name)

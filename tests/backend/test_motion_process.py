@@ -255,11 +255,9 @@ def test_a_service_that_stops_answering_gets_its_motion_stopped_and_a_fault_repo
             assert http.get("/state").json()["mode"] == "idle"
 
 
-def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
-    """A motion process in this process on a real channel, with the time to the next tick
-    set by the test: while a tick is always due within the guard, three commands sent stay
-    unread for ten ticks; then, with room for one command after each tick, they are applied
-    in three different ticks, in order."""
+def _motion_in_this_process() -> tuple[Channel, MotionProcess, SharedBlock]:
+    """A motion process object on this event loop, at 100 Hz on the simulated board, with the
+    service's end of a real channel (no heartbeat needed for 30 s)."""
     settings = load_settings({"rate_hz": 100, "motion_service_timeout_s": 30}, env={})
     limits = motion_limits(settings, TABLE_IV)
     config = MotionConfig(settings=settings, geometry=TABLE_IV,
@@ -267,8 +265,43 @@ def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
                           max_slider_speed_deg_s=limits.max_slider_speed_deg_s,
                           max_rate_deg_s=limits.max_rate_deg_s, service_timeout_s=30.0)
     service_end, motion_end = socket_pair()
-    service = Channel(service_end)
-    process = MotionProcess(config, Channel(motion_end), SharedBlock.create())
+    shared = SharedBlock.create()
+    return Channel(service_end), MotionProcess(config, Channel(motion_end), shared), shared
+
+
+async def _read_until(service: Channel, done: Callable[[list[Any]], bool]) -> list[Any]:
+    """What the service's end received, read every 5 ms, until ``done`` of it (once at least)."""
+    seen: list[Any] = []
+    while True:
+        await asyncio.sleep(0.005)
+        seen += service.receive(64)
+        if done(seen):
+            return seen
+
+
+def _run_beside(process: MotionProcess, body: Callable[[], Awaitable[T]]) -> T:
+    """``body()`` on the event loop that runs ``process`` (until its Hello), then stop it."""
+
+    async def main() -> T:
+        task = asyncio.create_task(process.run())
+        try:
+            return await body()
+        finally:
+            process.request_exit()
+            await asyncio.wait_for(task, 30)
+
+    loop = new_event_loop()
+    try:
+        return loop.run_until_complete(main())
+    finally:
+        loop.close()
+
+
+def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
+    """With the time to the next tick set by the test: while a tick is always due within the
+    guard, three commands sent stay unread for ten ticks; then, with room for one command
+    after each tick, they are applied in three different ticks, in order."""
+    service, process, _shared = _motion_in_this_process()
     room = {"held": True, "after_tick": 0}
 
     def time_to_next_tick_s() -> float:  # the clock the test sets
@@ -280,37 +313,54 @@ def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
     process.loop.time_to_next_tick_s = time_to_next_tick_s
     process.loop.add_tick_listener(lambda sample: room.__setitem__("after_tick", 1))
 
-    async def read_until(done: Callable[[list[Any]], bool]) -> list[Any]:
-        seen: list[Any] = []
-        while not done(seen):
-            seen += service.receive(64)
-            await asyncio.sleep(0.005)
-        return seen
+    async def body() -> tuple[list[Any], list[Any]]:
+        await asyncio.wait_for(
+            _read_until(service, lambda m: any(isinstance(x, Hello) for x in m)), 30)
+        for request_id in (1, 2, 3):
+            assert service.send(Command(request_id, "reset_stats"))
+        held = await _read_until(service, lambda m: sum(isinstance(x, Tick) for x in m) >= 10)
+        room["held"] = False
+        later = await asyncio.wait_for(_read_until(
+            service, lambda m: sum(isinstance(x, Reply) for x in held + m) >= 3), 30)
+        return held, later
 
-    async def main() -> tuple[list[Any], list[Any]]:
-        task = asyncio.create_task(process.run())
-        try:
-            await asyncio.wait_for(read_until(lambda m: any(isinstance(x, Hello) for x in m)),
-                                   30)  # fmt: skip
-            for request_id in (1, 2, 3):
-                assert service.send(Command(request_id, "reset_stats"))
-            held = await read_until(lambda m: sum(isinstance(x, Tick) for x in m) >= 10)
-            room["held"] = False
-            later = await asyncio.wait_for(
-                read_until(lambda m: sum(isinstance(x, Reply) for x in held + m) >= 3), 30)
-            return held, later
-        finally:
-            process.request_exit()
-            await asyncio.wait_for(task, 30)
-
-    loop = new_event_loop()
-    try:
-        held, later = loop.run_until_complete(main())
-    finally:
-        loop.close()
+    held, later = _run_beside(process, body)
     assert not [m for m in held if isinstance(m, Reply)]
     replies = [m for m in later if isinstance(m, Reply)]
     assert [r.request_id for r in replies] == [1, 2, 3]
     assert all(r.error is None for r in replies)
     ticks = [r.status.ticks for r in replies]
     assert ticks[0] < ticks[1] < ticks[2]
+
+
+def test_an_estop_within_the_guard_still_goes_to_the_board_before_the_next_tick():
+    """Commands always held by the guard; three times, at the end of a tick, the service's
+    estop (the shared counter, then the command): the exchange that sends it is stamped with
+    that tick (lag 0), not the next, in at least two of three (a loop running late may start
+    the next tick before it reads the channel)."""
+    service, process, shared = _motion_in_this_process()
+    process.loop.time_to_next_tick_s = lambda: 0.0  # within any guard, always
+    written: list[tuple[int, int]] = []  # (counter value, tick it was written in)
+
+    def estop_after(sample: Any) -> None:
+        if sample.tick in (20, 40, 60):
+            seq = shared.get(SharedBlock.ESTOP_SEQ) + 1
+            shared.put(SharedBlock.ESTOP_SEQ, seq)
+            assert service.send(Command(1000 + seq, "estop"))
+            written.append((seq, sample.tick))
+
+    process.loop.add_tick_listener(estop_after)
+    lags: list[int] = []
+
+    async def body() -> None:
+        for k in range(3):
+            while len(written) <= k:
+                await _read_until(service, lambda m: True)
+            seq, tick = written[k]
+            while shared.get(SharedBlock.ESTOP_SEEN) != seq:
+                await _read_until(service, lambda m: True)
+            lags.append(shared.get(SharedBlock.ESTOP_TICK) - tick)
+
+    _run_beside(process, lambda: asyncio.wait_for(body(), 60))
+    assert all(lag in (0, 1) for lag in lags), lags
+    assert lags.count(0) >= 2, lags
