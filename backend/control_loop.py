@@ -17,9 +17,13 @@ before each deadline and waits out the rest on the CPU: on this 2-core VM a wake
 event loop's timer came 0.4 ms or more late on 2-10 % of the ticks (40-211 of 2,000 in 10 s
 windows; the kernel's wake-up and asyncio's dispatch about half each, measured in the motion
 process), which alone put the period error p99 at 0.4-0.8 ms. A tick never starts before its
-deadline. Nothing slow happens inside a tick: no
-disk, no JSON, no network; tick listeners (:meth:`ControlLoop.add_tick_listener`) must only
-hand the sample on (e.g. ``queue.put_nowait``).
+deadline. The wait lets go of the GIL every turn (``time.sleep(0)``): a serial board's reader
+and writer threads, which need it to take the board's reply in, are not held off by the wait
+(the interpreter would hand it over only after its 0.5 ms switch interval, at the tick).
+
+Nothing slow happens inside a tick: no disk, no JSON, no network; tick listeners
+(:meth:`ControlLoop.add_tick_listener`) must only hand the sample on (e.g.
+``queue.put_nowait``).
 
 Everything here runs on the motion process's event loop thread (backend/motion/); commands
 arrive from :class:`backend.services.commands.CommandService` only, between ticks, so no
@@ -484,8 +488,8 @@ class ControlLoop:
             delay = deadline - loop.time() - self.wake_lead_s
             if delay > 0:
                 await asyncio.sleep(delay)
-            while loop.time() < deadline:  # the lead: the rest on the CPU
-                pass
+            while loop.time() < deadline:  # the lead: the rest on the CPU, with the GIL
+                time.sleep(0)  # let go each turn (a serial board's reader thread takes it)
             start = time.perf_counter()
             period = start - self._last_start
             self._last_start = start
