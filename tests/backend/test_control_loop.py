@@ -24,6 +24,18 @@ def _run(coro_fn) -> object:
         loop.close()
 
 
+def _control_loop(controller: DualLoopController | None = None, *, rate_hz: float | None = None,
+                  wake_lead_s: float = 0.0) -> ControlLoop:
+    """A ControlLoop on the simulated board with the default settings (not started)."""
+    settings = load_settings({}, env={})
+    return ControlLoop(make_board(settings, TABLE_IV), TABLE_IV,
+                       rate_hz=rate_hz or settings.rate_hz,
+                       controller=controller or DualLoopController(PRESETS["table-iii"]),
+                       accel_deg_s2=settings.accel_deg_s2,
+                       jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0,
+                       wake_lead_s=wake_lead_s)  # fmt: skip
+
+
 def test_a_listener_gets_every_tick_in_order_and_a_raising_one_is_removed_not_fatal():
     console = build_console(load_settings({}, env={}))
     control = console.control_loop
@@ -88,11 +100,8 @@ def test_loop_statistics_count_ticks_and_can_be_restarted():
 
 def test_a_swapped_out_controller_is_released_in_another_thread_than_the_loops():
     """Its lookup tables' unmapping (0.6-2 ms) must not delay the next tick."""
-    settings = load_settings({}, env={})
     first = DualLoopController(PRESETS["table-iii"])
-    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=settings.rate_hz,
-                          controller=first, accel_deg_s2=settings.accel_deg_s2,
-                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0)
+    control = _control_loop(first)
     released = threading.Event()
     where: list[str] = []
 
@@ -125,15 +134,11 @@ def test_release_in_a_thread_leaves_the_box_empty_and_drops_its_content_there():
 def test_send_estop_is_one_board_exchange_between_ticks_and_nothing_without_an_estop():
     """ControlLoop.send_estop: the latched estop to the board at once (one frame), without a
     tick (no sample, the tick count unchanged); with no estop latched it sends nothing."""
-    settings = load_settings({}, env={})
-    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=settings.rate_hz,
-                          controller=DualLoopController(PRESETS["table-iii"]),
-                          accel_deg_s2=settings.accel_deg_s2,
-                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0)
+    control = _control_loop()
     samples: list[TickSample] = []
     control.add_tick_listener(samples.append)
 
-    async def main() -> list[tuple[int, int, int]]:
+    async def main() -> list[tuple[int, ...]]:
         counts = []
         await control.start()
         try:
@@ -157,12 +162,7 @@ def test_with_a_wake_lead_no_tick_starts_before_its_deadline():
     """The loop wakes ``wake_lead_s`` early and waits out the rest: at the end of every tick
     (its listeners), the time to the deadline it ran for is not positive. Sleeping to the
     early wake-up without the wait would start every tick about 2 ms early at this lead."""
-    settings = load_settings({}, env={})
-    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=100.0,
-                          controller=DualLoopController(PRESETS["table-iii"]),
-                          accel_deg_s2=settings.accel_deg_s2,
-                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0,
-                          wake_lead_s=0.002)  # fmt: skip
+    control = _control_loop(rate_hz=100.0, wake_lead_s=0.002)
     to_deadline_s: list[float] = []
     control.add_tick_listener(lambda sample: to_deadline_s.append(control.time_to_next_tick_s()))
 
@@ -180,10 +180,5 @@ def test_with_a_wake_lead_no_tick_starts_before_its_deadline():
 
 
 def test_the_wake_lead_is_at_most_a_quarter_of_the_period():
-    settings = load_settings({}, env={})
-    control = ControlLoop(make_board(settings, TABLE_IV), TABLE_IV, rate_hz=1000.0,
-                          controller=DualLoopController(PRESETS["table-iii"]),
-                          accel_deg_s2=settings.accel_deg_s2,
-                          jog_deadman_s=settings.jog_deadman_s, max_slider_speed_deg_s=30.0,
-                          wake_lead_s=0.002)  # fmt: skip
+    control = _control_loop(rate_hz=1000.0, wake_lead_s=0.002)
     assert control.wake_lead_s == 0.00025
