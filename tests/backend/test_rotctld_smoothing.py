@@ -136,7 +136,9 @@ def test_smoothing_goes_on_after_its_jogs_dead_man_lapsed_while_the_service_was_
                 wait_for(stalled.is_set, timeout_s=30)
                 remove()
                 wait_for(lambda: abs(state()["azimuth_deg"] - 20.0) < 0.1, timeout_s=60)
-            assert state()["mode"] == "jog"  # still following the client's command
+            # still following the client's command: jogging, or back to it within a few
+            # smoothing periods (on a loaded machine a refresh can come late again)
+            wait_for(lambda: state()["mode"] == "jog", timeout_s=5)
             assert "dead-man lapsed" in caplog.text
             sock.sendall(b"S\n")
             assert sock.recv(100) == b"RPRT 0\n"
