@@ -172,7 +172,12 @@ class PlantParams:
                 if value < 0.0 and f.name != "cg_pitch_offset_deg":
                     raise PlantError(f"{name} = {value} must be >= 0")
         m = self.motor
-        for name in ("supply_v", "resistance_ohm", "ke_v_s_rad", "inertia_kg_m2", "gear_ratio"):
+        # breakaway_speed_rad_s divides in friction_torque (a Stribeck speed of 0 is no model)
+        positive = (
+            "supply_v", "resistance_ohm", "ke_v_s_rad", "inertia_kg_m2", "gear_ratio",
+            "breakaway_speed_rad_s",
+        )
+        for name in positive:
             if getattr(m, name) <= 0.0:
                 raise PlantError(f"MotorParams.{name} = {getattr(m, name)} must be > 0")
         if self.drive_train.pinion_radius_mm <= 0.0:

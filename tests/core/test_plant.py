@@ -173,6 +173,7 @@ def test_ideal_plant_has_no_disturbance_left():
         ({"motor": {"resistance_ohm": -1.0}}, "resistance_ohm = -1.0"),
         ({"motor": {"resistance_ohm": float("nan")}}, "resistance_ohm"),
         ({"motor": {"breakaway_nm": 1e-4}}, "breakaway_nm"),
+        ({"motor": {"breakaway_speed_rad_s": 0.0}}, "breakaway_speed_rad_s = 0.0 must be > 0"),
         ({"motor": {"ohms": 3}}, "unknown key(s) ['ohms']"),
         ({"gearbox": {}}, "unknown plant section(s) ['gearbox']"),
         ({"disturbances": {"spread": 1.5}}, "spread = 1.5"),
