@@ -2,7 +2,13 @@
 simulated second with exact fuzzy inference and with the lookup table; the ratio against the
 1000 ms/s baseline is the real-time factor (target: >= 2000x with the lookup table, one core,
 after compilation). Each case is also timed in this thread's CPU time, which other processes
-on a shared machine disturb far less than the wall clock."""
+on a shared machine disturb far less than the wall clock.
+
+Last, the compiled loop as built (numba's ``error_model="numpy"``,
+:mod:`pedestal_core.simulate`) against the same loop compiled with numba's default
+``error_model="python"`` (the baseline), alternated in this process on the same inputs: the
+virtual machine's speed drifts by tens of percent between runs minutes apart, so only a
+side-by-side comparison shows what the error model is worth."""
 
 from __future__ import annotations
 
@@ -10,9 +16,12 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+import numba as nb
+
+import pedestal_core.simulate as simulate_module
 from benchmarks.timing import best_of, row
 from pedestal_core.control import PRESETS, TABLE_III, TABLE_III_PI
-from pedestal_core.simulate import prepare, run_itae, run_prepared
+from pedestal_core.simulate import PreparedRun, prepare, run_itae, run_prepared
 from pedestal_core.trajectory import paper_sim
 
 REAL_TIME_MS = 1000.0
@@ -56,3 +65,36 @@ def run() -> None:
         "ms/sim-s",
         REAL_TIME_MS,
     )
+    error_model_rows(prepared)
+
+
+def error_model_rows(prepared: PreparedRun, rounds: int = 3) -> None:
+    """CPU time per simulated second of the loop as built against the python error model."""
+    built = simulate_module._closed_loop
+    python_model = nb.njit(error_model="python")(built.py_func)
+    cases = [("FPI, exact centroid", TABLE_III), ("PI (no fuzzy)", TABLE_III_PI)]
+    best: dict[tuple[str, str], float] = {}
+    itae: dict[tuple[str, str], tuple[float, float]] = {}
+    try:
+        for loop in (python_model, built):
+            simulate_module._closed_loop = loop  # compile (python) / load (numpy) first
+            for _, controller in cases:
+                run_itae(prepared, controller)
+        for _ in range(rounds):
+            for model, loop in (("python", python_model), ("numpy", built)):
+                simulate_module._closed_loop = loop
+                for label, controller in cases:
+                    start = time.thread_time()
+                    itae[(label, model)] = run_itae(prepared, controller)
+                    cpu = time.thread_time() - start
+                    best[(label, model)] = min(best.get((label, model), float("inf")), cpu)
+    finally:
+        simulate_module._closed_loop = built
+    sim_s = prepared.duration_s
+    for label, _ in cases:
+        base = best[(label, "python")] / sim_s * 1e3
+        row(f"{label}, error_model python, CPU (baseline)", base, "ms/sim-s")
+        row(f"{label}, error_model numpy (as built), CPU", best[(label, "numpy")] / sim_s * 1e3,
+            "ms/sim-s", base)
+        same = itae[(label, "python")] == itae[(label, "numpy")]
+        print(f"   {label}: ITAE under both error models {'identical' if same else 'DIFFERENT'}")

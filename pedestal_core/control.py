@@ -1,8 +1,10 @@
 """Controllers of the dual loop (paper section 4, Figs. 4-6, Eqs. 14-17), as compiled kernels.
 
-Every controller is one ``@numba.njit(cache=True)`` step function over floats and a float64
-state array, so the simulator's compiled loop, the simulated board and the live console (through
-the dataclass wrappers below) compute identically. Kernels (stable interface)::
+Every controller is one ``@numba.njit(cache=True, error_model="numpy")`` step function over
+floats and a float64 state array (the numpy error model, as every kernel of ``pedestal_core``:
+see :mod:`pedestal_core.simulate`), so the simulator's compiled loop, the simulated board and
+the live console (through the dataclass wrappers below) compute identically.
+Kernels (stable interface)::
 
     pd_speed_step(state, error, kp, kd, tau_d_s, dt_s, u_limit) -> u          # Eq. 15
         inner speed loop of one motor; error = speed ref - measured speed (deg/s), u in volts.
@@ -86,7 +88,7 @@ OUTER_FPI = 2
 OUTER_MODES: dict[str, int] = {"none": OUTER_NONE, "pi": OUTER_PI, "fpi": OUTER_FPI}
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _limit(u: float, u_limit: float) -> float:
     if u > u_limit:
         return u_limit
@@ -95,7 +97,7 @@ def _limit(u: float, u_limit: float) -> float:
     return u
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def pd_speed_step(
     state: np.ndarray, error: float, kp: float, kd: float, tau_d_s: float, dt_s: float,
     u_limit: float,
@@ -111,7 +113,7 @@ def pd_speed_step(
     return _limit(kp * error + kd * deriv, u_limit)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _pi_core(
     state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
 ) -> float:
@@ -129,7 +131,7 @@ def _pi_core(
     return _limit(u, u_limit)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def pi_step(
     state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
 ) -> float:
@@ -137,7 +139,7 @@ def pi_step(
     return _pi_core(state, error, kp, ki, dt_s, u_limit)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def fpi_step(
     state: np.ndarray, error: float, fis: np.ndarray, kp0: float, ki0: float, k_e: float,
     k_ec: float, ku1: float, ku2: float, dt_s: float, u_limit: float, tau_ec_s: float = 0.0,
@@ -155,7 +157,7 @@ def fpi_step(
     return _pi_core(state, error, kp if kp > 0.0 else 0.0, ki if ki > 0.0 else 0.0, dt_s, u_limit)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def outer_step(
     mode: int, state: np.ndarray, error: float, fis: np.ndarray, params: np.ndarray, dt_s: float
 ) -> float:
@@ -170,7 +172,7 @@ def outer_step(
     return 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def dual_loop_step(
     mode: int, state_pitch: np.ndarray, state_azimuth: np.ndarray, fis_pitch: np.ndarray,
     fis_azimuth: np.ndarray, params_pitch: np.ndarray, params_azimuth: np.ndarray,

@@ -46,7 +46,7 @@ def uniform_table(grid: NDArray[np.float64], values: NDArray[np.float64]) -> NDA
     return np.concatenate([[grid[0], grid[1] - grid[0]], values])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def table_lookup(table: NDArray[np.float64], x: float) -> float:
     """Linear interpolation in ``[x0, dx, v0, v1, ...]``; the end values hold outside."""
     n = table.shape[0] - 2

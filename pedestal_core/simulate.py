@@ -8,7 +8,13 @@ default), the plant at ``plant_rate_hz`` (1 kHz); the controller rate must divid
 rate.
 
 Everything in the loop is one numba-compiled function (:func:`_closed_loop`, compiled once and
-cached on disk), run in chunks so that a caller can show progress. The kinematics inside it
+cached on disk), run in chunks so that a caller can show progress. Every kernel of
+``pedestal_core`` is compiled with numba's ``error_model="numpy"``: a float division by zero
+gives inf or nan, as IEEE 754 says, instead of raising ``ZeroDivisionError``, which spares a
+test and a branch at every division. No divisor in the kernels can be zero (each is a
+validated positive parameter or guarded where it is computed), the results are the same to
+the bit, and the loop costs 16 % (exact FPI) to 25 % (PI) less (``make bench``,
+bench_simulate's last rows). The kinematics inside it
 are the two tables of :class:`pedestal_core.kinematics_table.KinematicsTable` (Eq. 10 forward
 and Eq. 12 dtheta/dpitch on a uniform grid of theta, half the slider angle, interpolated
 linearly; pitch within 2e-7 deg).
@@ -278,7 +284,7 @@ class SimResult:
 # ---- the compiled loop ---------------------------------------------------------------------
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _score(
     acc: NDArray[np.float64], o: int, k: int, t: float, dt_c: float, e_p: float, e_a: float
 ) -> None:
@@ -297,7 +303,7 @@ def _score(
         acc[o + A_MAX_A] = max(acc[o + A_MAX_A], e_a)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _closed_loop(
     k0: int,
     k1: int,
