@@ -102,7 +102,13 @@ def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
             wait_for(lambda: state()["target"]["azimuth_deg"] > bound - 0.05, timeout_s=90)
             for _ in range(10):
                 s = state()
-                assert s["mode"] == "jog"
+                if s["mode"] != "jog":
+                    # a refresh later than the dead-man holds the pedestal, and the
+                    # smoothing takes it up again at once (seen once, in a quiet run of the
+                    # whole suite on 2 cores; not with this file run 4 times at once beside
+                    # two busy processes)
+                    assert s["mode"] == "hold"
+                    wait_for(lambda: state()["mode"] == "jog", timeout_s=5)
                 assert s["target"]["azimuth_deg"] <= bound + late
                 assert s["target"]["pitch_deg"] <= 30.5 + SMOOTH_AHEAD_MAX_DEG + late
                 time.sleep(0.1)
