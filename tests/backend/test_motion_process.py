@@ -78,6 +78,15 @@ def test_kill_9_of_the_motion_process_is_a_fault_at_once_then_a_restart_in_idle(
         assert http.post("/goto", json={"pitch_deg": 50, "azimuth_deg": 0}).status_code == 202
 
 
+def _on_a_new_loop(main: Awaitable[T]) -> T:
+    """Run ``main`` to its end on a new event loop of the console's kind (closed after)."""
+    loop = new_event_loop()
+    try:
+        return loop.run_until_complete(main)
+    finally:
+        loop.close()
+
+
 def _with_control_loop(body: Callable[[Any], Awaitable[T]]) -> T:
     """Run ``body(control_loop)`` on a started 100 Hz console's motion client, closed after."""
     control = build_console(load_settings({"rate_hz": 100}, env={})).control_loop
@@ -89,11 +98,7 @@ def _with_control_loop(body: Callable[[Any], Awaitable[T]]) -> T:
         finally:
             await control.close()
 
-    loop = new_event_loop()
-    try:
-        return loop.run_until_complete(main())
-    finally:
-        loop.close()
+    return _on_a_new_loop(main())
 
 
 def test_the_estop_beats_a_queue_of_commands_on_the_channel():
@@ -290,11 +295,7 @@ def _run_beside(process: MotionProcess, body: Callable[[], Awaitable[T]]) -> T:
             process.request_exit()
             await asyncio.wait_for(task, 30)
 
-    loop = new_event_loop()
-    try:
-        return loop.run_until_complete(main())
-    finally:
-        loop.close()
+    return _on_a_new_loop(main())
 
 
 def test_commands_wait_out_the_guard_before_a_tick_and_are_read_one_at_a_time():
