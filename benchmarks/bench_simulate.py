@@ -4,11 +4,11 @@ simulated second with exact fuzzy inference and with the lookup table; the ratio
 after compilation). Each case is also timed in this thread's CPU time, which other processes
 on a shared machine disturb far less than the wall clock.
 
-Last, the compiled loop as built (numba's ``error_model="numpy"``,
-:mod:`pedestal_core.simulate`) against the same loop compiled with numba's default
-``error_model="python"`` (the baseline), alternated in this process on the same inputs: the
-virtual machine's speed drifts by tens of percent between runs minutes apart, so only a
-side-by-side comparison shows what the error model is worth."""
+Last, the compiled loop as built (:mod:`pedestal_core.jit`: numba's numpy error model and no
+runtime reference counting) against the same loop compiled with numba's defaults (the
+baseline) and with the numpy error model alone, alternated in this process on the same
+inputs: the virtual machine's speed drifts by tens of percent between runs minutes apart,
+so only a side-by-side comparison shows what each option is worth."""
 
 from __future__ import annotations
 
@@ -65,36 +65,41 @@ def run() -> None:
         "ms/sim-s",
         REAL_TIME_MS,
     )
-    error_model_rows(prepared)
+    build_rows(prepared)
 
 
-def error_model_rows(prepared: PreparedRun, rounds: int = 3) -> None:
-    """CPU time per simulated second of the loop as built against the python error model."""
+def build_rows(prepared: PreparedRun, rounds: int = 3) -> None:
+    """CPU time per simulated second of the loop as built (:mod:`pedestal_core.jit`) against
+    the same loop compiled with numba's defaults, and with the numpy error model alone."""
     built = simulate_module._closed_loop
-    python_model = nb.njit(error_model="python")(built.py_func)
+    variants = (
+        ("numba's defaults", nb.njit(built.py_func)),
+        ("numpy error model, with the runtime", nb.njit(error_model="numpy")(built.py_func)),
+        ("as built", built),
+    )
     cases = [("FPI, exact centroid", TABLE_III), ("PI (no fuzzy)", TABLE_III_PI)]
     best: dict[tuple[str, str], float] = {}
     itae: dict[tuple[str, str], tuple[float, float]] = {}
     try:
-        for loop in (python_model, built):
-            simulate_module._closed_loop = loop  # compile (python) / load (numpy) first
+        for _, loop in variants:
+            simulate_module._closed_loop = loop  # compile (or load) first
             for _, controller in cases:
                 run_itae(prepared, controller)
         for _ in range(rounds):
-            for model, loop in (("python", python_model), ("numpy", built)):
+            for build, loop in variants:
                 simulate_module._closed_loop = loop
                 for label, controller in cases:
                     start = time.thread_time()
-                    itae[(label, model)] = run_itae(prepared, controller)
+                    itae[(label, build)] = run_itae(prepared, controller)
                     cpu = time.thread_time() - start
-                    best[(label, model)] = min(best.get((label, model), float("inf")), cpu)
+                    best[(label, build)] = min(best.get((label, build), float("inf")), cpu)
     finally:
         simulate_module._closed_loop = built
     sim_s = prepared.duration_s
     for label, _ in cases:
-        base = best[(label, "python")] / sim_s * 1e3
-        row(f"{label}, error_model python, CPU (baseline)", base, "ms/sim-s")
-        row(f"{label}, error_model numpy (as built), CPU", best[(label, "numpy")] / sim_s * 1e3,
-            "ms/sim-s", base)
-        same = itae[(label, "python")] == itae[(label, "numpy")]
-        print(f"   {label}: ITAE under both error models {'identical' if same else 'DIFFERENT'}")
+        base = best[(label, variants[0][0])] / sim_s * 1e3
+        row(f"{label}, numba's defaults, CPU (baseline)", base, "ms/sim-s")
+        for build, _ in variants[1:]:
+            row(f"{label}, {build}, CPU", best[(label, build)] / sim_s * 1e3, "ms/sim-s", base)
+        same = len({itae[(label, build)] for build, _ in variants}) == 1
+        print(f"   {label}: ITAE of the three builds {'identical' if same else 'DIFFERENT'}")

@@ -1,8 +1,7 @@
 """Controllers of the dual loop (paper section 4, Figs. 4-6, Eqs. 14-17), as compiled kernels.
 
-Every controller is one ``@numba.njit(cache=True, error_model="numpy")`` step function over
-floats and a float64 state array (the numpy error model, as every kernel of ``pedestal_core``:
-see :mod:`pedestal_core.simulate`), so the simulator's compiled loop, the simulated board and
+Every controller is one compiled step function (:func:`pedestal_core.jit.kernel`) over
+floats and a float64 state array, so the simulator's compiled loop, the simulated board and
 the live console (through the dataclass wrappers below) compute identically.
 Kernels (stable interface)::
 
@@ -65,7 +64,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-import numba
 import numpy as np
 
 from pedestal_core.fuzzy import (
@@ -76,6 +74,7 @@ from pedestal_core.fuzzy import (
     table_ii_system,
 )
 from pedestal_core.fuzzy.kernels import fis_eval
+from pedestal_core.jit import kernel
 
 PD_STATE_SIZE = 3
 PI_STATE_SIZE = 4
@@ -88,7 +87,7 @@ OUTER_FPI = 2
 OUTER_MODES: dict[str, int] = {"none": OUTER_NONE, "pi": OUTER_PI, "fpi": OUTER_FPI}
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _limit(u: float, u_limit: float) -> float:
     if u > u_limit:
         return u_limit
@@ -97,7 +96,7 @@ def _limit(u: float, u_limit: float) -> float:
     return u
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def pd_speed_step(
     state: np.ndarray, error: float, kp: float, kd: float, tau_d_s: float, dt_s: float,
     u_limit: float,
@@ -113,7 +112,7 @@ def pd_speed_step(
     return _limit(kp * error + kd * deriv, u_limit)
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _pi_core(
     state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
 ) -> float:
@@ -131,7 +130,7 @@ def _pi_core(
     return _limit(u, u_limit)
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def pi_step(
     state: np.ndarray, error: float, kp: float, ki: float, dt_s: float, u_limit: float
 ) -> float:
@@ -139,7 +138,7 @@ def pi_step(
     return _pi_core(state, error, kp, ki, dt_s, u_limit)
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def fpi_step(
     state: np.ndarray, error: float, fis: np.ndarray, kp0: float, ki0: float, k_e: float,
     k_ec: float, ku1: float, ku2: float, dt_s: float, u_limit: float, tau_ec_s: float = 0.0,
@@ -157,7 +156,7 @@ def fpi_step(
     return _pi_core(state, error, kp if kp > 0.0 else 0.0, ki if ki > 0.0 else 0.0, dt_s, u_limit)
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def outer_step(
     mode: int, state: np.ndarray, error: float, fis: np.ndarray, params: np.ndarray, dt_s: float
 ) -> float:
@@ -172,7 +171,7 @@ def outer_step(
     return 0.0
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def dual_loop_step(
     mode: int, state_pitch: np.ndarray, state_azimuth: np.ndarray, fis_pitch: np.ndarray,
     fis_azimuth: np.ndarray, params_pitch: np.ndarray, params_azimuth: np.ndarray,

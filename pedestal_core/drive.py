@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
 from pedestal_core.control import PD_STATE_SIZE, pd_speed_step
 from pedestal_core.geometry import TABLE_IV, Geometry
+from pedestal_core.jit import kernel
 from pedestal_core.plant import (
     DEFAULT_PLANT,
     N_STATE,
@@ -123,7 +123,7 @@ def pack_gains(gains: SpeedGains, packed: PackedPlant, plant_step_s: float) -> N
     return out
 
 
-@nb.njit(cache=True, error_model="numpy")
+@kernel()
 def drive_reset(
     pp: NDArray[np.float64],
     s: NDArray[np.float64],
@@ -143,7 +143,7 @@ def drive_reset(
             meas[m, M_RING + k] = s[m, S_COUNTS]
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _measure(
     pp: NDArray[np.float64], s: NDArray[np.float64], meas: NDArray[np.float64], h_s: float
 ) -> None:
@@ -163,7 +163,7 @@ def _measure(
             meas[m, M_SPEED] = s[m, S_W] * g
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def drive_step(
     pp: NDArray[np.float64],
     lt: NDArray[np.float64],
@@ -196,7 +196,7 @@ def drive_step(
     _measure(pp, s, meas, h_s)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@kernel()
 def drive_advance(
     pp: NDArray[np.float64],
     lt: NDArray[np.float64],

@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
 from pedestal_core.geometry import Geometry, GeometryError
+from pedestal_core.jit import kernel
 from pedestal_core.kinematics import dtheta_dpitch, forward, theta_rad
 
 KIN_TABLE_POINTS = 20001
@@ -46,7 +46,7 @@ def uniform_table(grid: NDArray[np.float64], values: NDArray[np.float64]) -> NDA
     return np.concatenate([[grid[0], grid[1] - grid[0]], values])
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def table_lookup(table: NDArray[np.float64], x: float) -> float:
     """Linear interpolation in ``[x0, dx, v0, v1, ...]``; the end values hold outside."""
     n = table.shape[0] - 2

@@ -79,11 +79,11 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
 from pedestal_core.geometry import TABLE_IV, Geometry, GeometryError
+from pedestal_core.jit import kernel
 from pedestal_core.kinematics_table import kinematics_samples, table_lookup, uniform_table
 
 G_ACCEL = 9.80665
@@ -374,7 +374,7 @@ def _load_table(params: PlantParams, geometry: Geometry, n: int = 4001) -> NDArr
 _SQRT_2E = math.sqrt(2.0 * math.e)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def friction_torque(
     w: float, tc: float, tbrk: float, wbrk: float, visc: float
 ) -> tuple[float, float]:
@@ -405,7 +405,7 @@ def friction_torque(
     return t, dt
 
 
-@nb.njit(cache=True, error_model="numpy")
+@kernel()
 def plant_reset(
     pp: NDArray[np.float64], s: NDArray[np.float64], theta1_rad: float, theta2_rad: float
 ) -> None:
@@ -421,7 +421,7 @@ def plant_reset(
         s[m, S_CONTACT] = 1.0 if pp[m, P_BACKLASH] == 0.0 else 0.0
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def plant_step(
     pp: NDArray[np.float64],
     lt: NDArray[np.float64],
@@ -492,7 +492,7 @@ def plant_step(
             s[m, S_COUNTS] = math.floor(q * c + pp[m, P_ENC_PHASE])
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def measured_rail_rad(pp: NDArray[np.float64], s: NDArray[np.float64], m: int) -> float:
     """The rail angle a motor board reports: the pinion's position from the encoder counts
     (exact pinion position when the encoder is switched off)."""

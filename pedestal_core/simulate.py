@@ -8,13 +8,10 @@ default), the plant at ``plant_rate_hz`` (1 kHz); the controller rate must divid
 rate.
 
 Everything in the loop is one numba-compiled function (:func:`_closed_loop`, compiled once and
-cached on disk), run in chunks so that a caller can show progress. Every kernel of
-``pedestal_core`` is compiled with numba's ``error_model="numpy"``: a float division by zero
-gives inf or nan, as IEEE 754 says, instead of raising ``ZeroDivisionError``, which spares a
-test and a branch at every division. No divisor in the kernels can be zero (each is a
-validated positive parameter or guarded where it is computed), the results are the same to
-the bit, and the loop costs 16 % (exact FPI) to 25 % (PI) less (``make bench``,
-bench_simulate's last rows). The kinematics inside it
+cached on disk), run in chunks so that a caller can show progress. Every kernel is built as
+:mod:`pedestal_core.jit` says (numba's numpy error model, no runtime reference counting):
+the same results to the bit as numba's defaults, for about half the cost of the loop
+(``make bench``, bench_simulate's last rows). The kinematics inside it
 are the two tables of :class:`pedestal_core.kinematics_table.KinematicsTable` (Eq. 10 forward
 and Eq. 12 dtheta/dpitch on a uniform grid of theta, half the slider angle, interpolated
 linearly; pitch within 2e-7 deg).
@@ -45,7 +42,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -68,6 +64,7 @@ from pedestal_core.drive import (
 )
 from pedestal_core.geometry import TABLE_IV, Geometry
 from pedestal_core.itae import AxisScore
+from pedestal_core.jit import kernel
 from pedestal_core.kinematics import KinematicsError, inverse
 from pedestal_core.kinematics_table import table_for, table_lookup
 from pedestal_core.plant import (
@@ -284,7 +281,7 @@ class SimResult:
 # ---- the compiled loop ---------------------------------------------------------------------
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _score(
     acc: NDArray[np.float64], o: int, k: int, t: float, dt_c: float, e_p: float, e_a: float
 ) -> None:
@@ -303,7 +300,7 @@ def _score(
         acc[o + A_MAX_A] = max(acc[o + A_MAX_A], e_a)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@kernel()
 def _closed_loop(
     k0: int,
     k1: int,

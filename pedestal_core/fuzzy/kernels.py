@@ -38,10 +38,12 @@ it, as the paper's quantisation does. If no rule fires, the output is the univer
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numba.core import cgutils, types
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
+
+from pedestal_core.jit import kernel
 
 HEADER = 5
 METHOD_EXACT = 0
@@ -60,7 +62,7 @@ IV_X0, IV_X1, IV_COUNT, IV_PAIR, IV_LINES = range(5)
 complementary edges, see :func:`_pair_integrals`), then (slope, intercept, set) per line."""
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def interval_stride(k: int) -> int:
     """Floats per static interval: x0, x1, line count, pair flag, (slope, intercept, set) each."""
     return IV_LINES + 3 * k
@@ -74,13 +76,13 @@ centroid takes the branch-free :func:`_centroid_pairs`; 2: moreover interval i p
 read in order, without looking up their indices); ``first``."""
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def interval_size(k: int) -> int:
     """Floats of one output's interval table: count, all-pairs flag, then 3k + 1 intervals."""
     return IT_HEAD + (3 * k + 1) * interval_stride(k)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def packed_size(k: int, method: int, n: int) -> int:
     """Length of the packed array for k sets (and an n x n table for method 2)."""
     size = HEADER + 4 * k + 6 * k + 2 * k * k + 2 * interval_size(k)
@@ -89,7 +91,7 @@ def packed_size(k: int, method: int, n: int) -> int:
     return size
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(allocates=True)
 def fill_intervals(fis: np.ndarray, out: np.ndarray) -> None:
     """The exact centroid's interval tables of both outputs into ``out[2 * interval_size(k)]``.
 
@@ -170,7 +172,7 @@ def fill_intervals(fis: np.ndarray, out: np.ndarray) -> None:
         t[2] = first
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def _clip(x: float, lo: float, hi: float) -> float:
     if x < lo:
         return lo
@@ -179,7 +181,7 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return x
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def gauss_mf(x: float, centre: float, g: float) -> float:
     """Gaussian membership ``exp(-(x - c)^2 / (2 sigma^2)) = exp(-((x - c) g)^2)`` (MATLAB
     gaussmf), ``g = 1 / (sqrt(2) sigma)`` as packed."""
@@ -190,26 +192,39 @@ def gauss_mf(x: float, centre: float, g: float) -> float:
     return np.exp(-dd)
 
 
-STACK_K_MAX = 15
-"""Up to this many sets per variable, :func:`fis_infer`'s working memory is on the stack (a
-heap allocation per call cost a sixth of the whole inference)."""
+STACK_K_MAX = 32
+"""At most this many sets per variable (:class:`pedestal_core.fuzzy.system.FuzzySystem`
+refuses more): :func:`fis_infer`'s working memory is on the stack (a heap allocation per call
+cost a sixth of the whole inference, and the kernels run without numba's runtime,
+:mod:`pedestal_core.jit`): 2.6 KB. The paper's systems have 7."""
 _STACK_FLOATS = (4 + SCRATCH_PER_SET) * STACK_K_MAX + 2
 
 
 @intrinsic
 def _stack_f64(typingctx, n):  # noqa: ANN001, ANN202 - numba intrinsic signature
-    """Pointer to ``n`` (a compile-time constant) float64 on the calling function's stack."""
+    """A float64 array of ``n`` (a compile-time constant) on the calling function's stack,
+    without a runtime owner (kernels run without numba's runtime, :mod:`pedestal_core.jit`,
+    where ``numba.carray`` on a pointer is refused)."""
     if not isinstance(n, types.IntegerLiteral):
         return None
     size = n.literal_value
+    array_type = types.Array(types.float64, 1, "C")
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+        item = context.get_value_type(types.float64)
+        data = cgutils.alloca_once(builder, item, size=size)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(item))
+        array = context.make_array(array_type)(context, builder)
+        populate_array(
+            array, data=data, shape=[context.get_constant(types.intp, size)],
+            strides=[itemsize], itemsize=itemsize, meminfo=None,
+        )
+        return array._getvalue()
 
-    return types.CPointer(types.float64)(n), codegen
+    return array_type(n), codegen
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def tri_mf(y: float, a: float, b: float, c: float) -> float:
     """Triangular membership with feet a, c and peak b (MATLAB trimf; a == b or b == c allowed)."""
     if y < a or y > c:
@@ -221,7 +236,7 @@ def tri_mf(y: float, a: float, b: float, c: float) -> float:
     return 1.0
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _memberships(
     fis: np.ndarray, x_e: float, x_ec: float, mu_e: np.ndarray, mu_ec: np.ndarray
 ) -> None:
@@ -232,7 +247,7 @@ def _memberships(
         mu_ec[s] = gauss_mf(x_ec, fis[HEADER + 2 * k + 2 * s], fis[HEADER + 2 * k + 2 * s + 1])
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _firing(fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, w: np.ndarray) -> None:
     """Firing strength of each output set, max over its rules of min(mu_e, mu_ec): dKp's sets
     in ``w[0:k]``, dKi's in ``w[k:2k]`` (one pass over the rules for both outputs)."""
@@ -259,7 +274,7 @@ def _firing(fis: np.ndarray, mu_e: np.ndarray, mu_ec: np.ndarray, w: np.ndarray)
                 w[k + s1] = max(w[k + s1], v)
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _envelope(
     x0: float, x1: float, lv: np.ndarray, lg: np.ndarray, n_l: int
 ) -> tuple[float, float]:
@@ -303,7 +318,7 @@ def _envelope(
 _THIRD = 1.0 / 3.0
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _pair_integrals(a: float, b: float) -> tuple[float, float]:
     """Area and moment on u in [0, 1] of ``max(min(a, 1 - u), min(b, u))``: a falling and a
     rising edge across the whole interval (neighbouring sets of a partition) clipped at their
@@ -332,7 +347,7 @@ def _pair_integrals(a: float, b: float) -> tuple[float, float]:
     return area, moment
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _centroid_pairs(fis: np.ndarray, t: int, n_int: int, stride: int, w: np.ndarray) -> float:
     """Centroid when every static interval is a pair (``all-pairs`` flag): one branch-free
     closed form per interval (:func:`_pair_integrals`)."""
@@ -359,7 +374,7 @@ def _centroid_pairs(fis: np.ndarray, t: int, n_int: int, stride: int, w: np.ndar
     return moment / area
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarray) -> float:
     """Exact centroid of ``max_s min(w_s, tri_s(y))`` over the universe (module docstring):
     the sum of every static interval's exact area and moment, closed form for a pair of
@@ -375,7 +390,7 @@ def _centroid_exact(fis: np.ndarray, out: int, w: np.ndarray, scratch: np.ndarra
     return _centroid_general(fis, t, n_int, stride, w, scratch)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def _centroid_general(
     fis: np.ndarray, t: int, n_int: int, stride: int, w: np.ndarray, scratch: np.ndarray
 ) -> float:
@@ -405,7 +420,7 @@ def _centroid_general(
     return moment / area
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def _interval_integrals(
     fis: np.ndarray, row: int, w: np.ndarray, scratch: np.ndarray
 ) -> tuple[float, float]:
@@ -501,7 +516,7 @@ def _interval_integrals(
     return area, moment
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def _centroid_sampled(fis: np.ndarray, out: int, w: np.ndarray, n: int) -> float:
     """MATLAB evalfis-style centroid: ``sum(mu y) / sum(mu)`` over n evenly spaced samples."""
     k = int(fis[0])
@@ -529,7 +544,7 @@ def _centroid_sampled(fis: np.ndarray, out: int, w: np.ndarray, n: int) -> float
     return num / den
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline=True)
 def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> tuple[float, float]:
     """(dKp, dKi) by full inference, method 0 (exact) or 1 (n samples); inputs clipped."""
     k = int(fis[0])
@@ -537,10 +552,7 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     hi = fis[2]
     x_e = _clip(x_e, lo, hi)
     x_ec = _clip(x_ec, lo, hi)
-    if k <= STACK_K_MAX:
-        buf = numba.carray(_stack_f64(_STACK_FLOATS), _STACK_FLOATS)  # type: ignore[call-arg]
-    else:
-        buf = np.empty((4 + SCRATCH_PER_SET) * k + 2)
+    buf: np.ndarray = _stack_f64(_STACK_FLOATS)  # type: ignore[call-arg]
     mu_e = buf[0:k]
     mu_ec = buf[k : 2 * k]
     w = buf[2 * k : 4 * k]
@@ -552,7 +564,7 @@ def fis_infer(fis: np.ndarray, x_e: float, x_ec: float, method: int, n: int) -> 
     return _centroid_exact(fis, 0, w[:k], scratch), _centroid_exact(fis, 1, w[k:], scratch)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def _lut_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     """Bilinear interpolation in the packed n x n table (method 2)."""
     k = int(fis[0])
@@ -587,7 +599,7 @@ def _lut_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     return r0, r1
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel()
 def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     """(dKp, dKi) for quantised inputs (x_e, x_ec), by the method stored in the packed array.
 
@@ -602,7 +614,7 @@ def fis_eval(fis: np.ndarray, x_e: float, x_ec: float) -> tuple[float, float]:
     return fis_infer(fis, x_e, x_ec, method, int(fis[4]))
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@kernel(nogil=True, allocates=True)
 def fill_lut(fis: np.ndarray, n: int, out: np.ndarray) -> None:
     """Exact inference on the universe's n x n grid into ``out[2, n, n]`` (``[o, i_e, i_ec]``).
     Releases the GIL (``nogil``): the service builds tables in a worker thread beside its

@@ -116,6 +116,11 @@ class FuzzySystem:
         k = ins.shape[1]
         if k < 2:
             raise FuzzyError(f"input_sets: k = {k} sets must be at least 2")
+        if k > fk.STACK_K_MAX:
+            raise FuzzyError(
+                f"input_sets: k = {k} sets; at most {fk.STACK_K_MAX} per variable (the "
+                "compiled inference keeps its working memory on the stack)"
+            )
         ins = _f64(ins, (2, k, 2), "input_sets")
         outs = _f64(self.output_sets, (2, k, 3), "output_sets")
         try:

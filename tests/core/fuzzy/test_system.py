@@ -25,6 +25,7 @@ from pedestal_core.fuzzy import (
     system_to_fis,
     table_ii_system,
 )
+from pedestal_core.fuzzy.kernels import STACK_K_MAX
 
 SYSTEM = table_ii_system()
 inputs = st.floats(-3.0, 3.0, allow_nan=False)
@@ -110,10 +111,8 @@ def test_exact_centroid_of_a_partition_listed_out_of_order_equals_dense_integrat
 
 @settings(max_examples=5, deadline=None)
 @given(inputs, inputs)
-def test_exact_centroid_with_more_sets_than_the_stack_buffer_equals_dense_integration(
-    e: float, ec: float
-) -> None:
-    # 17 sets a variable: above STACK_K_MAX, the kernel's working memory is allocated
+def test_exact_centroid_with_many_sets_equals_dense_integration(e: float, ec: float) -> None:
+    # 17 sets a variable (the paper's have 7), in the kernel's stack buffer as any system
     k = 17
     rules = np.clip(
         np.add.outer(np.arange(k), np.arange(k)) - (k - 1) // 2, 0, k - 1
@@ -122,6 +121,17 @@ def test_exact_centroid_with_more_sets_than_the_stack_buffer_equals_dense_integr
     dkp, dki = fs.evaluate(e, ec)
     assert dkp == pytest.approx(dense_centroid(fs, e, ec, 0, 600_001), abs=1e-9)
     assert dki == pytest.approx(dense_centroid(fs, e, ec, 1, 600_001), abs=1e-9)
+
+
+def test_more_sets_than_the_kernels_stack_buffer_holds_are_refused_by_name() -> None:
+    k = STACK_K_MAX + 1
+    rules = np.zeros((2, k, k), dtype=np.int64)
+    with pytest.raises(FuzzyError, match=f"k = {k} sets; at most {STACK_K_MAX} per variable"):
+        FuzzySystem(even_input_sets(k), even_output_sets(k), rules)
+    k = STACK_K_MAX
+    rules = np.zeros((2, k, k), dtype=np.int64)
+    dkp, dki = FuzzySystem(even_input_sets(k), even_output_sets(k), rules).evaluate(0.1, 0.2)
+    assert np.isfinite([dkp, dki]).all()
 
 
 @settings(max_examples=15, deadline=None)
