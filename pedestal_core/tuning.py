@@ -376,7 +376,8 @@ class _EarlyStopMapper:
     a trial stopped early returns a value above it, so it is rejected exactly as its full
     score would have been, and accepted trials always run to the end: the evolution, the
     population and every reported score are the same as without early stopping, for less
-    simulation. Maps of another length (the initial population) run unbounded."""
+    simulation. Maps of another length (the initial population) run unbounded (``above`` =
+    inf, exactly the objective's value). Every map is of :attr:`call` over ``(z, above)``."""
 
     def __init__(self, base: Mapper, objective: Objective) -> None:
         self.base = base
@@ -388,8 +389,49 @@ class _EarlyStopMapper:
         scores = self.parent_scores
         self.parent_scores = None  # one use: the callback sets them again after each map
         if scores is None or len(scores) != len(items):
-            return list(self.base(func, items))
-        return list(self.base(self.call, list(zip(items, scores.tolist(), strict=True))))
+            bounds = [math.inf] * len(items)
+        else:
+            bounds = scores.tolist()
+        return list(self.base(self.call, list(zip(items, bounds, strict=True))))
+
+
+_WORKER_CALL: _BoundedCall | None = None
+"""In a worker of :class:`_ForkedPool`: the call it runs, inherited when the pool forked."""
+
+
+def _install_call(call: _BoundedCall) -> None:
+    global _WORKER_CALL
+    _WORKER_CALL = call
+
+
+def _run_installed(item: tuple[NDArray[np.float64], float]) -> float:
+    assert _WORKER_CALL is not None, "not a worker of a _ForkedPool"
+    return _WORKER_CALL(item)
+
+
+class _ForkedPool:
+    """Local worker processes (fork) that hold the tune's call from their start: a map sends
+    only the ``(z, above)`` items. Handing the call to ``Pool.map`` pickled the whole objective
+    (5.8 MB for 4 seeds of paper-sim) with every chunk, about 3 % of a generation's CPU."""
+
+    def __init__(self, processes: int | None, call: _BoundedCall) -> None:
+        import multiprocessing  # the pool scipy would make for an int, made here
+
+        self.call = call
+        self.pool = multiprocessing.get_context("fork").Pool(
+            processes, initializer=_install_call, initargs=(call,)
+        )
+
+    def __call__(
+        self, func: Callable[[Any], float], items: Iterable[tuple[NDArray[np.float64], float]]
+    ) -> list[float]:
+        if func is not self.call:
+            raise TuningError("this pool's workers run only the call they were started with")
+        return self.pool.map(_run_installed, items)
+
+    def close(self) -> None:
+        self.pool.terminate()
+        self.pool.join()
 
 
 @dataclass
@@ -557,21 +599,16 @@ def tune(
             state["status"] = "stopped"
             raise StopIteration
 
-    pool = None
+    pool: _ForkedPool | None = None
     mapper: _EarlyStopMapper | None = None
     de_workers: int | Mapper = workers
     if early_stop:
-        base: Mapper = map
+        mapper = _EarlyStopMapper(map, objective)
         if callable(workers):
-            base = workers
+            mapper.base = workers
         elif workers != 1:
-            import multiprocessing  # the pool scipy would make for an int, made here
-
-            pool = multiprocessing.get_context("fork").Pool(
-                None if workers == -1 else int(workers)
-            )
-            base = pool.map
-        mapper = _EarlyStopMapper(base, objective)
+            pool = _ForkedPool(None if workers == -1 else int(workers), mapper.call)
+            mapper.base = pool
         de_workers = mapper
     try:
         if remaining > 0:
@@ -593,8 +630,7 @@ def tune(
             )
     finally:
         if pool is not None:
-            pool.terminate()
-            pool.join()
+            pool.close()
     cp = last_cp
     if cp is None:  # maxiter reached before a generation was reported (remaining == 0)
         raise TuningError(f"nothing to do: the checkpoint is already at {done} generations")

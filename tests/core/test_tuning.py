@@ -142,6 +142,13 @@ def test_a_map_like_worker_gives_the_serial_result(short_run) -> None:
     assert calls and calls[0] == 6  # whole generations at once (deferred updating)
 
 
+def test_two_local_worker_processes_give_the_serial_result(short_run) -> None:
+    a = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=2)
+    b = tune(short_run, Coding("pi"), generations=2, popsize=6, seed=2, workers=2)
+    np.testing.assert_array_equal(a.z, b.z)
+    np.testing.assert_array_equal(a.checkpoint.energies, b.checkpoint.energies)
+
+
 def test_early_stopping_gives_the_same_evolution_and_stops_some_trials(short_run) -> None:
     seeds = (short_run, prepare(paper_sim(), config=SimConfig(duration_s=3.0, seed=1)))
     calls = []
