@@ -379,9 +379,9 @@ class _EarlyStopMapper:
     simulation. Maps of another length (the initial population) run unbounded (``above`` =
     inf, exactly the objective's value). Every map is of :attr:`call` over ``(z, above)``."""
 
-    def __init__(self, base: Mapper, objective: Objective) -> None:
+    def __init__(self, base: Mapper, call: _BoundedCall) -> None:
         self.base = base
-        self.call = _BoundedCall(objective)
+        self.call = call
         self.parent_scores: NDArray[np.float64] | None = None
 
     def __call__(self, func: Callable[[Any], float], iterable: Iterable[Any]) -> list[float]:
@@ -603,12 +603,14 @@ def tune(
     mapper: _EarlyStopMapper | None = None
     de_workers: int | Mapper = workers
     if early_stop:
-        mapper = _EarlyStopMapper(map, objective)
+        call = _BoundedCall(objective)
+        base: Mapper = map
         if callable(workers):
-            mapper.base = workers
+            base = workers
         elif workers != 1:
-            pool = _ForkedPool(None if workers == -1 else int(workers), mapper.call)
-            mapper.base = pool
+            pool = _ForkedPool(None if workers == -1 else int(workers), call)
+            base = pool
+        mapper = _EarlyStopMapper(base, call)
         de_workers = mapper
     try:
         if remaining > 0:

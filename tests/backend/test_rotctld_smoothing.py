@@ -8,6 +8,8 @@ import logging
 import socket
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 import pytest
 from hypothesis import given
@@ -75,6 +77,13 @@ def test_the_seam_rule_points_the_same_way_and_takes_the_short_way_when_it_can(
         assert not low - SEAM_TOLERANCE_DEG <= short <= high + SEAM_TOLERANCE_DEG
 
 
+def _jogging_again(state: Callable[[], dict[str, Any]]) -> None:
+    """The smoothing is still following the client: jogging, or back to it within a few
+    smoothing periods after a refresh came later than the jog's dead-man (which holds the
+    pedestal; seen in a quiet run of the whole suite on 2 cores and on loaded machines)."""
+    wait_for(lambda: state()["mode"] == "jog", timeout_s=5)
+
+
 def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
         console_factory) -> None:
     console = console_factory(rotctld_smoothing=True, viser=False)
@@ -103,12 +112,8 @@ def test_smoothing_moves_on_between_commands_within_its_bound_and_stops_on_s(
             for _ in range(10):
                 s = state()
                 if s["mode"] != "jog":
-                    # a refresh later than the dead-man holds the pedestal, and the
-                    # smoothing takes it up again at once (seen once, in a quiet run of the
-                    # whole suite on 2 cores; not with this file run 4 times at once beside
-                    # two busy processes)
                     assert s["mode"] == "hold"
-                    wait_for(lambda: state()["mode"] == "jog", timeout_s=5)
+                    _jogging_again(state)
                 assert s["target"]["azimuth_deg"] <= bound + late
                 assert s["target"]["pitch_deg"] <= 30.5 + SMOOTH_AHEAD_MAX_DEG + late
                 time.sleep(0.1)
@@ -142,9 +147,7 @@ def test_smoothing_goes_on_after_its_jogs_dead_man_lapsed_while_the_service_was_
                 wait_for(stalled.is_set, timeout_s=30)
                 remove()
                 wait_for(lambda: abs(state()["azimuth_deg"] - 20.0) < 0.1, timeout_s=60)
-            # still following the client's command: jogging, or back to it within a few
-            # smoothing periods (on a loaded machine a refresh can come late again)
-            wait_for(lambda: state()["mode"] == "jog", timeout_s=5)
+            _jogging_again(state)
             assert "dead-man lapsed" in caplog.text
             sock.sendall(b"S\n")
             assert sock.recv(100) == b"RPRT 0\n"
