@@ -16,7 +16,7 @@ from pathlib import Path
 import httpx
 
 from backend.clock import ClockFrom
-from tests.backend.conftest import run_console
+from tests.backend.conftest import AS_SHIPPED, run_console
 from tests.backend.hamlib_clients import CLIENTS, preposition, satellite_sky
 from tests.backend.test_rotctld_clients import ENVELOPES, PASSES, _window
 
@@ -50,7 +50,7 @@ def run() -> None:
                     cm.__exit__(None, None, None)  # type: ignore[attr-defined]
                 consoles.clear()
                 limits = ENVELOPES[envelope]
-                cm = run_console(Path(tmp) / f"{smoothing}{envelope}", viser=False,
+                cm = run_console(Path(tmp) / f"{smoothing}{envelope}", viser=False, **AS_SHIPPED,
                                  rotctld_smoothing=smoothing == "on",
                                  **({} if limits is None else {"limits": limits}))
                 console = cm.__enter__()

@@ -35,8 +35,20 @@ TEST_DEFAULTS: dict[str, Any] = {
     # (test_motion_process.py, on real processes); elsewhere a loaded machine must not trip it
     # (the 1,100-connection attack once held a test server's event loop 10 s at load 25)
     "motion_service_timeout_s": 30.0,
+    # the motion loop's wake lead (0.5 ms by default) waits out the end of every period on the
+    # CPU: about 9 % of a core per running console at 200 Hz, and the suite is CPU-bound (95 %
+    # of both cores busy over a quiet run). No test asserts real-time figures (the doors
+    # benchmark does, with the default); the lead has its own tests (test_control_loop.py) and
+    # the consoles started as `pedestal serve` subprocesses keep the default
+    "motion_wake_lead_ms": 0.0,
 }
 """Settings every test server starts with (add a line to switch a component off in tests)."""
+
+AS_SHIPPED: dict[str, Any] = {
+    "motion_wake_lead_ms": Settings.model_fields["motion_wake_lead_ms"].default,
+}
+"""The lines of :data:`TEST_DEFAULTS` that change how the motion loop keeps time, at their
+shipped values: a benchmark that measures a test server's timing passes these on."""
 
 START_TIMEOUT_S = 180.0
 """Long enough for a first start on a fresh clone, when numba compiles the kernels."""
