@@ -15,6 +15,7 @@ one-hour session downloads.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import os
 import tempfile
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.recording.columns import COLUMN_NAMES, INDEX
+from backend.recording.columns import COLUMN_NAMES, INDEX, SAMPLE_COLUMNS
 from backend.recording.export import iter_export
 from backend.recording.store import SessionMeta, SessionStore
 from benchmarks.timing import row
@@ -33,26 +34,33 @@ HOUR_ROWS = 3600 * 200
 
 
 def _hour_of_rows(n: int) -> list[tuple]:
-    """``n`` rows like a tracking run's: sines for the references, small noisy errors."""
+    """``n`` rows like a tracking run's on the simulated board: sines for the references, small
+    noisy errors, the true pose on the measured one, every column of :data:`SAMPLE_COLUMNS`."""
     rng = np.random.default_rng(0)
     cols = rng.normal(0, 10, (len(COLUMN_NAMES), n))
     t = np.arange(n) / 200.0
     e = rng.normal(0, 0.05, (2, n))
-    cols[INDEX["t_s"]] = t
+    cols[INDEX["t_s"]] = cols[INDEX["loop_t_s"]] = t
     cols[INDEX["pitch_ref_deg"]] = 45 + 20 * np.sin(2 * math.pi * t / 60)
     cols[INDEX["azimuth_ref_deg"]] = 60 * np.sin(2 * math.pi * t / 90)
     cols[INDEX["pitch_error_deg"]], cols[INDEX["azimuth_error_deg"]] = e
-    cols[INDEX["pitch_deg"]] = cols[INDEX["pitch_ref_deg"]] - e[0]
-    cols[INDEX["azimuth_deg"]] = cols[INDEX["azimuth_ref_deg"]] - e[1]
-    numeric = cols[: INDEX["mode"]].T.tolist()
-    tick = INDEX["tick"]
-    return [(*r[:tick], i, *r[tick + 1 :], "trajectory", "") for i, r in enumerate(numeric)]
+    cols[INDEX["pitch_error_true_deg"]], cols[INDEX["azimuth_error_true_deg"]] = e
+    cols[INDEX["pitch_deg"]] = cols[INDEX["pitch_true_deg"]] = cols[INDEX["pitch_ref_deg"]] - e[0]
+    cols[INDEX["azimuth_deg"]] = cols[INDEX["azimuth_true_deg"]] = (
+        cols[INDEX["azimuth_ref_deg"]] - e[1])
+    text = {"mode": "trajectory", "faults": "", "phase": "running"}
+    assert set(text) == {c.name for c in SAMPLE_COLUMNS if c.sql_type == "TEXT"}
+    pieces: list[object] = [text.get(c.name, cols[i]) for i, c in enumerate(SAMPLE_COLUMNS)]
+    pieces[INDEX["tick"]] = range(n)
+    return [tuple(r) for r in zip(*(
+        itertools.repeat(v, n) if isinstance(v, str) else
+        (v if isinstance(v, range) else v.tolist()) for v in pieces), strict=True)]
 
 
 def _download(tmp: Path) -> None:
     store = SessionStore.open(tmp)
     rows = _hour_of_rows(HOUR_ROWS)
-    assert len(rows[0]) == len(COLUMN_NAMES) and INDEX["faults"] == INDEX["mode"] + 1
+    assert len(rows[0]) == len(COLUMN_NAMES)
     sid = store.create_session(SessionMeta(name="one hour", kind="manual"))
     start = time.perf_counter()
     for i in range(0, HOUR_ROWS, 50):  # the writer's batch at 200 Hz, 4 commits/s
@@ -88,9 +96,9 @@ def _download_http(tmp: Path, sid: int) -> None:
     """The same hour through ``GET /sessions/{id}/download`` of a real uvicorn server."""
     import httpx
 
-    from tests.backend.conftest import run_console  # the tests' real-server helper
+    from tests.backend.conftest import AS_SHIPPED, run_console  # the tests' server
 
-    with run_console(tmp) as console:
+    with run_console(tmp, **AS_SHIPPED) as console:
         for fmt in ("csv", "json"):
             start = time.perf_counter()
             nbytes = 0
@@ -137,13 +145,13 @@ async def _measure_loop(build_console, load_settings, tmp: Path) -> None:
     await loop.start()
     try:
         await asyncio.sleep(1.0)  # settle
-        loop.reset_stats()
+        await loop.reset_stats()
         await asyncio.sleep(LOOP_S)
         base = _stats(loop)
         await asyncio.to_thread(recorder.writer.start)  # recorder.start() minus its listener
         remove = loop.add_tick_listener(timed_listener)
         session_id = await recorder.start_manual("bench")
-        loop.reset_stats()
+        await loop.reset_stats()
         await asyncio.sleep(LOOP_S)
         rec = _stats(loop)
         remove()
