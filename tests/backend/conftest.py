@@ -115,9 +115,11 @@ def run_console(
         server.should_exit = True
         thread.join(10)
         raise RuntimeError(f"console server did not start: {errors or 'timeout'}")
+    app = server.config.app  # uvicorn types it as any ASGI app; make_server gives ours
+    assert isinstance(app, FastAPI), app
     try:
-        yield RunningConsole(base_url=server.base_url, settings=config, app=server.config.app,
-                             clock=server.config.app.state.console.clock, server=server)
+        yield RunningConsole(base_url=server.base_url, settings=config, app=app,
+                             clock=app.state.console.clock, server=server)
     finally:
         server.should_exit = True
         thread.join(30)
