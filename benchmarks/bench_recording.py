@@ -15,7 +15,6 @@ one-hour session downloads.
 from __future__ import annotations
 
 import asyncio
-import itertools
 import math
 import os
 import tempfile
@@ -50,11 +49,12 @@ def _hour_of_rows(n: int) -> list[tuple]:
         cols[INDEX["azimuth_ref_deg"]] - e[1])
     text = {"mode": "trajectory", "faults": "", "phase": "running"}
     assert set(text) == {c.name for c in SAMPLE_COLUMNS if c.sql_type == "TEXT"}
-    pieces: list[object] = [text.get(c.name, cols[i]) for i, c in enumerate(SAMPLE_COLUMNS)]
-    pieces[INDEX["tick"]] = range(n)
-    return [tuple(r) for r in zip(*(
-        itertools.repeat(v, n) if isinstance(v, str) else
-        (v if isinstance(v, range) else v.tolist()) for v in pieces), strict=True)]
+    rows = cols.T.tolist()
+    for i, r in enumerate(rows):
+        r[INDEX["tick"]] = i
+        for name, value in text.items():
+            r[INDEX[name]] = value
+    return [tuple(r) for r in rows]
 
 
 def _download(tmp: Path) -> None:
