@@ -21,6 +21,11 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+# scipy's interpolate (waypoint splines) and optimize (pass prediction) are imported where
+# pedestal_core uses them, which spares the command line 0.6 s at each start; the service
+# loads them here, at its start, so that no request pays for the import on its way
+import scipy.interpolate  # noqa: F401
+import scipy.optimize  # noqa: F401
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq, minimize_scalar
 from sgp4.api import SGP4_ERRORS, Satrec
 from sgp4.propagation import gstime
 
@@ -208,6 +207,8 @@ def _culmination_unix_s(satellite: Satellite, aos_unix_s: float, los_unix_s: flo
     high = float(grid[min(k + 1, grid.size - 1)]) - centre
     if high - low <= CULMINATION_XATOL_S:
         return centre
+    from scipy.optimize import minimize_scalar  # here: scipy.optimize costs 0.3-0.5 s to import
+
     best = minimize_scalar(lambda dt: -satellite.elevation_deg(centre + dt), bounds=(low, high),
                            method="bounded", options={"xatol": CULMINATION_XATOL_S})
     return centre + float(best.x)
@@ -226,6 +227,8 @@ def predict_passes(
     short enough for LEO: the shortest pass worth tracking lasts minutes) and each crossing
     is refined with Brent's method to 1 ms; the culmination is the best of a 1 s grid refined
     to 1 ms by bounded minimisation on the offset from it (:func:`_culmination_unix_s`)."""
+    from scipy.optimize import brentq  # as minimize_scalar in _culmination_unix_s
+
     if not (math.isfinite(duration_s) and 0.0 < duration_s <= 30 * 86400.0):
         raise OrbitError(f"duration_s = {duration_s!r} is outside (0, 2592000] s (30 days)")
     if not -10.0 <= min_elevation_deg < 90.0:

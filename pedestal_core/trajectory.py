@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
 
 from pedestal_core.geometry import TABLE_IV, Geometry
 from pedestal_core.kinematics import KinematicsError, dtheta_dpitch
@@ -502,6 +501,8 @@ class Waypoints(Trajectory):
     name = "waypoints"
 
     def __init__(self, points: Sequence[Sequence[float]]) -> None:
+        from scipy.interpolate import CubicSpline  # here: scipy.interpolate costs 0.4 s to import
+
         arr = _points_array(points)
         self.points = arr
         self.duration_s = float(arr[-1, 0])

@@ -137,11 +137,9 @@ def paper_tune_section(args: argparse.Namespace, out: Path) -> tuple[str, dict[s
 
 
 def plot_fig12(results: dict[str, TuneResult], untuned: float, path: Path) -> str:
-    import matplotlib
+    from backend.cli.sim_report import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     names = {"pi": "PI", "feature": "ShapeCode (feature)", "full": "ALLCodeFPI (full)"}
     for name, r in results.items():

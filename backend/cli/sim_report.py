@@ -1,7 +1,9 @@
 """Files from simulation results: CSV tables, PNG plots and the Markdown report of ``pedestal
 paper`` (the paper's Figs. 15-18 and 20-23 and Table VI, next to ours).
 
-Plots use matplotlib's Agg backend (no screen needed).
+Plots use matplotlib's Agg backend (no screen needed), loaded by the first plot
+(:func:`pyplot`): matplotlib costs 0.4-0.7 s of CPU to import, which a run that writes only
+JSON or CSV does not need.
 """
 
 from __future__ import annotations
@@ -10,19 +12,26 @@ import csv
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from pedestal_core.simulate import COLUMNS, SimResult  # noqa: E402
+from pedestal_core.simulate import COLUMNS, SimResult
 
 LABELS = {"none": "nPCtrl", "pi": "PI", "fpi": "FPI"}
 COLOURS = {"none": "tab:gray", "pi": "tab:blue", "fpi": "tab:red"}
 STYLES = {"none": "-", "pi": "-", "fpi": "--"}
 """FPI dashed, so that it stays visible where it lies on top of PI."""
+
+
+def pyplot() -> ModuleType:
+    """``matplotlib.pyplot`` on the Agg backend (imported at the first call)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def write_csv(result: SimResult, path: str | Path) -> None:
@@ -37,6 +46,7 @@ def write_csv(result: SimResult, path: str | Path) -> None:
 def plot_result(result: SimResult, path: str | Path) -> None:
     """Four panels: pitch and azimuth (desired, measured and true), and their errors (measured
     solid, true dotted)."""
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     t = result.t_s
     for col, axis in enumerate(("pitch", "azimuth")):
@@ -82,6 +92,7 @@ def plot_comparison(
 ) -> None:
     """One quantity of several runs on one axis (like Figs. 15-18, 20-23), with the first
     seconds enlarged in a second panel as the paper does."""
+    plt = pyplot()
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 1.4]})
     for target in (ax, zoom):
         if reference is not None:
@@ -174,6 +185,7 @@ def plot_windows(
     """One panel per time window (start-up, a reversal, a step ...), one line per run: where
     controllers differ, enlarged. ``results`` keys are labels; a window may name its own runs
     as ``{window: (t0, t1)}`` with results keyed ``"label|window"`` (e.g. a step run)."""
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(windows), figsize=(4.6 * len(windows), 3.8), squeeze=False)
     palette = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:gray")
     for ax, (name, (lo, hi)) in zip(axes[0], windows.items(), strict=True):

@@ -179,3 +179,21 @@ def test_progress_bar_on_a_terminal():
 def test_no_progress_bar_when_stderr_is_not_a_terminal():
     out = run("--trajectory", "paper-exp", "--controller", "pi", "--duration", "30", "--json")
     assert out.returncode == 0 and out.stderr == ""
+
+
+def test_a_run_that_writes_json_or_csv_loads_neither_matplotlib_nor_scipys_solvers(tmp_path):
+    """matplotlib (a plot), scipy.interpolate (a waypoint spline) and scipy.optimize (a pass
+    prediction) load where they are used: together about 1 s of CPU at every start."""
+    heavy = ("matplotlib", "scipy.interpolate", "scipy.optimize")
+    probe = (
+        "import sys\n"
+        "from backend.cli import main\n"
+        f"code = main(['simulate', '--trajectory', 'paper-exp', '--duration', '1', '--json',\n"
+        f"             '--out', {str(tmp_path / 'run.csv')!r}])\n"
+        f"print(code, *[m for m in {heavy!r} if m in sys.modules])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=240)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[-1] == "0"
+    assert (tmp_path / "run.csv").stat().st_size > 0
