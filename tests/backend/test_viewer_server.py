@@ -92,9 +92,17 @@ def test_the_scene_follows_a_goto_with_the_ghost_at_the_goal_until_it_arrives(co
     assert bearing == pytest.approx(state["azimuth_deg"], abs=0.01)
     assert viewer.scene.ghost.root.visible is False
     nodes = viewer.scene.actual
-    ball = _to_world(nodes.root, nodes.slider_d, nodes.ball_d)
-    hinge = _to_world(nodes.root, nodes.column, nodes.platform, nodes.hinge_p2)
-    assert np.linalg.norm(hinge - ball) * MM_PER_UNIT == pytest.approx(TABLE_IV.L_mm, abs=1e-2)
+
+    def rod_mm() -> float:
+        ball = _to_world(nodes.root, nodes.slider_d, nodes.ball_d)
+        hinge = _to_world(nodes.root, nodes.column, nodes.platform, nodes.hinge_p2)
+        return float(np.linalg.norm(hinge - ball) * MM_PER_UNIT)
+
+    # the view assigns the platform's and the sliders' poses one after the other, letting go
+    # of the GIL between them (set_poses): a read in between, while the last ticks still
+    # creep, mixes two ticks (once 147.736 mm). Consistent reads come within a few polls;
+    # a wrong rod never comes
+    wait_for(lambda: rod_mm() == pytest.approx(TABLE_IV.L_mm, abs=1e-2))
 
 
 def test_the_panel_numbers_show_the_state(console):
