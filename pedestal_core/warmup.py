@@ -46,12 +46,21 @@ def controllers() -> tuple[OuterLoopConfig, ...]:
 def warm_kernels() -> float:
     """Run every cached kernel once; returns the seconds it took."""
     start = time.perf_counter()
-    fis = table_ii_system()
-    fis.evaluate(0.3, -0.2)
-    fis.evaluate(0.3, -0.2, "sampled")
     short = paper_exp(WARM_DURATION_S)
     for config in controllers():
         simulate(short, config)
+    warm_console_kernels()
+    return time.perf_counter() - start
+
+
+def warm_console_kernels() -> None:
+    """Run once every kernel that a console's control loop runs (:func:`warm_kernels` less
+    the closed-loop simulations): the fuzzy system's centroids, a controller step with each
+    of :func:`controllers`, the simulated board's drive and the kinematics table's lookup."""
+    fis = table_ii_system()
+    fis.evaluate(0.3, -0.2)
+    fis.evaluate(0.3, -0.2, "sampled")
+    for config in controllers():
         DualLoopController(config).step(
             pitch_ref_deg=45.0, azimuth_ref_deg=0.0, pitch_rate_ref_deg_s=0.0,
             azimuth_rate_ref_deg_s=0.0, pitch_deg=45.0, azimuth_deg=0.0,
@@ -63,7 +72,6 @@ def warm_kernels() -> float:
     drive.reset(theta1_deg=theta1_deg, theta2_deg=theta2_deg)
     drive.advance(1.0, -1.0, 0.005, enabled=True)
     table_for(TABLE_IV).forward_deg(theta1_deg, theta2_deg)
-    return time.perf_counter() - start
 
 
 def main() -> int:

@@ -3,7 +3,8 @@
 The control loop, the board and the mode machine run in a process of their own
 (:mod:`backend.motion.process`), so that nothing the service does (HTTP, WebSocket fan-out,
 rotctld, pass prediction, viser, the recorder) can delay a tick. The service starts,
-supervises and talks to it through :class:`backend.motion.client.MotionClient`, over one
+supervises and talks to it through :class:`backend.motion.client.MotionClient` (which forks
+it from a zygote that has its imports and kernels loaded: :mod:`backend.motion.forker`), over one
 narrow channel (:mod:`backend.motion.channel`): commands in, tick samples out, and the estop
 as a shared counter that no queue can delay.
 

@@ -39,6 +39,7 @@ from backend.boards.base import LinkStatus
 from backend.control_loop import PeriodSummary, TickListener, TickSample
 from backend.logs import event
 from backend.motion.channel import Channel, ChannelClosed, SharedBlock, socket_pair
+from backend.motion.forker import FORKER, ForkedProcess, ForkerUnavailable
 from backend.motion.messages import (
     Command,
     Hello,
@@ -67,6 +68,10 @@ REPLY_TIMEOUT_S = 2.0
 RESTART_DELAY_S = 0.5
 HEARTBEAT_PERIOD_S = 0.1
 MESSAGES_PER_WAKEUP = 256
+
+
+MotionHandle = subprocess.Popen[bytes] | ForkedProcess
+"""The motion process as the client supervises it: forked by the zygote, or spawned."""
 
 
 class MotionUnavailable(RuntimeError):
@@ -144,7 +149,7 @@ class MotionClient:
         self._ids = itertools.count(1)
         self._replies: dict[int, asyncio.Future[Reply]] = {}
         self._hello: asyncio.Future[Hello] | None = None
-        self._proc: subprocess.Popen[bytes] | None = None
+        self._proc: MotionHandle | None = None
         self._channel: Channel | None = None
         self._shared: SharedBlock | None = None
         self._pidfd: int | None = None
@@ -155,6 +160,10 @@ class MotionClient:
         self._beat: asyncio.TimerHandle | None = None
         self._aio: asyncio.AbstractEventLoop | None = None
         self.pid: int | None = None
+        self.fork = True
+        """Start motion processes from the zygote (:mod:`backend.motion.forker`); False:
+        as ``python -m backend.motion`` each time (what happens anyway when the zygote
+        cannot be used; bench_motion_start's baseline)."""
         self.scheduling = ""
         self.restarts = 0
         self.last_exit: str | None = None
@@ -390,12 +399,8 @@ class MotionClient:
         service_end, motion_end = socket_pair()
         shared = SharedBlock.create()
         try:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "backend.motion", str(motion_end.fileno()),
-                 str(shared.fd), str(settings.motion_realtime_priority)],
-                pass_fds=(motion_end.fileno(), shared.fd),
-                stdin=subprocess.DEVNULL,
-            )  # fmt: skip
+            proc = await _launch(motion_end.fileno(), shared.fd,
+                                 settings.motion_realtime_priority, fork=self.fork)
         finally:
             motion_end.close()
         self._proc, self._channel, self._shared = proc, Channel(service_end), shared
@@ -506,7 +511,7 @@ class MotionClient:
             self._aio.call_later(1.0, self._kill_if_alive, self._proc)
 
     @staticmethod
-    def _kill_if_alive(proc: subprocess.Popen[bytes] | None) -> None:
+    def _kill_if_alive(proc: MotionHandle | None) -> None:
         if proc is not None and proc.poll() is None:
             proc.kill()
 
@@ -518,13 +523,17 @@ class MotionClient:
         code = proc.wait()
         self._lost(proc, code)
 
-    def _lost(self, proc: subprocess.Popen[bytes], code: int) -> None:
+    def _lost(self, proc: MotionHandle, code: int) -> None:
         """The motion process died: see the module docstring."""
         if self._closing and code == 0:
             self._running = False
             return
-        how = (f"killed by {signal.Signals(-code).name}" if code < 0
-               else f"exit code {code}")  # fmt: skip
+        if isinstance(proc, ForkedProcess) and proc.status_unknown:
+            how = "exit status unknown: its zygote died too"
+        elif code < 0:
+            how = f"killed by {signal.Signals(-code).name}"
+        else:
+            how = f"exit code {code}"
         self.last_exit = how
         was_running = self._running
         self._running = False
@@ -584,3 +593,20 @@ class MotionClient:
                 self._restart = self._aio.call_later(RESTART_DELAY_S * 4, self._begin_restart)
             return
         self.restarts += 1
+
+
+async def _launch(channel_fd: int, shared_fd: int, priority: int, *, fork: bool) -> MotionHandle:
+    """A motion process on these descriptors: forked by the zygote (:mod:`backend.motion.
+    forker`: no interpreter start, no imports, no kernel loads), or, without ``fork`` or
+    when the zygote cannot be used, started as ``python -m backend.motion``."""
+    if fork:
+        try:
+            return await asyncio.to_thread(FORKER.fork, channel_fd, shared_fd, priority)
+        except ForkerUnavailable as exc:
+            log.warning("motion process started on its own, not forked: %s", exc)
+    return subprocess.Popen(
+        [sys.executable, "-m", "backend.motion", str(channel_fd), str(shared_fd),
+         str(priority)],
+        pass_fds=(channel_fd, shared_fd),
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip

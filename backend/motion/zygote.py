@@ -1,0 +1,135 @@
+"""``python -m backend.motion.zygote CONTROL_FD``: the process that motion processes are forked
+from (started and asked by :mod:`backend.motion.forker`).
+
+A motion process started as ``python -m backend.motion`` spends about 1.2 s of CPU before its
+first tick: the interpreter, numpy and numba (0.7 s of imports) and the numba kernels it loads
+from the cache (0.3-0.5 s). This process pays that once, at a raised nice level and before
+any motion process needs it, then forks one motion process per request: the child starts
+with every module imported and every kernel loaded, runs :func:`backend.motion.process.main`
+on the descriptors it was sent, and is a motion process like any other (its own pid, its
+real-time priority asked for after the fork, the same channel and shared block).
+
+The protocol, on a ``SOCK_SEQPACKET`` socket: the zygote sends ``ready`` once loaded; a
+request is the real-time priority in ASCII with three descriptors (the channel's motion end,
+the shared block, the write end of a status pipe); the answer is the child's pid (``<i``),
+or 0 when it cannot fork. When a child exits, the zygote writes its wait status (``<i``) to
+that child's status pipe and closes it. When the service closes the socket (or dies), the
+zygote forks no more and exits once its children have exited: they stop their own motion
+when the service is gone (:mod:`backend.motion.process`), and it is there to reap them.
+
+The zygote runs no thread (a fork copies only the calling thread, and a lock another thread
+held would stay locked in the child): it refuses to fork if one was started.
+"""
+
+from backend.motion.scheduling import raise_nice
+
+raise_nice()  # before the heavy imports, as python -m backend.motion does
+
+import gc  # noqa: E402 - after the nice level, on purpose
+import os  # noqa: E402
+import select  # noqa: E402
+import signal  # noqa: E402
+import socket  # noqa: E402
+import struct  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+
+from backend.motion.process import main as motion_main  # noqa: E402
+from pedestal_core.warmup import warm_console_kernels  # noqa: E402
+
+READY = b"ready"
+INT = struct.Struct("<i")
+
+
+def _reap(children: dict[int, tuple[int, int]], pidfd: int) -> None:
+    """The child behind ``pidfd`` has exited: its wait status to its status pipe."""
+    for pid, (fd, status_w) in list(children.items()):
+        if fd == pidfd:
+            _, status = os.waitpid(pid, 0)
+            try:
+                os.write(status_w, INT.pack(status))
+            except OSError:  # nobody reads it any more (the service is gone)
+                pass
+            os.close(status_w)
+            os.close(fd)
+            del children[pid]
+            return
+
+
+def serve(control: socket.socket) -> tuple[list[str], int] | None:
+    """Fork on request until the service closes ``control`` and every child has exited.
+    Returns None in the zygote; in a forked child, the motion process's arguments (its
+    descriptors) and priority."""
+    children: dict[int, tuple[int, int]] = {}  # pid -> (pidfd, status pipe's write end)
+    open_ = True
+    while open_ or children:
+        watched = [fd for fd, _ in children.values()] + ([control.fileno()] if open_ else [])
+        readable, _, _ = select.select(watched, [], [])
+        for fd in readable:
+            if fd != control.fileno():
+                _reap(children, fd)
+                continue
+            try:
+                message, fds, _flags, _addr = socket.recv_fds(control, 64, 3)
+            except OSError:
+                message, fds = b"", []
+            if not message or len(fds) != 3:
+                for extra in fds:
+                    os.close(extra)
+                if not message:
+                    open_ = False  # the service is gone: reap the children, then exit
+                else:
+                    control.send(INT.pack(0))
+                continue
+            channel_fd, shared_fd, status_w = fds
+            if threading.active_count() != 1 or not message.isdigit():
+                for extra in fds:
+                    os.close(extra)
+                control.send(INT.pack(0))
+                continue
+            pid = os.fork()
+            if pid == 0:  # the motion process
+                control.close()
+                os.close(status_w)
+                for sibling_fd, sibling_w in children.values():
+                    os.close(sibling_fd)
+                    os.close(sibling_w)
+                return [str(channel_fd), str(shared_fd)], int(message)
+            os.close(channel_fd)
+            os.close(shared_fd)
+            children[pid] = (os.pidfd_open(pid), status_w)
+            control.send(INT.pack(pid))
+    return None
+
+
+def _name(name: str) -> None:
+    """The process's name in ``ps``, ``top`` and ``pgrep`` (its command line stays the
+    zygote's: a fork cannot change it)."""
+    try:
+        with open("/proc/self/comm", "w", encoding="ascii") as comm:
+            comm.write(name)
+    except OSError:
+        pass
+
+
+def main(args: list[str]) -> int:
+    _name("pedestal-zygote")
+    control = socket.socket(fileno=int(args[0]))
+    control.setblocking(True)
+    # Ctrl-C in a terminal reaches the whole process group: the service answers it (and
+    # closes the socket, which ends this process)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_console_kernels()
+    gc.collect()
+    gc.freeze()  # what every child inherits, out of the cyclic collector's sight
+    control.send(READY)
+    job = serve(control)
+    if job is None:
+        return 0
+    motion_args, priority = job
+    _name("pedestal-motion")
+    return motion_main(motion_args, priority=priority)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:2]))
