@@ -39,7 +39,7 @@ from backend.boards.base import LinkStatus
 from backend.control_loop import PeriodSummary, TickListener, TickSample
 from backend.logs import event
 from backend.motion.channel import Channel, ChannelClosed, SharedBlock, socket_pair
-from backend.motion.forker import FORKER, ForkedProcess, ForkerUnavailable
+from backend.motion.forker import FORKER, ForkedProcess, ForkerUnavailable, ForkUncertain
 from backend.motion.messages import (
     Command,
     Hello,
@@ -159,6 +159,8 @@ class MotionClient:
         self._restart: asyncio.TimerHandle | None = None
         self._beat: asyncio.TimerHandle | None = None
         self._aio: asyncio.AbstractEventLoop | None = None
+        self._reaping: asyncio.Future[None] | None = None
+        self._restarting: asyncio.Future[None] | None = None
         self.pid: int | None = None
         self.fork = True
         """Start motion processes from the zygote (:mod:`backend.motion.forker`); False:
@@ -367,6 +369,16 @@ class MotionClient:
         for handle in (self._restart, self._beat):
             if handle is not None:
                 handle.cancel()
+        if self._restarting is not None and not self._restarting.done():
+            # a restart under way: one that is forking sees the close and kills its process;
+            # one that has a process waits for its first message (bounded), and is then shut
+            # down below like any other, or, still silent, killed (its loop never ran: the
+            # motors are off); then the restart ends
+            await asyncio.wait({self._restarting}, timeout=REPLY_TIMEOUT_S)
+            if not self._restarting.done():
+                if self._proc is not None and not self._running:
+                    self._proc.kill()
+                await asyncio.wait({self._restarting})
         proc = self._proc
         if proc is not None and self._running:
             try:
@@ -380,6 +392,8 @@ class MotionClient:
                 log.error("motion process %d did not exit; killing it", proc.pid)
                 proc.kill()
                 await asyncio.to_thread(proc.wait)
+        if self._reaping is not None:
+            await asyncio.wait({self._reaping})  # its exit code, taken or in a moment
         self._detach()
 
     def _motion_settings(self, settings: Settings) -> MotionConfig:
@@ -401,14 +415,26 @@ class MotionClient:
         try:
             proc = await _launch(motion_end.fileno(), shared.fd,
                                  settings.motion_realtime_priority, fork=self.fork)
+        except BaseException:
+            service_end.close()
+            shared.close()
+            raise
         finally:
             motion_end.close()
+        if self._closing:  # closed while the zygote forked: this one never runs
+            proc.kill()
+            await asyncio.to_thread(proc.wait)
+            service_end.close()
+            shared.close()
+            raise MotionUnavailable("the console closed while the motion process started")
         self._proc, self._channel, self._shared = proc, Channel(service_end), shared
         self.pid = proc.pid
         self._hello = aio.create_future()
         self._channel.send(self._motion_settings(settings))
         aio.add_reader(self._channel.fileno(), self._on_readable)
-        self._pidfd = os.pidfd_open(proc.pid)
+        # a forked process's pidfd comes from the zygote (opened before it could be reaped)
+        self._pidfd = (os.dup(proc.pidfd) if isinstance(proc, ForkedProcess)
+                       else os.pidfd_open(proc.pid))  # fmt: skip
         aio.add_reader(self._pidfd, self._on_exit)
         try:
             async with asyncio.timeout(START_TIMEOUT_S):  # see _call
@@ -516,19 +542,29 @@ class MotionClient:
             proc.kill()
 
     def _on_exit(self) -> None:
-        """The pidfd is readable: the motion process has exited."""
+        """The pidfd is readable: the motion process has exited. Its exit code is taken in
+        a thread (a forked process's comes from the zygote, a few milliseconds later)."""
         proc = self._proc
-        if proc is None:
+        if proc is None or self._aio is None or self._pidfd is None:
             return
-        code = proc.wait()
-        self._lost(proc, code)
+        self._aio.remove_reader(self._pidfd)
+        self._reaping = asyncio.ensure_future(self._reap(proc))
+
+    async def _reap(self, proc: MotionHandle) -> None:
+        try:
+            code = await asyncio.to_thread(proc.wait)
+            if proc is self._proc:
+                self._lost(proc, code)
+        except Exception:  # the supervision must go on (close() waits for this task)
+            log.exception("taking the motion process's exit failed")
 
     def _lost(self, proc: MotionHandle, code: int) -> None:
         """The motion process died: see the module docstring."""
-        if self._closing and code == 0:
+        unknown = isinstance(proc, ForkedProcess) and proc.status_unknown
+        if self._closing and (code == 0 or unknown):  # asked to shut down (or so it seems)
             self._running = False
             return
-        if isinstance(proc, ForkedProcess) and proc.status_unknown:
+        if unknown:
             how = "exit status unknown: its zygote died too"
         elif code < 0:
             how = f"killed by {signal.Signals(-code).name}"
@@ -574,7 +610,7 @@ class MotionClient:
             self._restart = self._aio.call_later(RESTART_DELAY_S, self._begin_restart)
 
     def _begin_restart(self) -> None:
-        asyncio.ensure_future(self._restart_now())
+        self._restarting = asyncio.ensure_future(self._restart_now())
 
     async def _restart_now(self) -> None:
         settings = self.settings
@@ -587,6 +623,8 @@ class MotionClient:
         try:
             await self._spawn(settings)
         except Exception as exc:  # keep trying: the service stays up and says why
+            if self._closing:
+                return
             log.error("motion process restart failed: %s", exc)
             self.last_exit = f"restart failed: {exc}"
             if not self._closing and self._aio is not None:
@@ -604,6 +642,8 @@ async def _launch(channel_fd: int, shared_fd: int, priority: int, *, fork: bool)
             return await asyncio.to_thread(FORKER.fork, channel_fd, shared_fd, priority)
         except ForkerUnavailable as exc:
             log.warning("motion process started on its own, not forked: %s", exc)
+        except ForkUncertain as exc:  # a child may hold these descriptors: none other
+            raise MotionUnavailable(f"the motion process did not start: {exc}") from exc
     return subprocess.Popen(
         [sys.executable, "-m", "backend.motion", str(channel_fd), str(shared_fd),
          str(priority)],

@@ -10,29 +10,36 @@ on the descriptors it was sent, and is a motion process like any other (its own 
 real-time priority asked for after the fork, the same channel and shared block).
 
 The protocol, on a ``SOCK_SEQPACKET`` socket: the zygote sends ``ready`` once loaded; a
-request is the real-time priority in ASCII with three descriptors (the channel's motion end,
-the shared block, the write end of a status pipe); the answer is the child's pid (``<i``),
-or 0 when it cannot fork. When a child exits, the zygote writes its wait status (``<i``) to
-that child's status pipe and closes it. When the service closes the socket (or dies), the
-zygote forks no more and exits once its children have exited: they stop their own motion
-when the service is gone (:mod:`backend.motion.process`), and it is there to reap them.
+request is the real-time priority in ASCII with five descriptors (the channel's motion end,
+the shared block, the write end of a status pipe, the service's stdout and stderr, which the
+child takes as its own: a motion process writes where the service writes now, not where it
+wrote when the zygote started); the answer is the child's pid (``<i``) with a pidfd of it,
+or 0 and no descriptor when it cannot fork. When a child exits, the zygote writes its wait
+status (``<i``) to that child's status pipe and closes it. When the service closes the
+socket (or dies), the zygote forks no more and exits once its children have exited: they
+stop their own motion when the service is gone (:mod:`backend.motion.process`), and it is
+there to reap them. The environment and the working directory are the service's at the
+zygote's start.
 
-The zygote runs no thread (a fork copies only the calling thread, and a lock another thread
-held would stay locked in the child): it refuses to fork if one was started.
+The zygote runs no other thread (a fork copies only the calling thread, and a lock another
+thread held would stay locked in the child): OpenBLAS, which numpy loads, is held to one
+thread (``OPENBLAS_NUM_THREADS=1``, also in the motion processes it forks: they multiply no
+large matrices), and a fork is refused while the process has more than one task.
 """
+
+import os
 
 from backend.motion.scheduling import raise_nice
 
 raise_nice()  # before the heavy imports, as python -m backend.motion does
+os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy: no BLAS threads (docstring)
 
 import gc  # noqa: E402 - after the nice level, on purpose
-import os  # noqa: E402
 import select  # noqa: E402
 import signal  # noqa: E402
 import socket  # noqa: E402
 import struct  # noqa: E402
 import sys  # noqa: E402
-import threading  # noqa: E402
 
 from backend.motion.process import main as motion_main  # noqa: E402
 from pedestal_core.warmup import warm_console_kernels  # noqa: E402
@@ -56,6 +63,24 @@ def _reap(children: dict[int, tuple[int, int]], pidfd: int) -> None:
             return
 
 
+def _one_task() -> bool:
+    """No other thread in this process (without /proc to tell: refuse, and the service
+    starts its motion process on its own)."""
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
+
+
+def _answer(control: socket.socket, pid: int, pidfd: int | None) -> bool:
+    """The pid (and its pidfd) to the service; False if the service is gone."""
+    try:
+        socket.send_fds(control, [INT.pack(pid)], [] if pidfd is None else [pidfd])
+    except OSError:
+        return False
+    return True
+
+
 def serve(control: socket.socket) -> tuple[list[str], int] | None:
     """Fork on request until the service closes ``control`` and every child has exited.
     Returns None in the zygote; in a forked child, the motion process's arguments (its
@@ -64,41 +89,56 @@ def serve(control: socket.socket) -> tuple[list[str], int] | None:
     open_ = True
     while open_ or children:
         watched = [fd for fd, _ in children.values()] + ([control.fileno()] if open_ else [])
-        readable, _, _ = select.select(watched, [], [])
-        for fd in readable:
+        poller = select.poll()
+        for fd in watched:
+            poller.register(fd, select.POLLIN)
+        for fd, _event in poller.poll():
             if fd != control.fileno():
                 _reap(children, fd)
                 continue
             try:
-                message, fds, _flags, _addr = socket.recv_fds(control, 64, 3)
+                message, fds, _flags, _addr = socket.recv_fds(control, 64, 5)
             except OSError:
                 message, fds = b"", []
-            if not message or len(fds) != 3:
+            if not message:
                 for extra in fds:
                     os.close(extra)
-                if not message:
-                    open_ = False  # the service is gone: reap the children, then exit
-                else:
-                    control.send(INT.pack(0))
+                open_ = False  # the service is gone: reap the children, then exit
                 continue
-            channel_fd, shared_fd, status_w = fds
-            if threading.active_count() != 1 or not message.isdigit():
+            if len(fds) != 5 or not message.isdigit() or not _one_task():
                 for extra in fds:
                     os.close(extra)
-                control.send(INT.pack(0))
+                open_ = _answer(control, 0, None)
+                if not open_:
+                    control.close()
                 continue
-            pid = os.fork()
+            channel_fd, shared_fd, status_w, out_fd, err_fd = fds
+            try:
+                pid = os.fork()
+            except OSError:  # EAGAIN, ENOMEM: refused, the zygote lives on
+                for extra in fds:
+                    os.close(extra)
+                open_ = _answer(control, 0, None)
+                if not open_:
+                    control.close()
+                continue
             if pid == 0:  # the motion process
                 control.close()
                 os.close(status_w)
                 for sibling_fd, sibling_w in children.values():
                     os.close(sibling_fd)
                     os.close(sibling_w)
+                for target, fd_ in ((1, out_fd), (2, err_fd)):
+                    os.dup2(fd_, target)
+                    os.close(fd_)
                 return [str(channel_fd), str(shared_fd)], int(message)
-            os.close(channel_fd)
-            os.close(shared_fd)
-            children[pid] = (os.pidfd_open(pid), status_w)
-            control.send(INT.pack(pid))
+            for fd_ in (channel_fd, shared_fd, out_fd, err_fd):
+                os.close(fd_)
+            pidfd = os.pidfd_open(pid)  # the child is not reaped before this loop reaps it
+            children[pid] = (pidfd, status_w)
+            open_ = _answer(control, pid, pidfd)
+            if not open_:
+                control.close()  # the service is gone: reap the children, then exit
     return None
 
 

@@ -99,3 +99,15 @@ def test_without_the_zygote_the_motion_process_is_started_on_its_own(console_fac
         assert http.post("/reset").status_code == 202
         assert http.post("/goto", json={"pitch_deg": 40, "azimuth_deg": 2}).status_code == 202
         wait_for(lambda: abs(http.get("/state").json()["azimuth_deg"] - 2.0) < 0.5)
+
+
+def test_a_killed_zygote_leaves_the_running_motion_process_alone(console_factory):
+    console = console_factory()
+    with console.client() as http:
+        pid = _motion(http)["pid"]
+        os.kill(_parent(pid), signal.SIGKILL)
+        assert http.post("/goto", json={"pitch_deg": 40, "azimuth_deg": 4}).status_code == 202
+        wait_for(lambda: abs(http.get("/state").json()["azimuth_deg"] - 4.0) < 0.5)
+        motion = http.get("/health").json()["motion"]
+        assert motion["pid"] == pid and motion["running"] and motion["restarts"] == 0
+        assert http.get("/state").json()["faults"] == []
