@@ -81,6 +81,17 @@ def _answer(control: socket.socket, pid: int, pidfd: int | None) -> bool:
     return True
 
 
+def _refuse(control: socket.socket, fds: list[int]) -> bool:
+    """Answer a request with 0 (nothing forked) and close its descriptors; False (and the
+    socket closed) if the service is gone."""
+    for fd in fds:
+        os.close(fd)
+    if _answer(control, 0, None):
+        return True
+    control.close()
+    return False
+
+
 def serve(control: socket.socket) -> tuple[list[str], int] | None:
     """Fork on request until the service closes ``control`` and every child has exited.
     Returns None in the zygote; in a forked child, the motion process's arguments (its
@@ -106,21 +117,13 @@ def serve(control: socket.socket) -> tuple[list[str], int] | None:
                 open_ = False  # the service is gone: reap the children, then exit
                 continue
             if len(fds) != 5 or not message.isdigit() or not _one_task():
-                for extra in fds:
-                    os.close(extra)
-                open_ = _answer(control, 0, None)
-                if not open_:
-                    control.close()
+                open_ = _refuse(control, fds)
                 continue
             channel_fd, shared_fd, status_w, out_fd, err_fd = fds
             try:
                 pid = os.fork()
             except OSError:  # EAGAIN, ENOMEM: refused, the zygote lives on
-                for extra in fds:
-                    os.close(extra)
-                open_ = _answer(control, 0, None)
-                if not open_:
-                    control.close()
+                open_ = _refuse(control, fds)
                 continue
             if pid == 0:  # the motion process
                 control.close()
