@@ -415,18 +415,16 @@ class MotionClient:
         try:
             proc = await _launch(motion_end.fileno(), shared.fd,
                                  settings.motion_realtime_priority, fork=self.fork)
+            if self._closing:  # closed while the zygote forked: this one never runs
+                proc.kill()
+                await asyncio.to_thread(proc.wait)
+                raise MotionUnavailable("the console closed while the motion process started")
         except BaseException:
             service_end.close()
             shared.close()
             raise
         finally:
             motion_end.close()
-        if self._closing:  # closed while the zygote forked: this one never runs
-            proc.kill()
-            await asyncio.to_thread(proc.wait)
-            service_end.close()
-            shared.close()
-            raise MotionUnavailable("the console closed while the motion process started")
         self._proc, self._channel, self._shared = proc, Channel(service_end), shared
         self.pid = proc.pid
         self._hello = aio.create_future()
@@ -627,7 +625,7 @@ class MotionClient:
                 return
             log.error("motion process restart failed: %s", exc)
             self.last_exit = f"restart failed: {exc}"
-            if not self._closing and self._aio is not None:
+            if self._aio is not None:
                 self._restart = self._aio.call_later(RESTART_DELAY_S * 4, self._begin_restart)
             return
         self.restarts += 1

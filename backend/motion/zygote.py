@@ -50,17 +50,14 @@ INT = struct.Struct("<i")
 
 def _reap(children: dict[int, tuple[int, int]], pidfd: int) -> None:
     """The child behind ``pidfd`` has exited: its wait status to its status pipe."""
-    for pid, (fd, status_w) in list(children.items()):
-        if fd == pidfd:
-            _, status = os.waitpid(pid, 0)
-            try:
-                os.write(status_w, INT.pack(status))
-            except OSError:  # nobody reads it any more (the service is gone)
-                pass
-            os.close(status_w)
-            os.close(fd)
-            del children[pid]
-            return
+    pid, status_w = children.pop(pidfd)
+    _, status = os.waitpid(pid, 0)
+    try:
+        os.write(status_w, INT.pack(status))
+    except OSError:  # nobody reads it any more (the service is gone)
+        pass
+    os.close(status_w)
+    os.close(pidfd)
 
 
 def _one_task() -> bool:
@@ -96,10 +93,10 @@ def serve(control: socket.socket) -> tuple[list[str], int] | None:
     """Fork on request until the service closes ``control`` and every child has exited.
     Returns None in the zygote; in a forked child, the motion process's arguments (its
     descriptors) and priority."""
-    children: dict[int, tuple[int, int]] = {}  # pid -> (pidfd, status pipe's write end)
+    children: dict[int, tuple[int, int]] = {}  # pidfd -> (pid, status pipe's write end)
     open_ = True
     while open_ or children:
-        watched = [fd for fd, _ in children.values()] + ([control.fileno()] if open_ else [])
+        watched = [*children, *([control.fileno()] if open_ else [])]
         poller = select.poll()
         for fd in watched:
             poller.register(fd, select.POLLIN)
@@ -128,7 +125,7 @@ def serve(control: socket.socket) -> tuple[list[str], int] | None:
             if pid == 0:  # the motion process
                 control.close()
                 os.close(status_w)
-                for sibling_fd, sibling_w in children.values():
+                for sibling_fd, (_, sibling_w) in children.items():
                     os.close(sibling_fd)
                     os.close(sibling_w)
                 for target, fd_ in ((1, out_fd), (2, err_fd)):
@@ -138,7 +135,7 @@ def serve(control: socket.socket) -> tuple[list[str], int] | None:
             for fd_ in (channel_fd, shared_fd, out_fd, err_fd):
                 os.close(fd_)
             pidfd = os.pidfd_open(pid)  # the child is not reaped before this loop reaps it
-            children[pid] = (pidfd, status_w)
+            children[pidfd] = (pid, status_w)
             open_ = _answer(control, pid, pidfd)
             if not open_:
                 control.close()  # the service is gone: reap the children, then exit
